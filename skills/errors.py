@@ -1,0 +1,27 @@
+"""One root exception for tendtree; every error a user can cause derives from it."""
+
+from __future__ import annotations
+
+
+class TendtreeError(Exception):
+    """Root of all tendtree errors."""
+
+
+class ConfigError(TendtreeError, ValueError):
+    """A configuration value is missing, unknown or out of range. The message names the key."""
+
+
+class ArtefactError(TendtreeError):
+    """A taught-skill artefact or checkpoint is malformed, incomplete or of another version."""
+
+
+class RobotFaultError(TendtreeError):
+    """The robot reported a fault (protective stop, emergency stop, lost connection)."""
+
+
+class KinematicsError(TendtreeError):
+    """Inverse kinematics did not converge or a configuration violates its limits."""
+
+
+class SensorError(TendtreeError):
+    """A sensor returned unusable data (NaN wrench, empty image, lost features)."""

@@ -1,0 +1,56 @@
+"""Second-order Butterworth low-pass filter for multichannel signals (the paper's 9.37 Hz F/T filter)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tendtree.skills.errors import ConfigError
+
+#: Cut-off of the paper's force-torque filter [Hz].
+FT_CUTOFF_HZ = 9.37
+
+
+class LowPass:
+    """Discrete 2nd-order Butterworth low-pass (bilinear transform, pre-warped), one per channel.
+
+    Args:
+        cutoff_hz: cut-off frequency [Hz]; must be below half the sample rate.
+        dt: sample period [s].
+        channels: number of independent channels.
+    """
+
+    def __init__(self, cutoff_hz: float, dt: float, channels: int = 6) -> None:
+        if not (dt > 0 and 0 < cutoff_hz < 0.5 / dt):
+            raise ConfigError(f"low-pass cutoff {cutoff_hz} Hz must be in (0, {0.5 / dt}) Hz for dt={dt} s")
+        wc = np.tan(np.pi * cutoff_hz * dt)
+        k1 = np.sqrt(2.0) * wc
+        k2 = wc * wc
+        a0 = 1.0 + k1 + k2
+        self.b = np.array([k2, 2 * k2, k2]) / a0
+        self.a = np.array([1.0, 2.0 * (k2 - 1.0) / a0, (1.0 - k1 + k2) / a0])
+        self._x = np.zeros((2, channels))
+        self._y = np.zeros((2, channels))
+        self._primed = False
+
+    def reset(self, value: np.ndarray | None = None) -> None:
+        """Reset the state; with a value, start at steady state on it."""
+        if value is None:
+            self._x[:] = 0.0
+            self._y[:] = 0.0
+            self._primed = False
+        else:
+            self._x[:] = value
+            self._y[:] = value
+            self._primed = True
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Filter one sample (channels,) and return the filtered sample (a new array)."""
+        if not self._primed:
+            self.reset(x)
+        b, a = self.b, self.a
+        y = b[0] * x + b[1] * self._x[0] + b[2] * self._x[1] - a[1] * self._y[0] - a[2] * self._y[1]
+        self._x[1] = self._x[0]
+        self._x[0] = x
+        self._y[1] = self._y[0]
+        self._y[0] = y
+        return y.copy()

@@ -1,0 +1,220 @@
+"""Kinematics of the UR5e and its tool with pinocchio: FK, Jacobians, damped-least-squares IK,
+joint limits and the collision-free set Q_c (arm and tool against the cell's obstacles).
+
+Built from :func:`tendtree.skills.ur5e.arm_mjcf`, the same source the MuJoCo cell uses.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from tendtree.skills import ur5e
+from tendtree.skills.errors import KinematicsError
+from tendtree.skills.transforms import log6, make_T
+
+
+@dataclass(frozen=True)
+class BoxObstacle:
+    """A box the arm must not touch, fixed in the base frame.
+
+    Attributes:
+        name: label used in messages.
+        base_T_box: pose of the box centre (4, 4).
+        half_extents: half side lengths (3,) [m].
+    """
+
+    name: str
+    base_T_box: np.ndarray
+    half_extents: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A capsule fixed to the flange: segment end points in the flange frame [m] and radius [m]."""
+
+    name: str
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
+
+
+def _capsule_placement(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    """Frame (4, 4) whose z axis runs from a to b, centred between them, and the half length."""
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    z = axis / length if length > 1e-12 else np.array([0.0, 0.0, 1.0])
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return make_T(np.column_stack([x, y, z]), (a + b) / 2.0), length / 2.0
+
+
+class Kinematics:
+    """Pinocchio model of the UR5e with a rigid tool.
+
+    Args:
+        flange_T_tcp: TCP in the flange frame (4, 4), the nominal (undeformed) tool.
+        tool_capsules: tool collision shapes fixed to the flange (cup, sensor, camera).
+        obstacles: boxes in the base frame that define Q_c.
+        safety_margin: configurations closer than this to an obstacle count as colliding [m].
+    """
+
+    def __init__(
+        self,
+        flange_T_tcp: np.ndarray | None = None,
+        tool_capsules: Sequence[Capsule] = (),
+        obstacles: Sequence[BoxObstacle] = (),
+        safety_margin: float = 0.005,
+    ) -> None:
+        self.flange_T_tcp = np.eye(4) if flange_T_tcp is None else np.array(flange_T_tcp, dtype=float)
+        self.q_min = ur5e.Q_MIN.copy()
+        self.q_max = ur5e.Q_MAX.copy()
+        self.qd_max = ur5e.QD_MAX.copy()
+        self.safety_margin = float(safety_margin)
+        fd, path = tempfile.mkstemp(suffix=".xml", prefix="tendtree_ur5e_")
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(ur5e.arm_mjcf())
+            self.model = pin.buildModelFromMJCF(path)
+            self._geom = pin.buildGeomFromMJCF(self.model, path, pin.GeometryType.COLLISION)
+        finally:
+            os.unlink(path)
+        self.data = self.model.createData()
+        flange = self.model.getFrameId("flange", pin.FrameType.BODY)
+        fl = self.model.frames[flange]
+        self._joint6 = fl.parentJoint
+        self._flange_placement = fl.placement
+        tcp_frame = pin.Frame(
+            "tcp", fl.parentJoint, flange,
+            fl.placement * pin.SE3(self.flange_T_tcp[:3, :3], self.flange_T_tcp[:3, 3]),
+            pin.FrameType.OP_FRAME,
+        )
+        self.tcp_id = self.model.addFrame(tcp_frame)
+        self.flange_id = flange
+        self.data = self.model.createData()
+        self._robot_geoms: list[int] = list(range(len(self._geom.geometryObjects)))
+        for cap in tool_capsules:
+            M, half = _capsule_placement(np.asarray(cap.a, float), np.asarray(cap.b, float))
+            placement = fl.placement * pin.SE3(M[:3, :3], M[:3, 3])
+            obj = pin.GeometryObject(cap.name, self._joint6, placement, coal.Capsule(cap.radius, 2 * half))
+            self._robot_geoms.append(self._geom.addGeometryObject(obj))
+        self._obstacle_geoms: list[int] = []
+        self.obstacles: tuple[BoxObstacle, ...] = tuple(obstacles)
+        for ob in self.obstacles:
+            T = np.asarray(ob.base_T_box, float)
+            shape = coal.Box(*(2.0 * np.asarray(ob.half_extents, float)))
+            obj = pin.GeometryObject(ob.name, 0, pin.SE3(T[:3, :3], T[:3, 3]), shape)
+            self._obstacle_geoms.append(self._geom.addGeometryObject(obj))
+        for r in self._robot_geoms:
+            for o in self._obstacle_geoms:
+                self._geom.addCollisionPair(pin.CollisionPair(r, o))
+        self._gdata = pin.GeometryData(self._geom)
+        self._pair_names = [
+            (self._geom.geometryObjects[p.first].name, self._geom.geometryObjects[p.second].name)
+            for p in self._geom.collisionPairs
+        ]
+
+    def _frame_id(self, frame: str) -> int:
+        if frame == "tcp":
+            return self.tcp_id
+        if frame == "flange":
+            return self.flange_id
+        return self.model.getFrameId(frame, pin.FrameType.BODY)
+
+    # --- forward kinematics -------------------------------------------------------------------
+    def fk(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray:
+        """Pose of ``frame`` ('tcp' or 'flange') in the base frame (4, 4)."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
+        fid = self._frame_id(frame)
+        M = self.data.oMf[fid]
+        return make_T(M.rotation, M.translation)
+
+    def jacobian(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray:
+        """Frame Jacobian (6, 6): joint velocities to the frame's twist [v; w], both expressed in
+        the base frame, v the velocity of the frame origin."""
+        fid = self._frame_id(frame)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, np.asarray(q, float), fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        return np.array(J)
+
+    # --- differential and inverse kinematics ---------------------------------------------------
+    def dls(self, q: np.ndarray, twist: np.ndarray, damping: float = 1e-3) -> np.ndarray:
+        """Joint velocities (6,) realising a TCP twist [v; w] (base frame) by damped least squares."""
+        J = self.jacobian(q)
+        JJt = J @ J.T + (damping**2) * np.eye(6)
+        return J.T @ np.linalg.solve(JJt, np.asarray(twist, float))
+
+    def ik(
+        self,
+        base_T_tcp: np.ndarray,
+        q_seed: np.ndarray,
+        *,
+        tol_pos: float = 1e-6,
+        tol_rot: float = 1e-5,
+        max_iter: int = 100,
+        damping: float = 1e-4,
+    ) -> np.ndarray:
+        """Damped-least-squares IK seeded at ``q_seed`` (stays on the seed's branch).
+
+        Raises:
+            KinematicsError: no convergence, or the solution leaves the joint limits.
+        """
+        q = np.array(q_seed, dtype=float)
+        target = np.asarray(base_T_tcp, float)
+        for _ in range(max_iter):
+            T = self.fk(q)
+            err = self._pose_error_world(T, target)
+            if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
+                if not self.within_limits(q):
+                    raise KinematicsError(f"IK solution {np.round(q, 3)} violates the joint limits")
+                return q
+            q = q + self.dls(q, err, damping)
+        raise KinematicsError(
+            f"IK did not converge in {max_iter} iterations (residual {np.linalg.norm(err[:3]) * 1e3:.3f} mm, "
+            f"{np.degrees(np.linalg.norm(err[3:])):.3f} deg)"
+        )
+
+    @staticmethod
+    def _pose_error_world(T: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Twist [v; w] (base frame) that moves T to target in unit time (first order)."""
+        dp = target[:3, 3] - T[:3, 3]
+        w_local = log6(np.linalg.inv(T) @ target)[3:]
+        return np.concatenate([dp, T[:3, :3] @ w_local])
+
+    # --- constraints ---------------------------------------------------------------------------
+    def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
+        """Whether q lies within the joint position limits shrunk by ``margin`` [rad]."""
+        q = np.asarray(q)
+        return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))
+
+    def clip_velocity(self, qd: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """Scale qd uniformly (keeping its direction) so every joint is within scale·qd_max."""
+        qd = np.asarray(qd, float)
+        ratio = float(np.max(np.abs(qd) / (scale * self.qd_max)))
+        return qd / ratio if ratio > 1.0 else qd.copy()
+
+    def min_distance(self, q: np.ndarray) -> tuple[float, str]:
+        """Smallest distance [m] between the arm/tool and any obstacle, and the pair's name."""
+        if not self._obstacle_geoms:
+            return float("inf"), ""
+        pin.updateGeometryPlacements(self.model, self.data, self._geom, self._gdata, np.asarray(q, float))
+        pin.computeDistances(self._geom, self._gdata)
+        dists = [r.min_distance for r in self._gdata.distanceResults]
+        k = int(np.argmin(dists))
+        return float(dists[k]), f"{self._pair_names[k][0]}~{self._pair_names[k][1]}"
+
+    def in_collision(self, q: np.ndarray) -> bool:
+        """True when q is outside Q_c: within ``safety_margin`` of an obstacle."""
+        return self.min_distance(q)[0] < self.safety_margin
+
+    def admissible(self, q: np.ndarray) -> bool:
+        """q within joint limits and in Q_c (eqs. (4)-(5) of the paper)."""
+        return self.within_limits(q) and not self.in_collision(q)
