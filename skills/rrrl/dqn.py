@@ -1,0 +1,231 @@
+"""Double DQN for the RRRL policy: the Q-network, its configuration and the agent.
+
+The algorithm, top to bottom (van Hasselt et al. 2016, with proportional prioritized replay,
+Schaul et al. 2016; the paper's Algorithm 1):
+
+1. act ε-greedily on the online network ``Q``;
+2. after ``learning_starts`` stored transitions, ``updates_per_step`` (C1) times per env step:
+   sample a prioritized batch, build the Double-DQN target
+   ``a* = argmax_a Q(s', a)``, ``y = r + γ (1 − done) Q_target(s', a*)``,
+   minimise the IS-weighted Huber loss of ``Q(s, a) − y`` and give the batch its new priorities
+   ``|y − Q(s, a)| + ε``;
+3. every ``target_sync_steps`` (C2) env steps, copy ``Q`` into ``Q_target``.
+
+Choosing ``a*`` with the online network but valuing it with the target network removes most of
+the over-estimation of ``max_a Q_target(s', a)``. The loop itself lives in
+:mod:`tendtree.skills.rrrl.trainer`; this module holds the pieces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+from tendtree.skills.config_io import check_range, field
+from tendtree.skills.errors import ConfigError
+from tendtree.skills.rrrl.replay import Batch
+
+
+@dataclass
+class DQNConfig:
+    """Hyper-parameters of the Double DQN learner (paper values where the paper gives them).
+
+    Every field is validated on construction; a bad value raises ConfigError naming the field.
+    """
+
+    lr: float = field(5e-4, "Adam learning rate [1/update].")
+    gamma: float = field(0.5, "discount factor γ; paper 0.5, an effective horizon of ~2 steps [1].")
+    batch_size: int = field(64, "minibatch size, paper P_batch [transitions].")
+    buffer_size: int = field(20_000, "replay capacity, paper P_replay [transitions].")
+    learning_starts: int = field(
+        128,
+        "stored transitions before the first update [transitions]; a paper run has at most "
+        "200 x 50 = 10 000, so cleanrl's 10 000 would never train.",
+    )
+    updates_per_step: int = field(1, "C1: gradient updates per env step once learning [1/step].")
+    target_sync_steps: int = field(100, "C2: period of the target-network copy [env steps].")
+    epsilon_start: float = field(1.0, "exploration rate ε at step 0 [1].")
+    epsilon_end: float = field(0.05, "exploration rate ε after the decay, kept afterwards [1].")
+    epsilon_decay_steps: int = field(2_000, "length of the linear ε decay [env steps].")
+    huber_delta: float = field(1.0, "Huber loss threshold between quadratic and linear [reward].")
+    max_grad_norm: float = field(10.0, "gradient clipping of the global L2 norm [1].")
+    hidden_sizes: tuple[int, int] = field((64, 64), "widths of the two hidden ReLU layers [units].")
+    per_alpha: float = field(0.6, "prioritized replay exponent α (Schaul 2016, proportional) [1].")
+    per_beta_start: float = field(0.4, "importance-sampling exponent β at step 0 [1].")
+    per_beta_end: float = field(1.0, "β at the end of training, annealed linearly [1].")
+    per_eps: float = field(1e-6, "ε added to |δ| so every priority is positive [reward].")
+
+    def __post_init__(self) -> None:
+        _positive("lr", self.lr)
+        check_range("gamma", self.gamma, 0.0, 1.0)
+        for name in ("batch_size", "buffer_size", "learning_starts", "updates_per_step"):
+            _integer(name, getattr(self, name), 1)
+        _integer("target_sync_steps", self.target_sync_steps, 1)
+        check_range("epsilon_start", self.epsilon_start, 0.0, 1.0)
+        check_range("epsilon_end", self.epsilon_end, 0.0, 1.0)
+        _integer("epsilon_decay_steps", self.epsilon_decay_steps, 1)
+        _positive("huber_delta", self.huber_delta)
+        _positive("max_grad_norm", self.max_grad_norm)
+        hidden = tuple(self.hidden_sizes)
+        if len(hidden) != 2:
+            raise ConfigError(f"hidden_sizes must have 2 entries, got {self.hidden_sizes!r}")
+        for i, width in enumerate(hidden):
+            _integer(f"hidden_sizes[{i}]", width, 1)
+        self.hidden_sizes = hidden  # lists from TOML become tuples
+        check_range("per_alpha", self.per_alpha, 0.0, 1.0)
+        check_range("per_beta_start", self.per_beta_start, 0.0, 1.0)
+        check_range("per_beta_end", self.per_beta_end, 0.0, 1.0)
+        _positive("per_eps", self.per_eps)
+        if self.learning_starts > self.buffer_size:
+            raise ConfigError(
+                f"learning_starts ({self.learning_starts}) must not exceed buffer_size "
+                f"({self.buffer_size}): the buffer could never hold enough transitions"
+            )
+
+    def epsilon_at(self, step: int) -> float:
+        """ε after ``step`` env steps: linear from ``epsilon_start`` to ``epsilon_end``."""
+        frac = min(max(step, 0) / self.epsilon_decay_steps, 1.0)
+        return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
+
+    def replace(self, **changes: object) -> DQNConfig:
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+
+def _positive(name: str, value: float) -> None:
+    check_range(name, value, 0.0)
+    if value <= 0.0:
+        raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def _integer(name: str, value: int, lo: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        raise ConfigError(f"{name} must be an integer >= {lo}, got {value!r}")
+
+
+class QNetwork(nn.Module):
+    """MLP ``state → Q(state, ·)``: two hidden ReLU layers, one linear output per action.
+
+    Args:
+        state_size: size of the (normalised) state, 6 for the wrench.
+        n_actions: number of discrete actions.
+        hidden_sizes: widths of the hidden layers.
+    """
+
+    def __init__(
+        self, state_size: int = 6, n_actions: int = 4, hidden_sizes: tuple[int, ...] = (64, 64)
+    ) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        width = state_size
+        for h in hidden_sizes:
+            layers += [nn.Linear(width, h), nn.ReLU()]
+            width = h
+        layers.append(nn.Linear(width, n_actions))
+        self.net = nn.Sequential(*layers)
+        self.state_size = state_size
+        self.n_actions = n_actions
+        self.hidden_sizes = tuple(hidden_sizes)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Q-values (B, n_actions) of states (B, state_size)."""
+        return self.net(x)
+
+
+class DoubleDQN:
+    """Double DQN agent: online and target Q-networks, Adam, the weighted Huber update.
+
+    Network initialisation is seeded with ``seed`` without touching torch's global RNG state
+    (``torch.random.fork_rng``), so two agents with the same seed start from the same weights.
+    On CPU every operation used here is deterministic; run with ``torch.set_num_threads(1)`` (the
+    trainer does) for bit-identical results across machines with other core counts.
+
+    Args:
+        state_size: size of the state the networks see.
+        n_actions: number of discrete actions.
+        config: hyper-parameters.
+        seed: seed of the network initialisation.
+    """
+
+    def __init__(
+        self, state_size: int, n_actions: int, config: DQNConfig | None = None, seed: int = 0
+    ) -> None:
+        _integer("state_size", state_size, 1)
+        _integer("n_actions", n_actions, 2)
+        self.config = config if config is not None else DQNConfig()
+        self.state_size = state_size
+        self.n_actions = n_actions
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.q_network = QNetwork(state_size, n_actions, self.config.hidden_sizes)
+            # Its random init is overwritten below, but it would still draw from torch's RNG.
+            self.target_network = QNetwork(state_size, n_actions, self.config.hidden_sizes)
+        self.target_network.load_state_dict(self.q_network.state_dict())
+        self.target_network.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=self.config.lr)
+        self.n_updates = 0
+        self.last_loss = float("nan")
+
+    @torch.no_grad()
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """Online Q-values (n_actions,) of one state (state_size,), or (B, n) of a batch."""
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        q = self.q_network(x.reshape(-1, self.state_size))
+        return q.numpy().reshape(*x.shape[:-1], self.n_actions)
+
+    def greedy(self, obs: np.ndarray) -> int:
+        """Index of the action with the largest online Q-value (the first one on ties)."""
+        return int(np.argmax(self.q_values(obs)))
+
+    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
+        """ε-greedy action: uniform with probability ``epsilon``, greedy otherwise.
+
+        The uniform draw is made at every call, so the random stream (and therefore a seeded
+        run) does not depend on the network's answers.
+        """
+        explore = rng.random() < epsilon
+        random_action = int(rng.integers(self.n_actions))
+        return random_action if explore else self.greedy(obs)
+
+    @torch.no_grad()
+    def td_target(
+        self, rewards: torch.Tensor, next_obs: torch.Tensor, dones: torch.Tensor
+    ) -> torch.Tensor:
+        """Double-DQN target ``y = r + γ (1 − done) Q_target(s', argmax_a Q(s', a))`` (B,)."""
+        best_actions = self.q_network(next_obs).argmax(dim=1, keepdim=True)  # (B, 1)
+        next_q = self.target_network(next_obs).gather(1, best_actions).squeeze(1)  # (B,)
+        return rewards + self.config.gamma * (1.0 - dones) * next_q
+
+    def update(self, batch: Batch) -> np.ndarray:
+        """One gradient step on ``batch``; returns its TD errors ``y − Q(s, a)`` before the step.
+
+        The Huber loss of each transition is multiplied by its importance weight, which undoes
+        the bias of prioritized sampling as β → 1.
+        """
+        obs = torch.as_tensor(batch.obs, dtype=torch.float32)
+        actions = torch.as_tensor(batch.actions, dtype=torch.int64)
+        rewards = torch.as_tensor(batch.rewards, dtype=torch.float32)
+        next_obs = torch.as_tensor(batch.next_obs, dtype=torch.float32)
+        dones = torch.as_tensor(batch.dones, dtype=torch.float32)
+        weights = torch.as_tensor(batch.weights, dtype=torch.float32)
+
+        target = self.td_target(rewards, next_obs, dones)
+        q_taken = self.q_network(obs).gather(1, actions.unsqueeze(1)).squeeze(1)  # (B,)
+        per_sample = F.huber_loss(q_taken, target, reduction="none", delta=self.config.huber_delta)
+        loss = (weights * per_sample).mean()
+
+        self.optimizer.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(self.q_network.parameters(), self.config.max_grad_norm)
+        self.optimizer.step()
+        self.n_updates += 1
+        self.last_loss = float(loss.item())
+        return (target - q_taken).detach().numpy().astype(np.float64)
+
+    def sync_target(self) -> None:
+        """Copy the online weights into the target network (hard update, τ = 1)."""
+        self.target_network.load_state_dict(self.q_network.state_dict())

@@ -1,0 +1,204 @@
+"""Proportional prioritized experience replay (Schaul et al., ICLR 2016), on a :class:`SumTree`.
+
+A transition ``i`` with priority ``p_i = |δ_i| + ε`` is drawn with probability
+``P(i) = p_i^α / Σ_k p_k^α`` and its loss is scaled by the importance weight
+``w_i = (N · P(i))^-β / max_j w_j`` (the max over the sampled batch), with β annealed linearly
+from ``beta_start`` to ``beta_end`` so the bias correction is complete at the end of training.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from tendtree.skills.config_io import check_range
+from tendtree.skills.errors import ConfigError
+from tendtree.skills.rrrl.sumtree import SumTree
+
+#: The paper's replay memory size [transitions].
+DEFAULT_CAPACITY = 20_000
+
+
+class Batch(NamedTuple):
+    """A sampled minibatch; every field has the batch size B as first dimension."""
+
+    obs: np.ndarray  # (B, obs_dim) float32, state s_t
+    actions: np.ndarray  # (B,) int64, discrete action index a_t
+    rewards: np.ndarray  # (B,) float32, r_t
+    next_obs: np.ndarray  # (B, obs_dim) float32, state s_{t+1}
+    dones: np.ndarray  # (B,) float32, 1 if s_{t+1} is terminal (no bootstrap)
+    weights: np.ndarray  # (B,) float32, importance-sampling weights, max 1
+    indices: np.ndarray  # (B,) int64, buffer slots, for update_priorities
+
+
+class PrioritizedReplayBuffer:
+    """Fixed-size FIFO transition store with proportional prioritized, stratified sampling.
+
+    New transitions get the largest priority seen so far, so each is replayed at least about
+    once before its TD error is known. Sampling is stratified: the total priority mass is cut
+    into B equal segments and one transition is drawn uniformly by mass inside each, which keeps
+    the proportional marginals but lowers the variance of a batch.
+
+    Args:
+        obs_dim: size of one observation.
+        capacity: number of transitions kept; the oldest is overwritten when full.
+        alpha: priority exponent α (0 = uniform replay) [1].
+        beta_start: importance-sampling exponent β at step 0 [1].
+        beta_end: β reached after ``beta_steps`` steps and kept afterwards [1].
+        beta_steps: number of steps over which β is annealed linearly [env steps].
+        eps: constant ε added to |δ| so no transition gets zero probability [1].
+        seed: seed of the buffer's own ``numpy.random.Generator``.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        capacity: int = DEFAULT_CAPACITY,
+        alpha: float = 0.6,
+        beta_start: float = 0.4,
+        beta_end: float = 1.0,
+        beta_steps: int = 10_000,
+        eps: float = 1e-6,
+        seed: int | np.random.SeedSequence = 0,
+    ) -> None:
+        sizes = (("obs_dim", obs_dim), ("capacity", capacity), ("beta_steps", beta_steps))
+        for key, value in sizes:
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"replay {key} must be a positive integer, got {value!r}")
+        check_range("replay alpha", alpha, 0.0, 1.0)
+        check_range("replay beta_start", beta_start, 0.0, 1.0)
+        check_range("replay beta_end", beta_end, 0.0, 1.0)
+        check_range("replay eps", eps, 0.0)
+        if eps <= 0.0:
+            raise ConfigError(f"replay eps must be > 0 so every priority is positive, got {eps}")
+        self.obs_dim = obs_dim
+        self.capacity = capacity
+        self.alpha = float(alpha)
+        self.beta_start = float(beta_start)
+        self.beta_end = float(beta_end)
+        self.beta_steps = beta_steps
+        self.eps = float(eps)
+        self._rng = np.random.default_rng(seed)
+        self._tree = SumTree(capacity)
+        self._obs = np.zeros((capacity, obs_dim), dtype=np.float32)
+        self._next_obs = np.zeros((capacity, obs_dim), dtype=np.float32)
+        self._actions = np.zeros(capacity, dtype=np.int64)
+        self._rewards = np.zeros(capacity, dtype=np.float32)
+        self._dones = np.zeros(capacity, dtype=np.float32)
+        self._priorities = np.zeros(capacity, dtype=np.float64)  # raw, kept for inspection
+        self._next = 0  # slot written by the next add()
+        self._len = 0
+        # Raw priority |δ| + ε (before the exponent α); 1 is the usual starting value.
+        self._max_priority = 1.0
+
+    def __len__(self) -> int:
+        return self._len
+
+    @property
+    def max_priority(self) -> float:
+        """Largest raw priority ``|δ| + ε`` seen so far (1 before any update)."""
+        return self._max_priority
+
+    def priorities(self) -> np.ndarray:
+        """Raw priorities ``|δ| + ε`` of the stored transitions, in slot order (len,)."""
+        return self._priorities[: self._len].copy()
+
+    def probabilities(self) -> np.ndarray:
+        """Sampling probability P(i) of each stored transition, in slot order (len,)."""
+        return self._tree.values()[: self._len] / self._tree.total
+
+    def beta_at(self, step: int) -> float:
+        """Importance-sampling exponent β after ``step`` steps (linear, then constant)."""
+        frac = min(max(step, 0) / self.beta_steps, 1.0)
+        return self.beta_start + frac * (self.beta_end - self.beta_start)
+
+    def add(
+        self,
+        obs: np.ndarray,
+        action: int,
+        reward: float,
+        next_obs: np.ndarray,
+        done: bool,
+    ) -> int:
+        """Store one transition with the maximal priority so far and return its slot.
+
+        Args:
+            obs: state s_t (obs_dim,).
+            action: index of the action taken.
+            reward: reward r_t.
+            next_obs: state s_{t+1} (obs_dim,).
+            done: True if s_{t+1} is terminal (the episode ended by success or failure, not by
+                a time limit), which disables bootstrapping from it.
+        """
+        slot = self._next
+        self._obs[slot] = obs
+        self._next_obs[slot] = next_obs
+        self._actions[slot] = action
+        self._rewards[slot] = reward
+        self._dones[slot] = float(done)
+        self._priorities[slot] = self._max_priority
+        self._tree.update(slot, self._max_priority**self.alpha)
+        self._next = (slot + 1) % self.capacity
+        self._len = min(self._len + 1, self.capacity)
+        return slot
+
+    def sample(self, batch_size: int, beta: float) -> Batch:
+        """Draw a stratified, priority-proportional minibatch (with replacement).
+
+        Args:
+            batch_size: number B of transitions.
+            beta: importance-sampling exponent β in [0, 1], usually ``beta_at(step)``.
+        """
+        if self._len == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        total = self._tree.total
+        segment = total / batch_size
+        prefix = (np.arange(batch_size) + self._rng.random(batch_size)) * segment
+        indices = np.asarray(self._tree.find(prefix), dtype=np.int64)
+        probs = np.asarray(self._tree[indices]) / total
+        weights = (self._len * probs) ** (-beta)
+        weights /= weights.max()
+        return Batch(
+            obs=self._obs[indices].copy(),
+            actions=self._actions[indices].copy(),
+            rewards=self._rewards[indices].copy(),
+            next_obs=self._next_obs[indices].copy(),
+            dones=self._dones[indices].copy(),
+            weights=weights.astype(np.float32),
+            indices=indices,
+        )
+
+    def stored(self) -> Batch:
+        """All stored transitions in slot order, with weights 1 (copies; for inspection)."""
+        n = self._len
+        return Batch(
+            obs=self._obs[:n].copy(),
+            actions=self._actions[:n].copy(),
+            rewards=self._rewards[:n].copy(),
+            next_obs=self._next_obs[:n].copy(),
+            dones=self._dones[:n].copy(),
+            weights=np.ones(n, dtype=np.float32),
+            indices=np.arange(n, dtype=np.int64),
+        )
+
+    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
+        """Set the priorities of sampled transitions to ``|δ| + ε``.
+
+        Args:
+            indices: slots from :attr:`Batch.indices` (B,).
+            td_errors: TD errors δ of those transitions (B,).
+        """
+        td = np.abs(np.asarray(td_errors, dtype=np.float64))
+        if td.shape != np.shape(indices):
+            raise ValueError(f"td_errors shape {td.shape} != indices shape {np.shape(indices)}")
+        if not np.all(np.isfinite(td)):
+            raise ValueError("TD errors must be finite (diverging Q-network?)")
+        priorities = td + self.eps
+        idx = np.asarray(indices, dtype=np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= self._len):
+            raise IndexError(f"replay slots must be in [0, {self._len}), got {indices}")
+        self._priorities[idx] = priorities
+        self._tree.update(idx, priorities**self.alpha)
+        self._max_priority = max(self._max_priority, float(priorities.max(initial=0.0)))
