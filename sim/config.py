@@ -32,6 +32,7 @@ class HoleConfig:
 class PartConfig:
     diameter_mm: float = field(20.0, "part diameter [mm]")
     height_mm: float = field(40.0, "part height [mm]")
+    chamfer_mm: float = field(1.0, "lead-in chamfer (45°) on the part's bottom edge [mm] (0 for none)")
     mass_kg: float = field(0.05, "part mass [kg]")
     marker_mm: float = field(13.0, "side of the ArUco marker's black square on the part's top [mm]")
     marker_id: int = field(7, "ArUco id (dictionary 4X4_50)")
@@ -39,6 +40,7 @@ class PartConfig:
     def __post_init__(self) -> None:
         check_range("part.diameter_mm", self.diameter_mm, 8.0, 60.0)
         check_range("part.height_mm", self.height_mm, 15.0, 100.0)
+        check_range("part.chamfer_mm", self.chamfer_mm, 0.0, 0.3 * self.diameter_mm / 2)
         check_range("part.mass_kg", self.mass_kg, 0.005, 1.0)
         check_range("part.marker_mm", self.marker_mm, 5.0, 0.72 * self.diameter_mm)
         check_range("part.marker_id", self.marker_id, 0, 49)

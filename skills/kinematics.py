@@ -159,10 +159,14 @@ class Kinematics:
         *,
         tol_pos: float = 1e-6,
         tol_rot: float = 1e-5,
-        max_iter: int = 100,
+        max_iter: int = 300,
         damping: float = 1e-4,
+        max_step: float = 0.05,
     ) -> np.ndarray:
         """Damped-least-squares IK seeded at ``q_seed`` (stays on the seed's branch).
+
+        Each iteration moves at most ``max_step`` [m] (and 6·max_step [rad]) toward the target,
+        so a far target is reached along a continuous path instead of a jump to another branch.
 
         Raises:
             KinematicsError: no convergence, or the solution leaves the joint limits.
@@ -176,7 +180,8 @@ class Kinematics:
                 if not self.within_limits(q):
                     raise KinematicsError(f"IK solution {np.round(q, 3)} violates the joint limits")
                 return q
-            q = q + self.dls(q, err, damping)
+            scale = max(1.0, np.linalg.norm(err[:3]) / max_step, np.linalg.norm(err[3:]) / (6 * max_step))
+            q = q + self.dls(q, err / scale, damping)
         raise KinematicsError(
             f"IK did not converge in {max_iter} iterations (residual {np.linalg.norm(err[:3]) * 1e3:.3f} mm, "
             f"{np.degrees(np.linalg.norm(err[3:])):.3f} deg)"

@@ -101,8 +101,13 @@ def wrench_transform(T: Array, wrench_b: Array) -> Array:
     """Express a wrench [f; m] given at frame b's origin in frame a, at a's origin (T = a_T_b)."""
     R, p = T[:3, :3], T[:3, 3]
     f = R @ wrench_b[:3]
-    m = R @ wrench_b[3:] + np.cross(p, f)
+    m = R @ wrench_b[3:] + cross3(p, f)
     return np.concatenate([f, m])
+
+
+def cross3(a: Array, b: Array) -> Array:
+    """Cross product of two 3-vectors (several times faster than np.cross for single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def skew(v: Array) -> Array:

@@ -1,0 +1,315 @@
+"""SimCell: the MuJoCo tending cell's physics, its ground truth and the world around the robot.
+
+The cell owns the model and data, steps physics, runs the suction seal, the holder-side F/T
+sensor and the simulated demonstrator. The robot's side (servo, force mode, wrist sensor, camera)
+is :class:`tendtree.sim.sim_robot.SimRobot`. Ground-truth queries (true holder pose, seated depth)
+are for tests, benches and training rewards only; a leaf never sees them.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from tendtree.sim.config import CellConfig
+from tendtree.sim.demonstrator import Demonstrator
+from tendtree.sim.scene import CellGeometry, build
+from tendtree.skills import ur5e
+from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
+from tendtree.skills.transforms import inv_T, make_T, rot_x
+
+#: Seal geometry tolerances: the lip must sit on the part's top face.
+_SEAL_GAP = 0.0005  # [m] lip-to-face distance (the lip touches the face)
+_SEAL_LATERAL = 0.004  # [m] lip centre to face centre
+
+
+class SimCell:
+    """The simulated cell for one configuration. Deterministic for ``cfg.seed``.
+
+    Args:
+        cfg: the cell configuration.
+        q0: initial joint positions (6,) [rad]; default: above the pick place.
+    """
+
+    def __init__(self, cfg: CellConfig | None = None, q0: np.ndarray | None = None) -> None:
+        self.cfg = cfg or CellConfig()
+        self.model, self.geometry = build(self.cfg)
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        self.rng = np.random.default_rng(self.cfg.seed)
+        m = self.model
+        self._jnt_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
+        self._jnt_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
+        self._part_qpos = m.jnt_qposadr[m.joint("part_free").id]
+        self._part_body = m.body("part").id
+        self._cup_body = m.body("cup").id
+        self._hand_mocap = m.body_mocapid[m.body("hand").id]
+        self._eq_suction = m.equality("suction").id
+        self._eq_hand = m.equality("hand_grip").id
+        self._site_lip = m.site("cup_lip").id
+        self._site_top = m.site("part_top").id
+        self._site_tcp = m.site("tcp").id
+        self._site_flange = m.site("flange").id
+        self._cup_geoms = np.nonzero(m.geom_bodyid == self._cup_body)[0]
+        self._cup_contype = m.geom_contype[self._cup_geoms].copy()
+        self._cup_conaffinity = m.geom_conaffinity[self._cup_geoms].copy()
+        adr = m.sensor_adr
+        self._s_wrist = (adr[m.sensor("wrist_force").id], adr[m.sensor("wrist_torque").id])
+        self._s_holder = (adr[m.sensor("holder_force").id], adr[m.sensor("holder_torque").id])
+        self.suction_cmd = False
+        self.sealed = False
+        self.seal_lost_reason = ""
+        self.demonstrator: Demonstrator | None = None
+        self._holder_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6)
+        self._holder_bias = np.zeros(6)
+        self._holder_noise = self.cfg.ft.holder_noise_n * np.array([1, 1, 1, 0.01, 0.01, 0.01])
+        self.holder_wrench_filtered = np.zeros(6)
+        self.max_holder_force = 0.0
+        self.time = 0.0
+        self.reset(q0)
+
+    # --- set-up ---------------------------------------------------------------------------
+    def default_q0(self) -> np.ndarray:
+        """A configuration with the TCP 15 cm above the part at the pick place, tool down."""
+        from tendtree.skills.kinematics import Kinematics
+
+        kin = Kinematics(self.geometry.flange_T_tcp)
+        target = self.geometry.base_T_part_pick @ self.part_T_grasp @ make_T(p=[0.0, 0.0, -0.15])
+        return kin.ik(target, ur5e.HOME_Q)
+
+    def reset(self, q0: np.ndarray | None = None) -> None:
+        """Put robot, part and hand back to the start; clear sensors and the seal."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q0 = self.default_q0() if q0 is None else np.asarray(q0, float)
+        d.qpos[self._jnt_qpos] = q0
+        d.ctrl[:] = q0
+        pick = self.geometry.base_T_part_pick
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, pick[:3, :3].reshape(-1))
+        d.qpos[self._part_qpos:self._part_qpos + 3] = pick[:3, 3] + np.array([0, 0, 1e-4])
+        d.qpos[self._part_qpos + 3:self._part_qpos + 7] = quat
+        d.mocap_pos[self._hand_mocap] = pick[:3, 3] + np.array([0, 0, self.geometry.part_height + 0.05])
+        d.eq_active[self._eq_suction] = 0
+        d.eq_active[self._eq_hand] = 0
+        self._cup_touches_part(True)
+        self.suction_cmd = False
+        self.sealed = False
+        self.demonstrator = None
+        self.time = 0.0
+        mujoco.mj_forward(m, d)
+        # let the part settle on the table, robot held by its servo
+        for _ in range(50):
+            mujoco.mj_step(m, d)
+        self.time = 0.0
+        self._holder_bias = self._holder_raw()  # tare: the holder's own weight
+        self._holder_lp.reset(np.zeros(6))
+        self.holder_wrench_filtered = np.zeros(6)
+        self.max_holder_force = 0.0
+
+    # --- stepping -------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance physics by one period and update the cell's own processes."""
+        m, d = self.model, self.data
+        if self.demonstrator is not None:
+            T = self.demonstrator.pose(self.time + self.dt)
+            d.mocap_pos[self._hand_mocap] = T[:3, 3]
+            q = np.zeros(4)
+            mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
+            d.mocap_quat[self._hand_mocap] = q
+        mujoco.mj_step(m, d)
+        self.time += self.dt
+        self._update_seal()
+        w = self._holder_raw() - self._holder_bias
+        if self.cfg.ft.holder_noise_n > 0:
+            w = w + self.rng.normal(0.0, 1.0, 6) * self._holder_noise
+        self.holder_wrench_filtered = self._holder_lp(w)
+        f = float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+        if f > self.max_holder_force:
+            self.max_holder_force = f
+
+    def _holder_raw(self) -> np.ndarray:
+        a, b = self._s_holder
+        return np.concatenate([self.data.sensordata[a:a + 3], self.data.sensordata[b:b + 3]])
+
+    def wrist_raw(self) -> np.ndarray:
+        """Raw wrist sensor reading (6,) in the flange frame (MuJoCo's sign: child on parent)."""
+        a, b = self._s_wrist
+        return np.concatenate([self.data.sensordata[a:a + 3], self.data.sensordata[b:b + 3]])
+
+    # --- suction --------------------------------------------------------------------------
+    def set_suction(self, on: bool) -> None:
+        self.suction_cmd = bool(on)
+        if not on and self.sealed:
+            self._release("suction off")
+            self.seal_lost_reason = ""
+
+    def _release(self, reason: str) -> None:
+        self.data.eq_active[self._eq_suction] = 0
+        self.sealed = False
+        self.seal_lost_reason = reason
+        self._cup_touches_part(True)
+
+    def _cup_touches_part(self, on: bool) -> None:
+        """While sealed the weld alone joins cup and part: their contact would fight it."""
+        m = self.model
+        if on:
+            m.geom_contype[self._cup_geoms] = self._cup_contype
+            m.geom_conaffinity[self._cup_geoms] = self._cup_conaffinity
+        else:
+            m.geom_contype[self._cup_geoms] = 0
+            m.geom_conaffinity[self._cup_geoms] = 1  # the environment only
+
+    def _lip_vs_top(self) -> tuple[float, float, float]:
+        """(axial gap [m], lateral offset [m], tilt [rad]) of the cup lip against the part's top."""
+        d = self.data
+        R_lip = d.site_xmat[self._site_lip].reshape(3, 3)
+        R_top = d.site_xmat[self._site_top].reshape(3, 3)
+        dp = d.site_xpos[self._site_lip] - d.site_xpos[self._site_top]
+        n = R_top[:, 2]
+        gap = float(dp @ n)
+        lateral = float(np.linalg.norm(dp - gap * n))
+        tilt = float(np.arccos(np.clip(-(R_lip[:, 2] @ n), -1.0, 1.0)))
+        return gap, lateral, tilt
+
+    def _update_seal(self) -> None:
+        if not self.suction_cmd:
+            return
+        gap, lateral, tilt = self._lip_vs_top()
+        if not self.sealed:
+            if abs(gap) < _SEAL_GAP and lateral < _SEAL_LATERAL and tilt < np.radians(self.cfg.cup.seal_tilt_deg):
+                self._engage(gap)
+            return
+        if tilt > np.radians(self.cfg.cup.seal_tilt_deg):
+            self._release(f"seal broke: cup tilted {np.degrees(tilt):.1f} deg on the part")
+            return
+        pull = self._suction_pull()
+        if pull > self.cfg.cup.seal_force_n:
+            self._release(f"seal broke: pull-off force {pull:.1f} N")
+
+    def _engage(self, gap: float) -> None:
+        m, d = self.model, self.data
+        # weld at the current relative pose, face flush with the lip (the vacuum pulls it there)
+        T_cup = make_T(d.xmat[self._cup_body].reshape(3, 3), d.xpos[self._cup_body])
+        T_part = make_T(d.xmat[self._part_body].reshape(3, 3), d.xpos[self._part_body])
+        T_part[:3, 3] += gap * T_part[:3, 2]
+        rel = inv_T(T_cup) @ T_part
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, rel[:3, :3].reshape(-1))
+        # weld data: anchor (3), relpose pos (3), relpose quat (4), torquescale (1)
+        m.eq_data[self._eq_suction, 0:3] = 0.0
+        m.eq_data[self._eq_suction, 3:6] = rel[:3, 3]
+        m.eq_data[self._eq_suction, 6:10] = q
+        m.eq_data[self._eq_suction, 10] = 1.0
+        d.eq_active[self._eq_suction] = 1
+        self._cup_touches_part(False)
+        self.sealed = True
+        self.seal_lost_reason = ""
+
+    def _suction_pull(self) -> float:
+        """Force of the suction weld pulling the part along the cup axis [N] (0 when pushing)."""
+        d = self.data
+        rows = np.nonzero((d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == self._eq_suction))[0]
+        if rows.size < 3:
+            return 0.0
+        f_cup = d.efc_force[rows[:3]]  # weld translational force, world frame, on body1
+        axis = d.xmat[self._cup_body].reshape(3, 3)[:, 2]
+        return float(max(0.0, f_cup @ axis))
+
+    # --- the demonstrator -----------------------------------------------------------------
+    def start_demonstration(self, goal_part: np.ndarray | None = None) -> Demonstrator:
+        """The hand takes the part where it lies and carries it into the holder (true pose).
+
+        Via points: lift 12 cm, over the box, 1 cm above the bore, seated 0.2 mm above the floor.
+        """
+        g = self.geometry
+        d = self.data
+        T_part = self.part_pose()
+        seated = self.seated_part_pose() if goal_part is None else goal_part
+        over = seated[:3, 3] + np.array([0.0, 0.0, self.cfg.holder.box_height_mm / 1e3 + 0.06 - g.holder_top_z])
+        above = seated[:3, 3] + np.array([0.0, 0.0, g.bore_depth + 0.012])
+        lift = T_part[:3, 3] + np.array([0.0, 0.0, 0.12])
+        lift_hi = np.array([lift[0], lift[1], max(lift[2], over[2])])
+        via = np.array([T_part[:3, 3], lift_hi, over, above, seated[:3, 3] + np.array([0, 0, 2e-4])])
+        yaw0 = float(np.arctan2(T_part[1, 0], T_part[0, 0]))
+        yaw1 = float(np.arctan2(seated[1, 0], seated[0, 0]))
+        yaws = np.array([yaw0, yaw0, yaw1, yaw1, yaw1])
+        demo = Demonstrator(self.cfg.demonstrator, via, yaws, self.time, self.rng, careful_last=1)
+        # grip the part where it is: mocap at the part, weld at identity relative pose
+        self.model.eq_data[self._eq_hand, 3:6] = 0.0
+        self.model.eq_data[self._eq_hand, 6:10] = np.array([1.0, 0, 0, 0])
+        d.mocap_pos[self._hand_mocap] = T_part[:3, 3]
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, T_part[:3, :3].reshape(-1))
+        d.mocap_quat[self._hand_mocap] = q
+        d.eq_active[self._eq_hand] = 1
+        self.demonstrator = demo
+        return demo
+
+    def end_demonstration(self) -> None:
+        """The hand lets go of the part."""
+        self.data.eq_active[self._eq_hand] = 0
+        self.demonstrator = None
+
+    # --- ground truth ---------------------------------------------------------------------
+    def part_pose(self) -> np.ndarray:
+        """True base_T_part (4, 4): bottom centre, z along the part's axis."""
+        d = self.data
+        return make_T(d.xmat[self._part_body].reshape(3, 3).copy(), d.xpos[self._part_body].copy())
+
+    def seated_part_pose(self) -> np.ndarray:
+        """True pose of a fully seated part (bottom on the bore floor, on the bore axis)."""
+        g = self.geometry
+        return g.base_T_holder_true @ make_T(p=[0.0, 0.0, g.holder_top_z - g.bore_depth])
+
+    @property
+    def part_T_grasp(self) -> np.ndarray:
+        """TCP pose on the part for a centred grasp: on the top face, tool z into the part."""
+        return make_T(rot_x(np.pi), [0.0, 0.0, self.geometry.part_height])
+
+    def grasp_pose_true(self) -> np.ndarray:
+        """base_T_tcp of a centred grasp of the part where it is now."""
+        return self.part_pose() @ self.part_T_grasp
+
+    def grasp_pose_taught(self) -> np.ndarray:
+        """The user's grasp-pose definition (DGP): the true grasp plus the human error
+        (``pick.grasp_error_mm``, drawn once per cell from its seed)."""
+        err = np.random.default_rng(self.cfg.seed + 7919).normal(0.0, self.cfg.pick.grasp_error_mm * 1e-3, 2)
+        return self.grasp_pose_true() @ make_T(p=[err[0], err[1], 0.0])
+
+    def seated_depth(self) -> float:
+        """How deep the part's bottom is below the holder's top face [m] (negative: above)."""
+        g = self.geometry
+        T_h = g.base_T_holder_true
+        p = inv_T(T_h) @ np.append(self.part_pose()[:3, 3], 1.0)
+        return float(g.holder_top_z - p[2])
+
+    def part_offset_from_bore(self) -> float:
+        """Horizontal distance of the part's bottom centre from the bore axis [m]."""
+        p = inv_T(self.geometry.base_T_holder_true) @ np.append(self.part_pose()[:3, 3], 1.0)
+        return float(np.hypot(p[0], p[1]))
+
+    def holder_force(self) -> float:
+        """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80)."""
+        return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._jnt_qpos].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._jnt_dof].copy()
+
+    def site_pose(self, site_id: int) -> np.ndarray:
+        d = self.data
+        return make_T(d.site_xmat[site_id].reshape(3, 3).copy(), d.site_xpos[site_id].copy())
+
+    def penetration(self) -> float:
+        """Deepest contact penetration between the part and the holder [m] (0 when none)."""
+        d = self.data
+        worst = 0.0
+        part_geom = self.model.geom("part").id
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if part_geom in (c.geom1, c.geom2) and c.dist < -worst:
+                worst = -float(c.dist)
+        return worst

@@ -1,0 +1,309 @@
+"""SimRobot: the Robot protocol over the simulated cell, emulating a UR e-series controller.
+
+- Joint servo: stiff PD position servo with gravity compensation at 500 Hz; targets are clipped
+  to joint limits and to the joint speed limit (the command actually sent is returned).
+- Force mode (UR ``force_mode``): on compliant axes of the task frame, an admittance
+  v = gain_scaling · K · (F* − F), clipped to the speed limits and smoothed by a first-order lag
+  whose time constant grows with the damping factor (τ = 2 ms + 0.2 s · damping); on the other axes
+  the reference pose is held (or follows servo targets given during force mode, as UR's program
+  motion does). Deviation beyond the limits on a held axis is a protective stop.
+- Wrist F/T: MuJoCo force/torque sensor between flange and tool, payload-compensated with the
+  tool's mass model (like UR's configured payload), expressed at the TCP in the TCP frame with the
+  protocol's sign, plus a constant bias and white noise, then the 9.37 Hz low-pass.
+- Camera: the eye-in-hand camera rendered offscreen at most once per frame period (30 Hz).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from tendtree.sim.cell import SimCell
+from tendtree.sim.scene import SERVO_KP, SERVO_KV
+from tendtree.skills import ur5e
+from tendtree.skills.errors import SensorError
+from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
+from tendtree.skills.kinematics import Kinematics
+from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
+from tendtree.skills.transforms import cross3, exp6, inv_T, log6, wrench_transform
+
+#: Admittance gains of the emulated force mode at gain_scaling 1 [m/(s·N)], [rad/(s·N·m)].
+FORCE_MODE_K_LIN = 0.004
+FORCE_MODE_K_ROT = 0.4
+
+
+class SimRobot:
+    """A UR5e in the simulated cell, implementing :class:`tendtree.skills.robot.Robot`.
+
+    Args:
+        cell: the simulated cell (owns physics); a new default cell when omitted.
+    """
+
+    def __init__(self, cell: SimCell | None = None) -> None:
+        self.cell = cell or SimCell()
+        g = self.cell.geometry
+        self._kin = Kinematics(g.flange_T_tcp, g.tool_capsules, g.obstacles)
+        self._dt = self.cell.dt
+        m = self.cell.model
+        cfg = self.cell.cfg
+        self._rng = np.random.default_rng(cfg.seed + 1)
+        self._bias = np.concatenate([self._rng.normal(0, cfg.ft.bias_n, 3),
+                                     self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)])
+        self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
+        self._tare = np.zeros(6)
+        self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
+        self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
+        tool = m.body("tool").id
+        self._payload_mass = float(m.body_subtreemass[tool])
+        # payload centre of mass in the flange frame at rest (cup undeflected), like UR's CoG setting
+        d0 = mujoco.MjData(m)
+        mujoco.mj_forward(m, d0)
+        R_f = d0.xmat[tool].reshape(3, 3)
+        self._payload_com = R_f.T @ (d0.subtree_com[tool] - d0.xpos[tool])
+        self._flange_site = m.site("flange").id
+        self._tcp_T_site = inv_T(g.flange_T_tcp)  # the sensor site sits at the flange origin
+        self._q_cmd = self.cell.joint_positions()
+        self._q_cmd_prev = self._q_cmd.copy()
+        self._fm: ForceModeCommand | None = None
+        self._fm_offset = np.zeros(6)
+        self._fm_v = np.zeros(6)
+        self._fm_program = np.eye(4)
+        self._fault = Fault.NONE
+        self._fault_reason = ""
+        self._raw_tcp = np.zeros(6)
+        self._wrench = np.zeros(6)
+        self._wrench_ctrl = np.zeros(6)
+        self._renderer: mujoco.Renderer | None = None
+        self._frame_index = -1
+        self._frame: np.ndarray | None = None
+        self._update_wrench()
+        self._lp.reset(self._raw_tcp.copy())
+        self._lp_ctrl.reset(self._raw_tcp.copy())
+        self._wrench = self._raw_tcp.copy()
+        self._wrench_ctrl = self._raw_tcp.copy()
+        w, h = cfg.camera.width, cfg.camera.height
+        fy = (h / 2.0) / np.tan(np.radians(cfg.camera.fovy_deg) / 2.0)
+        self._intr = CameraIntrinsics(w, h, fy, fy, w / 2.0 - 0.5, h / 2.0 - 0.5)
+
+    # --- clock ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.cell.time
+
+    @property
+    def period(self) -> float:
+        return self._dt
+
+    def sync(self) -> None:
+        if self._fm is not None and self._fault is Fault.NONE:
+            self._force_mode_step()
+        d = self.cell.data
+        qd_ff = (self._q_cmd - self._q_cmd_prev) / self._dt
+        # ctrl = q + (kv/kp)·qd_ff makes the affine servo kp(q* − q) + kv(qd* − qd)
+        d.ctrl[:] = self._q_cmd + self._kv_over_kp * qd_ff
+        self._q_cmd_prev = self._q_cmd.copy()
+        self.cell.step()
+        self._update_wrench()
+
+    _kv_over_kp = np.asarray(SERVO_KV) / np.asarray(SERVO_KP)
+
+    # --- state ----------------------------------------------------------------------------
+    @property
+    def kinematics(self) -> Kinematics:
+        return self._kin
+
+    def joint_positions(self) -> np.ndarray:
+        return self.cell.joint_positions()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.cell.joint_velocities()
+
+    def tcp_pose(self) -> np.ndarray:
+        """Actual base_T_tcp from the joint positions (the rigid nominal TCP, as UR reports it)."""
+        return self.cell.site_pose(self.cell._site_tcp)
+
+    def wrench(self) -> np.ndarray:
+        return self._wrench.copy()
+
+    def raw_tcp_wrench_base(self) -> np.ndarray:
+        """Unfiltered compensated wrench at the TCP (6,), base-frame orientation, protocol sign."""
+        R = self.tcp_pose()[:3, :3]
+        return np.concatenate([R @ self._raw_tcp[:3], R @ self._raw_tcp[3:]])
+
+    def fault(self) -> Fault:
+        return self._fault
+
+    def fault_reason(self) -> str:
+        return self._fault_reason
+
+    def inject_fault(self, fault: Fault, reason: str) -> None:
+        """Put the robot into a fault state (as a safety system would): motion stops at once."""
+        self._fault = fault
+        self._fault_reason = reason
+        self._hold_here()
+
+    def clear_fault(self) -> None:
+        """Clear a fault (the user's explicit unlock; never called automatically)."""
+        self._fault = Fault.NONE
+        self._fault_reason = ""
+
+    # --- sensors --------------------------------------------------------------------------
+    def _update_wrench(self) -> None:
+        raw = self.cell.wrist_raw()
+        R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
+        g_f = R_f.T @ (self.cell.model.opt.gravity * self._payload_mass)  # payload weight, flange frame
+        # sensor: force of the flange on the tool; the tool on the world: that plus its weight
+        f = raw[:3] + g_f
+        mom = raw[3:] + cross3(self._payload_com, g_f)
+        w_site = np.concatenate([f, mom])
+        w_tcp = wrench_transform(self._tcp_T_site, w_site)
+        if not np.all(np.isfinite(w_tcp)):
+            raise SensorError("wrist F/T reading is not finite (simulation diverged)")
+        self._raw_tcp = w_tcp + self._bias - self._tare
+        noisy = self._raw_tcp + self._rng.normal(0.0, 1.0, 6) * self._noise
+        self._wrench = self._lp(noisy)
+        self._wrench_ctrl = self._lp_ctrl(noisy)
+
+    def zero_ft(self) -> None:
+        self._tare = self._tare + self._wrench_ctrl
+        self._lp.reset(self._wrench - self._wrench_ctrl)
+        self._lp_ctrl.reset(np.zeros(6))
+        self._wrench = self._wrench - self._wrench_ctrl
+        self._wrench_ctrl = np.zeros(6)
+
+    # --- motion ---------------------------------------------------------------------------
+    def _clip_step(self, q: np.ndarray) -> np.ndarray:
+        q = np.clip(np.asarray(q, float), self._kin.q_min, self._kin.q_max)
+        step = np.clip(q - self._q_cmd, -self._kin.qd_max * self._dt, self._kin.qd_max * self._dt)
+        return self._q_cmd + step
+
+    def servo_joints(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, float)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"servo_joints needs 6 finite joint positions, got {q!r}")
+        if self._fault is not Fault.NONE:
+            return self._q_cmd.copy()
+        if self._fm is not None:
+            self._fm_program = self._kin.fk(q)
+            return self._q_cmd.copy()
+        self._q_cmd = self._clip_step(q)
+        return self._q_cmd.copy()
+
+    def servo_tcp(self, base_T_tcp: np.ndarray) -> np.ndarray:
+        if self._fault is not Fault.NONE:
+            return self._q_cmd.copy()
+        if self._fm is not None:
+            self._fm_program = np.array(base_T_tcp, float)
+            return self._q_cmd.copy()
+        q = self._kin.ik(base_T_tcp, self._q_cmd)
+        return self.servo_joints(q)
+
+    def force_mode(self, command: ForceModeCommand) -> None:
+        if self._fault is not Fault.NONE:
+            return
+        sel = np.asarray(command.selection, float)
+        if self._fm is None:
+            self._fm_program = self._kin.fk(self._q_cmd)
+            self._fm_offset = np.zeros(6)
+            self._fm_v = np.zeros(6)
+        elif not np.array_equal(sel, self._fm.selection):
+            self._fm_offset *= sel  # axes that stop being compliant drop their offset
+        self._fm = ForceModeCommand(
+            np.array(command.task_frame, float), sel, np.array(command.wrench, float),
+            np.array(command.limits, float), float(command.damping), float(command.gain_scaling),
+        )
+
+    def force_mode_stop(self) -> None:
+        if self._fm is not None:
+            self._fm = None
+            self._hold_here()
+
+    def _force_mode_step(self) -> None:
+        fm = self._fm
+        assert fm is not None
+        R_task = fm.task_frame[:3, :3]
+        T_tcp = self._kin.fk(self._q_cmd)
+        w = self._wrench_ctrl
+        # measured wrench (tool on environment) expressed in the task frame at the TCP
+        R = R_task.T @ T_tcp[:3, :3]
+        w_task = np.concatenate([R @ w[:3], R @ w[3:]])
+        k = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)] * fm.gain_scaling
+        v_cmd = np.clip(k * (fm.wrench - w_task), -fm.limits, fm.limits) * fm.selection
+        tau = 0.002 + 0.2 * fm.damping
+        self._fm_v += (self._dt / (tau + self._dt)) * (v_cmd - self._fm_v)
+        self._fm_offset += self._fm_v * self._dt
+        # reference = program pose displaced by the compliant offset (task-frame axes)
+        ref = self._fm_program.copy()
+        ref[:3, 3] += R_task @ self._fm_offset[:3]
+        ref[:3, :3] = exp6(np.r_[0, 0, 0, R_task @ self._fm_offset[3:]])[:3, :3] @ ref[:3, :3]
+        # held axes: protective stop beyond the deviation limits
+        actual = self.tcp_pose()
+        dev = np.concatenate([R_task.T @ (actual[:3, 3] - ref[:3, 3]),
+                              R_task.T @ (actual[:3, :3] @ log6(inv_T(actual) @ ref)[3:])])
+        held = fm.selection < 0.5
+        if np.any(held & (np.abs(dev) > fm.limits)):
+            ax = int(np.argmax(held & (np.abs(dev) > fm.limits)))
+            self.inject_fault(Fault.PROTECTIVE_STOP,
+                              f"force mode: deviation {abs(dev[ax]):.4f} on held axis {'xyz'[ax % 3]}"
+                              f"{'' if ax < 3 else ' (rot)'} exceeds the limit {fm.limits[ax]:.4f}")
+            return
+        err = self._kin._pose_error_world(T_tcp, ref)
+        q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3)
+        self._q_cmd = self._clip_step(q_new)
+
+    def _hold_here(self) -> None:
+        self._fm = None
+        self._q_cmd = self.cell.joint_positions()
+        self._q_cmd_prev = self._q_cmd.copy()
+
+    def stop(self) -> None:
+        self._fm = None
+        self._q_cmd = self.cell.joint_positions()
+        self._q_cmd_prev = self._q_cmd.copy()
+
+    # --- tool -----------------------------------------------------------------------------
+    def set_suction(self, on: bool) -> None:
+        if self._fault is not Fault.NONE and on:
+            return
+        self.cell.set_suction(on)
+
+    def suction_on(self) -> bool:
+        return bool(self.cell.suction_cmd)
+
+    def suction_sealed(self) -> bool:
+        return bool(self.cell.sealed)
+
+    # --- camera ---------------------------------------------------------------------------
+    def camera_intrinsics(self) -> CameraIntrinsics:
+        return self._intr
+
+    def tcp_T_cam(self) -> np.ndarray:
+        return self.cell.geometry.tcp_T_cam.copy()
+
+    def camera_image(self) -> np.ndarray:
+        cfg = self.cell.cfg.camera
+        idx = int(np.floor(self.time * cfg.rate_hz + 1e-9))
+        if idx != self._frame_index or self._frame is None:
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(self.cell.model, cfg.height, cfg.width)
+            self._renderer.update_scene(self.cell.data, camera="wrist_cam")
+            img = self._renderer.render()
+            if cfg.noise_px > 0:
+                noise = self._rng.normal(0.0, cfg.noise_px, img.shape)
+                img = np.clip(img.astype(np.float32) + noise, 0, 255).astype(np.uint8)
+            self._frame = img
+            self._frame_index = idx
+        return self._frame.copy()
+
+    def close(self) -> None:
+        """Free the offscreen renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> SimRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+        self.close()

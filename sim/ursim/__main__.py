@@ -1,0 +1,125 @@
+"""``python -m tendtree.sim.ursim``: run the simulated UR controller on loopback.
+
+Prints one line ``URSIM READY {json}`` (ports, camera URL, calibration file) once every server
+listens, then runs until SIGINT/SIGTERM. See :func:`main` for the options.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+from tendtree.sim.ursim.controller import ControllerOptions, URController
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tendtree ursim", description=__doc__.split("\n")[0])
+    p.add_argument("--cell", type=Path, help="cell configuration TOML (default: the default cell)")
+    p.add_argument("--host", default="127.0.0.1", help="loopback address to bind")
+    p.add_argument("--rtde-port", type=int, default=30004)
+    p.add_argument("--dashboard-port", type=int, default=29999)
+    p.add_argument("--script-port", type=int, default=30003)
+    p.add_argument("--camera-port", type=int, default=8765, help="MJPEG camera port (0: no camera)")
+    p.add_argument("--calibration-out", type=Path,
+                   help="write the camera's true calibration (intrinsics, tcp_T_cam) here")
+    p.add_argument("--kinematic", action="store_true",
+                   help="drive a contact-free kinematic arm instead of the MuJoCo cell")
+    p.add_argument("--unlock-delay", type=float, default=5.0,
+                   help="seconds before a protective stop may be unlocked [s]")
+    p.add_argument("--force-limit", type=float, default=150.0,
+                   help="TCP force that triggers a protective stop [N] (0: off)")
+    p.add_argument("--no-realtime", action="store_true", help="run the loop as fast as possible")
+    p.add_argument("--log-level", default="WARNING")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="ursim %(levelname)s %(message)s")
+    if args.host not in LOOPBACK:
+        print(f"ursim: refusing to bind {args.host}: the simulated controller serves loopback only",
+              file=sys.stderr)
+        return 2
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    stream = None
+    if args.kinematic:
+        from tendtree.sim.ursim.kinematic_arm import KinematicArm
+
+        robot = KinematicArm()
+    else:
+        from tendtree.sim.cell import SimCell
+        from tendtree.sim.config import CellConfig
+        from tendtree.sim.sim_robot import SimRobot
+
+        cfg = CellConfig.load(args.cell) if args.cell else CellConfig()
+        robot = SimRobot(SimCell(cfg))
+        if args.camera_port:
+            from tendtree.sim.ursim.camera_stream import CameraProcess
+
+            m = robot.cell.model
+            stream = CameraProcess(cfg.to_dict(), m.nq, m.nmocap, args.host, args.camera_port)
+            stream_rate = cfg.camera.rate_hz
+    calibration = args.calibration_out
+    if calibration is None and stream is not None:
+        calibration = Path(tempfile.gettempdir()) / f"ursim_calibration_{os.getpid()}.toml"
+    if calibration is not None:
+        from tendtree.skills.ur.calibration import CameraCalibration
+
+        source = stream.url() if stream is not None else ""
+        CameraCalibration(robot.camera_intrinsics(), robot.tcp_T_cam(), source=source,
+                          method="ground truth of the simulated cell").save(calibration)
+
+    on_cycle = None
+    if stream is not None:
+        data = robot.cell.data  # type: ignore[union-attr]
+        every = max(1, int(round(1.0 / (robot.period * stream_rate))))
+        counter = [0]
+
+        def on_cycle(_: URController) -> None:
+            counter[0] += 1
+            if counter[0] % every == 0:
+                stream.offer(data.qpos, data.mocap_pos, data.mocap_quat)
+
+    opt = ControllerOptions(host=args.host, rtde_port=args.rtde_port,
+                            dashboard_port=args.dashboard_port, script_port=args.script_port,
+                            realtime=not args.no_realtime, unlock_delay_s=args.unlock_delay,
+                            force_limit_n=args.force_limit)
+    ctrl = URController(robot, opt, on_cycle=on_cycle)
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    signal.signal(signal.SIGINT, lambda *_: done.set())
+    try:
+        if stream is not None:
+            stream.start()
+        ctrl.start()
+    except OSError as e:
+        print(f"ursim: cannot listen: {e}", file=sys.stderr)
+        if stream is not None:
+            stream.stop()
+        return 3
+    info = {"host": args.host, "rtde_port": args.rtde_port, "dashboard_port": args.dashboard_port,
+            "script_port": args.script_port, "camera_url": stream.url() if stream else "",
+            "calibration": str(calibration) if calibration else "", "pid": os.getpid()}
+    print("URSIM READY " + json.dumps(info), flush=True)
+    try:
+        while not done.wait(0.2):
+            pass
+    finally:
+        if stream is not None:
+            stream.stop()
+        ctrl.stop()
+        print("ursim: " + ctrl.stats.summary(), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

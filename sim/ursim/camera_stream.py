@@ -1,0 +1,309 @@
+"""The cell's eye-in-hand camera as an MJPEG-over-HTTP stream that ``cv2.VideoCapture`` opens.
+
+``GET /stream.mjpg`` answers ``multipart/x-mixed-replace`` with one JPEG part per frame (what
+IP cameras serve; OpenCV's FFmpeg backend reads it as a video); ``GET /frame.jpg`` answers the
+latest frame alone. Frames are rendered from snapshots of the cell's state (``qpos`` and the
+mocap bodies) in a process of its own (:class:`CameraProcess`), with its own copy of the model,
+so neither offscreen rendering nor JPEG encoding takes the GIL from the 500 Hz loop.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import socket
+import threading
+import time
+from collections.abc import Callable
+
+import cv2
+import mujoco
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+BOUNDARY = b"tendtreeframe"
+
+
+class SnapshotRenderer:
+    """Renders a named MuJoCo camera from ``qpos``/``mocap`` snapshots (own data and renderer).
+
+    Args:
+        model: the cell's model (read only).
+        camera: camera name in the model.
+        width / height: image size [px].
+        noise_px: std of Gaussian pixel noise [grey levels], as the simulated camera adds.
+        seed: noise seed.
+    """
+
+    def __init__(self, model: mujoco.MjModel, camera: str, width: int, height: int,
+                 noise_px: float = 0.0, seed: int = 0) -> None:
+        self.model = model
+        self.camera = camera
+        self.width, self.height = width, height
+        self.noise_px = noise_px
+        self._data = mujoco.MjData(model)
+        self._renderer: mujoco.Renderer | None = None
+        self._rng = np.random.default_rng(seed)
+
+    def render(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> np.ndarray:
+        """RGB image (H, W, 3) uint8 of the scene in the given state (call from one thread)."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        d = self._data
+        d.qpos[:] = qpos
+        d.mocap_pos[:] = mocap_pos
+        d.mocap_quat[:] = mocap_quat
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_camlight(self.model, d)
+        self._renderer.update_scene(d, camera=self.camera)
+        img = self._renderer.render()
+        if self.noise_px > 0:
+            img = np.clip(img.astype(np.float32) + self._rng.normal(0.0, self.noise_px, img.shape),
+                          0, 255).astype(np.uint8)
+        return img
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class CameraStream:
+    """Renders frames at ``rate_hz`` from the latest snapshot and serves them over HTTP.
+
+    Args:
+        make_renderer: builds the renderer inside the render thread (GL contexts are per thread).
+        host / port: where the HTTP server listens.
+        rate_hz: frame rate [Hz] (wall clock).
+        jpeg_quality: JPEG quality 1-100.
+    """
+
+    def __init__(self, make_renderer: Callable[[], SnapshotRenderer], host: str = "127.0.0.1",
+                 port: int = 8765, rate_hz: float = 30.0, jpeg_quality: int = 95) -> None:
+        self.make_renderer = make_renderer
+        self.host, self.port = host, port
+        self.rate_hz = rate_hz
+        self.quality = jpeg_quality
+        self._snap: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._snap_lock = threading.Lock()
+        self._frame = threading.Condition()
+        self._jpeg: bytes | None = None
+        self._seq = 0
+        self._running = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._clients: list[socket.socket] = []
+        self._sock: socket.socket | None = None
+        self.frames_rendered = 0
+
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/stream.mjpg"
+
+    def offer(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> None:
+        """Give the renderer the newest state (cheap copy; called from the control loop)."""
+        with self._snap_lock:
+            self._snap = (qpos.copy(), mocap_pos.copy(), mocap_quat.copy())
+
+    def start(self) -> None:
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind((self.host, self.port))
+        s.listen(4)
+        s.settimeout(0.1)
+        self._sock = s
+        self._running.set()
+        for target, name in ((self._render_loop, "camera-render"), (self._accept_loop, "camera-http")):
+            t = threading.Thread(target=target, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def _render_loop(self) -> None:
+        renderer = self.make_renderer()
+        period = 1.0 / self.rate_hz
+        next_t = time.perf_counter()
+        try:
+            while self._running.is_set():
+                with self._snap_lock:
+                    snap = self._snap
+                with self._frame:
+                    watched = bool(self._clients) or self._jpeg is None
+                if snap is not None and watched:  # render only while someone watches
+                    img = renderer.render(*snap)
+                    ok, buf = cv2.imencode(".jpg", img[:, :, ::-1],
+                                           [int(cv2.IMWRITE_JPEG_QUALITY), self.quality])
+                    if ok:
+                        with self._frame:
+                            self._jpeg = buf.tobytes()
+                            self._seq += 1
+                            self.frames_rendered += 1
+                            self._frame.notify_all()
+                next_t += period
+                delay = next_t - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    next_t = time.perf_counter()
+        finally:
+            renderer.close()
+
+    def _accept_loop(self) -> None:
+        assert self._sock is not None
+        while self._running.is_set():
+            try:
+                c, _ = self._sock.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                break
+            t = threading.Thread(target=self._serve, args=(c,), name="camera-client", daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def _wait_frame(self, last: int, timeout: float = 1.0) -> tuple[int, bytes | None]:
+        with self._frame:
+            if self._seq <= last:
+                self._frame.wait(timeout)
+            return self._seq, self._jpeg
+
+    def _serve(self, c: socket.socket) -> None:
+        with self._frame:
+            self._clients.append(c)
+        try:
+            c.settimeout(5.0)
+            req = b""
+            while b"\r\n\r\n" not in req:
+                chunk = c.recv(4096)
+                if not chunk:
+                    return
+                req += chunk
+            path = req.split(b" ", 2)[1] if req.count(b" ") >= 2 else b"/"
+            if path.startswith(b"/frame.jpg"):
+                _, jpeg = self._wait_frame(0)
+                if jpeg is None:
+                    c.sendall(b"HTTP/1.0 503 Service Unavailable\r\n\r\n")
+                    return
+                c.sendall(b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                          + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg)
+                return
+            if not path.startswith(b"/stream"):
+                c.sendall(b"HTTP/1.0 404 Not Found\r\n\r\n")
+                return
+            c.sendall(b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
+                      b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n")
+            last = 0
+            while self._running.is_set():
+                last, jpeg = self._wait_frame(last)
+                if jpeg is None:
+                    continue
+                c.sendall(b"--" + BOUNDARY + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                          + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg + b"\r\n")
+        except OSError:
+            pass
+        finally:
+            with self._frame:
+                if c in self._clients:
+                    self._clients.remove(c)
+            c.close()
+
+    def stop(self, join_timeout: float = 2.0) -> None:
+        self._running.clear()
+        if self._sock is not None:
+            self._sock.close()
+        with self._frame:
+            clients = list(self._clients)
+            self._frame.notify_all()
+        for c in clients:
+            try:
+                c.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+        for t in self._threads:
+            if t.is_alive():
+                t.join(join_timeout)
+
+
+def _camera_main(cfg_dict: dict, host: str, port: int, shared: tuple, ready: object,
+                 stop: object) -> None:  # pragma: no cover - runs in the child process
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa's software rasteriser: leave a core free
+    os.nice(10)  # the control loop has priority over pictures
+    from tendtree.sim.config import CellConfig
+    from tendtree.sim.scene import build
+
+    cfg = CellConfig.from_dict(cfg_dict)
+    model, _ = build(cfg)
+    seq, qpos, mpos, mquat = shared
+    cam = cfg.camera
+
+    def make() -> SnapshotRenderer:
+        return SnapshotRenderer(model, "wrist_cam", cam.width, cam.height, cam.noise_px, cfg.seed + 7)
+
+    stream = CameraStream(make, host, port, cam.rate_hz)
+    last = -1
+    stream.start()
+    ready.set()  # type: ignore[attr-defined]
+    try:
+        while not stop.wait(0.2 / cam.rate_hz):  # type: ignore[attr-defined]
+            if seq.value != last:
+                with seq.get_lock():
+                    last = seq.value
+                    snap = (np.frombuffer(qpos.get_obj()).copy(), np.frombuffer(mpos.get_obj()).copy(),
+                            np.frombuffer(mquat.get_obj()).copy())
+                stream.offer(snap[0], snap[1].reshape(-1, 3), snap[2].reshape(-1, 4))
+    finally:
+        stream.stop()
+
+
+class CameraProcess:
+    """The camera stream of a cell in a child process, fed with state snapshots.
+
+    Args:
+        cfg_dict: the cell configuration as a dict (the child builds the same model from it).
+        nq / nmocap: sizes of ``qpos`` and of the mocap arrays of the model.
+        host / port: where the MJPEG server listens.
+    """
+
+    def __init__(self, cfg_dict: dict, nq: int, nmocap: int, host: str = "127.0.0.1",
+                 port: int = 8765) -> None:
+        ctx = mp.get_context("spawn")
+        self.host, self.port = host, port
+        self._seq = ctx.Value("l", 0)
+        self._qpos = ctx.Array("d", max(nq, 1))
+        self._mpos = ctx.Array("d", max(3 * nmocap, 1))
+        self._mquat = ctx.Array("d", max(4 * nmocap, 1))
+        self._ready = ctx.Event()
+        self._stop = ctx.Event()
+        self._proc = ctx.Process(
+            target=_camera_main, name="ursim-camera", daemon=True,
+            args=(cfg_dict, host, port, (self._seq, self._qpos, self._mpos, self._mquat),
+                  self._ready, self._stop),
+        )
+
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/stream.mjpg"
+
+    def start(self, timeout: float = 60.0) -> None:
+        """Start the child and wait until it listens (raises OSError when it does not)."""
+        self._proc.start()
+        if not self._ready.wait(timeout):
+            self.stop()
+            raise OSError(f"camera stream did not start on {self.host}:{self.port}")
+
+    def offer(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> None:
+        """Publish the newest state (a few hundred doubles; called from the control loop)."""
+        with self._seq.get_lock():
+            self._qpos[:] = qpos.ravel().tolist()
+            if mocap_pos.size:
+                self._mpos[:] = mocap_pos.ravel().tolist()
+                self._mquat[:] = mocap_quat.ravel().tolist()
+            self._seq.value += 1
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._proc.is_alive():
+            self._proc.join(timeout)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(timeout)

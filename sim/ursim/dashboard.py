@@ -1,0 +1,201 @@
+"""The dashboard server (port 29999): UR's line-based text protocol, plus fault injection.
+
+Each request is one line; each reply is one line. The replies are the texts PolyScope 5 sends
+(ur_rtde parses some of them, e.g. ``PolyscopeVersion`` and ``get serial number``). Requests
+starting with ``sim `` are this simulator's side channel for fault injection; a real controller
+answers them with ``could not understand``:
+
+- ``sim protective_stop [reason]`` - protective stop now (the program stops, motion halts).
+- ``sim emergency_stop [reason]`` - emergency stop.
+- ``sim drop`` - close every RTDE, dashboard and script connection (cable pulled).
+- ``sim stall <seconds>`` - keep the RTDE sockets open but send no state for that long.
+- ``sim status`` - one-line summary of the controller state.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import threading
+from typing import Protocol
+
+log = logging.getLogger(__name__)
+
+WELCOME = "Connected: Universal Robots Dashboard Server"
+
+
+class DashboardBackend(Protocol):
+    """What the dashboard needs from the controller."""
+
+    def dashboard_state(self) -> dict[str, str]:
+        """``robotmode``, ``safetymode``, ``program_running`` ('true'/'false'), ``program``."""
+
+    def stop_program(self) -> None: ...
+
+    def play_program(self) -> bool: ...
+
+    def power(self, on: bool) -> None: ...
+
+    def brake_release(self) -> None: ...
+
+    def unlock_protective_stop(self) -> tuple[bool, str]: ...
+
+    def inject(self, words: list[str]) -> str:
+        """Handle a ``sim ...`` request; return the reply line."""
+
+
+class DashboardServer:
+    """Threaded line server answering dashboard requests from a :class:`DashboardBackend`."""
+
+    def __init__(self, backend: DashboardBackend, host: str = "127.0.0.1", port: int = 29999,
+                 polyscope_version: str = "5.15.0.1234", serial: str = "20235500042") -> None:
+        self.backend = backend
+        self.host = host
+        self.port = port
+        self.polyscope_version = polyscope_version
+        self.serial = serial
+        self._sock: socket.socket | None = None
+        self._running = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._clients: list[socket.socket] = []
+        self._lock = threading.Lock()
+        self.popups: list[str] = []
+
+    def start(self) -> None:
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind((self.host, self.port))
+        s.listen(8)
+        s.settimeout(0.1)
+        self._sock = s
+        self._running.set()
+        t = threading.Thread(target=self._accept_loop, name="dashboard-accept", daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def _accept_loop(self) -> None:
+        assert self._sock is not None
+        while self._running.is_set():
+            try:
+                c, _ = self._sock.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                break
+            c.settimeout(None)
+            with self._lock:
+                self._clients.append(c)
+            t = threading.Thread(target=self._serve, args=(c,), name="dashboard-client", daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def _serve(self, c: socket.socket) -> None:
+        try:
+            c.sendall((WELCOME + "\n").encode())
+            buf = b""
+            while self._running.is_set():
+                chunk = c.recv(4096)
+                if not chunk:
+                    break
+                buf += chunk
+                while b"\n" in buf:
+                    line, buf = buf.split(b"\n", 1)
+                    req = line.decode(errors="replace").strip()
+                    reply = self.answer(req)
+                    c.sendall((reply + "\n").encode())
+                    if req == "quit":
+                        return
+        except OSError:
+            pass
+        finally:
+            with self._lock:
+                if c in self._clients:
+                    self._clients.remove(c)
+            c.close()
+
+    def answer(self, req: str) -> str:
+        """The reply line to one request line."""
+        b = self.backend
+        low = req.lower()
+        st = b.dashboard_state()
+        if low == "polyscopeversion":
+            return f"URSoftware {self.polyscope_version} (Jan 01 2024)"
+        if low == "version":
+            return self.polyscope_version
+        if low == "get serial number":
+            return self.serial
+        if low == "get robot model":
+            return "UR5"
+        if low == "is in remote control":
+            return "true"
+        if low == "robotmode":
+            return f"Robotmode: {st['robotmode']}"
+        if low == "safetymode":
+            return f"Safetymode: {st['safetymode']}"
+        if low == "safetystatus":
+            return f"Safetystatus: {st['safetymode']}"
+        if low == "running":
+            return f"Program running: {st['program_running']}"
+        if low == "programstate":
+            state = "PLAYING" if st["program_running"] == "true" else "STOPPED"
+            return f"{state} {st['program']}"
+        if low == "get loaded program":
+            return f"Loaded program: /programs/{st['program']}"
+        if low == "isprogramsaved":
+            return f"true {st['program']}"
+        if low == "stop":
+            b.stop_program()
+            return "Stopped"
+        if low == "play":
+            return "Starting program" if b.play_program() else "Failed to execute: play"
+        if low == "pause":
+            b.stop_program()
+            return "Pausing program"
+        if low == "power on":
+            b.power(True)
+            return "Powering on"
+        if low == "power off":
+            b.power(False)
+            return "Powering off"
+        if low == "brake release":
+            b.brake_release()
+            return "Brake releasing"
+        if low == "unlock protective stop":
+            ok, why = b.unlock_protective_stop()
+            return "Protective stop releasing" if ok else f"Cannot unlock protective stop until {why}"
+        if low == "close safety popup":
+            return "closing safety popup"
+        if low == "close popup":
+            return "closing popup"
+        if low.startswith("popup "):
+            self.popups.append(req[6:])
+            return "showing popup"
+        if low.startswith("addtolog "):
+            return "Added log message"
+        if low == "restart safety":
+            return "Restarting safety"
+        if low == "get operational mode":
+            return "NONE"
+        if low == "quit":
+            return "Disconnected"
+        if low.startswith("sim "):
+            return b.inject(req.split()[1:])
+        return f"could not understand: '{req}'"
+
+    def drop_connections(self) -> None:
+        with self._lock:
+            clients = list(self._clients)
+        for c in clients:
+            try:
+                c.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+
+    def stop(self, join_timeout: float = 1.0) -> None:
+        self._running.clear()
+        if self._sock is not None:
+            self._sock.close()
+        self.drop_connections()
+        for t in self._threads:
+            if t.is_alive():
+                t.join(join_timeout)

@@ -1,0 +1,116 @@
+"""Pinocchio kinematics against the DH golden values, MuJoCo and finite differences."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from tendtree.sim.cell import SimCell
+from tendtree.skills import ur5e
+from tendtree.skills.errors import KinematicsError
+from tendtree.skills.kinematics import BoxObstacle, Capsule, Kinematics
+from tendtree.skills.transforms import exp6, log6, make_T
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return SimCell()
+
+
+@pytest.fixture(scope="module")
+def kin(cell):
+    g = cell.geometry
+    return Kinematics(g.flange_T_tcp, g.tool_capsules, g.obstacles)
+
+
+def random_q(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-np.pi, np.pi, size=(n, 6))
+
+
+def test_dh_golden_values():
+    # UR's published DH table: q = 0 and the home pose (flange frame, controller base frame)
+    np.testing.assert_allclose(ur5e.dh_fk(np.zeros(6))[:3, 3], [-0.8172, -0.2329, 0.0628], atol=1e-9)
+    T = ur5e.dh_fk(ur5e.HOME_Q)
+    np.testing.assert_allclose(T[:3, 3], [-0.1333, 0.4919, 0.4879], atol=1e-9)
+    np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-9)  # flange z points straight down
+
+
+def test_fk_matches_dh_and_mujoco(cell, kin):
+    m = cell.model
+    d = mujoco.MjData(m)
+    qadr = [m.jnt_qposadr[m.joint(n).id] for n in ur5e.JOINT_NAMES]
+    s_fl, s_tcp = m.site("flange").id, m.site("tcp").id
+    for q in random_q(200):
+        T_fl = kin.fk(q, "flange")
+        np.testing.assert_allclose(T_fl, ur5e.dh_fk(q), atol=1e-9)
+        d.qpos[qadr] = q
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(T_fl[:3, 3], d.site_xpos[s_fl], atol=1e-9)
+        np.testing.assert_allclose(T_fl[:3, :3], d.site_xmat[s_fl].reshape(3, 3), atol=1e-9)
+        T = kin.fk(q)
+        np.testing.assert_allclose(T[:3, 3], d.site_xpos[s_tcp], atol=1e-9)
+
+
+def test_jacobian_matches_mujoco_and_finite_differences(cell, kin):
+    m = cell.model
+    d = mujoco.MjData(m)
+    qadr = [m.jnt_qposadr[m.joint(n).id] for n in ur5e.JOINT_NAMES]
+    dadr = [m.jnt_dofadr[m.joint(n).id] for n in ur5e.JOINT_NAMES]
+    s_tcp = m.site("tcp").id
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    eps = 1e-6
+    for q in random_q(50, seed=1):
+        J = kin.jacobian(q)
+        d.qpos[qadr] = q
+        mujoco.mj_forward(m, d)
+        mujoco.mj_jacSite(m, d, jp, jr, s_tcp)
+        np.testing.assert_allclose(J[:3], jp[:, dadr], atol=1e-9)
+        np.testing.assert_allclose(J[3:], jr[:, dadr], atol=1e-9)
+        T0 = kin.fk(q)
+        for i in range(6):
+            dq = np.zeros(6)
+            dq[i] = eps
+            T1 = kin.fk(q + dq)
+            v = (T1[:3, 3] - T0[:3, 3]) / eps
+            w = T0[:3, :3] @ log6(np.linalg.inv(T0) @ T1)[3:] / eps
+            np.testing.assert_allclose(J[:3, i], v, atol=2e-6)
+            np.testing.assert_allclose(J[3:, i], w, atol=2e-6)
+
+
+def test_ik_round_trip(kin):
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        q = ur5e.HOME_Q + rng.uniform(-0.5, 0.5, 6)
+        target = kin.fk(q)
+        seed = q + rng.uniform(-0.05, 0.05, 6)
+        sol = kin.ik(target, seed)
+        T = kin.fk(sol)
+        assert np.linalg.norm(T[:3, 3] - target[:3, 3]) < 1e-5
+        assert np.linalg.norm(log6(np.linalg.inv(T) @ target)[3:]) < 1e-4
+
+
+def test_ik_unreachable_raises(kin):
+    far = make_T(p=[2.0, 0.0, 0.5])
+    with pytest.raises(KinematicsError, match="did not converge"):
+        kin.ik(far, ur5e.HOME_Q)
+
+
+def test_collision_set_against_obstacles():
+    # a box directly under the home TCP: home is free, lowering the tool into it is not
+    k0 = Kinematics(make_T(p=[0, 0, 0.065]))
+    tcp = k0.fk(ur5e.HOME_Q)
+    box = BoxObstacle("block", make_T(p=tcp[:3, 3] - [0, 0, 0.15]), (0.05, 0.05, 0.05))
+    cup = Capsule("cup", (0, 0, 0), (0, 0, 0.065), 0.01)
+    kin = Kinematics(make_T(p=[0, 0, 0.065]), tool_capsules=[cup], obstacles=[box])
+    assert kin.admissible(ur5e.HOME_Q)
+    d0, pair = kin.min_distance(ur5e.HOME_Q)
+    # box top 0.10 below the TCP, the cup's capsule reaches 0.01 beyond it
+    assert d0 == pytest.approx(0.09, abs=1e-6) and pair == "cup~block"
+    into = kin.ik(tcp @ exp6(np.r_[0, 0, 0.12, 0, 0, 0]), ur5e.HOME_Q)
+    assert kin.in_collision(into)
+    assert not kin.admissible(into)
+    q_bad = ur5e.HOME_Q.copy()
+    q_bad[2] = 3.5  # elbow beyond ±pi
+    assert not kin.within_limits(q_bad)
