@@ -89,7 +89,8 @@ class SimCell:
         mujoco.mju_mat2Quat(quat, pick[:3, :3].reshape(-1))
         d.qpos[self._part_qpos:self._part_qpos + 3] = pick[:3, 3] + np.array([0, 0, 1e-4])
         d.qpos[self._part_qpos + 3:self._part_qpos + 7] = quat
-        d.mocap_pos[self._hand_mocap] = pick[:3, 3] + np.array([0, 0, self.geometry.part_height + 0.05])
+        d.mocap_pos[self._hand_mocap] = pick[:3, 3]
+        self._show_hand(False)
         d.eq_active[self._eq_suction] = 0
         d.eq_active[self._eq_hand] = 0
         self._cup_touches_part(True)
@@ -243,13 +244,23 @@ class SimCell:
         mujoco.mju_mat2Quat(q, T_part[:3, :3].reshape(-1))
         d.mocap_quat[self._hand_mocap] = q
         d.eq_active[self._eq_hand] = 1
+        self._show_hand(True)
         self.demonstrator = demo
         return demo
 
     def end_demonstration(self) -> None:
         """The hand lets go of the part."""
         self.data.eq_active[self._eq_hand] = 0
+        self._show_hand(False)
         self.demonstrator = None
+
+    def _show_hand(self, visible: bool) -> None:
+        self.model.geom_rgba[self.model.geom("hand").id, 3] = 1.0 if visible else 0.0
+
+    def set_marker_visible(self, visible: bool) -> None:
+        """Show or hide the part's marker (an occlusion in the camera's view)."""
+        g = self.model.geom("marker").id
+        self.model.geom_rgba[g, 3] = 1.0 if visible else 0.0
 
     # --- ground truth ---------------------------------------------------------------------
     def part_pose(self) -> np.ndarray:
@@ -302,6 +313,20 @@ class SimCell:
     def site_pose(self, site_id: int) -> np.ndarray:
         d = self.data
         return make_T(d.site_xmat[site_id].reshape(3, 3).copy(), d.site_xpos[site_id].copy())
+
+    def robot_contact_force(self) -> float:
+        """Total normal force of all contacts on the robot's links and tool [N] (ground truth)."""
+        m, d = self.model, self.data
+        total = 0.0
+        f = np.zeros(6)
+        robot_bit = 2
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if (m.geom_contype[c.geom1] & robot_bit) or (m.geom_contype[c.geom2] & robot_bit) or \
+                    self._cup_body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]):
+                mujoco.mj_contactForce(m, d, i, f)
+                total += abs(f[0])
+        return total
 
     def penetration(self) -> float:
         """Deepest contact penetration between the part and the holder [m] (0 when none)."""

@@ -175,13 +175,13 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     tool = f"""
 <body name="tool" gravcomp="1">
   <inertial pos="0 0.02 0.008" mass="{TOOL_MASS}" diaginertia="2e-4 2e-4 2e-4"/>
-  <site name="ft_site" pos="0 0 0" size="0.004"/>
+  <site name="ft_site" pos="0 0 0" size="0.004" group="4"/>
   <geom class="robot" name="adapter" type="cylinder" size="0.032 {ADAPTER_LEN / 2}" pos="0 0 {ADAPTER_LEN / 2}"
         rgba="0.2 0.2 0.22 1" mass="0"/>
   <geom class="robot" name="cam_housing" type="box" size="0.045 0.0125 0.0125" pos="{_f(cam_pos - T_mj[:3, 2] * -0.0)}"
         quat="{_f(_quat(T_mj[:3, :3]))}" rgba="0.15 0.15 0.15 1" mass="0"/>
   <camera name="wrist_cam" pos="{_f(cam_pos)}" xyaxes="{_f(cam_xy)}" fovy="{fovy}"/>
-  <site name="tcp" pos="0 0 {tcp_len}" size="0.003" rgba="0 1 0 1"/>
+  <site name="tcp" pos="0 0 {tcp_len}" size="0.003" rgba="0 1 0 1" group="4"/>
   <body name="cup" pos="0 0 {ADAPTER_LEN}" gravcomp="1">
     <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="0.1" armature="1e-4"/>
     <joint name="cup_axial" type="slide" axis="0 0 1" stiffness="{cfg.cup.axial_stiffness}" damping="10"
@@ -191,7 +191,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
           pos="0 0 {cup_len / 2 - 0.002}" rgba="0.1 0.3 0.8 1" mass="0"/>
     <geom class="robot" name="cup_lip" type="cylinder" size="{r_cup} 0.002" pos="0 0 {cup_len - 0.002}"
           rgba="0.1 0.2 0.6 1" mass="0"/>
-    <site name="cup_lip" pos="0 0 {cup_len}" size="0.003"/>
+    <site name="cup_lip" pos="0 0 {cup_len}" size="0.003" group="4"/>
   </body>
 </body>"""
     arm = ur5e.arm_bodies_xml(flange_children=tool)
@@ -255,7 +255,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     <geom name="table" type="plane" size="1.5 1.5 0.01" material="table" contype="8" conaffinity="4"/>
     <body name="world_mount">{arm}</body>
     <body name="holder" pos="{_f(hpos)}" quat="{_f(hquat)}">
-      <site name="holder_ft" pos="0 0 0" size="0.004"/>
+      <site name="holder_ft" pos="0 0 0" size="0.004" group="4"/>
       {''.join(holder_geoms)}
       {''.join(box_geoms)}
     </body>
@@ -266,10 +266,11 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
       <geom name="part" type="mesh" mesh="part" rgba="0.93 0.93 0.9 1" contype="4" conaffinity="11" mass="0"/>
       <geom name="marker" class="visual" type="box" size="{plate / 2} {plate / 2} 0.00005"
             pos="0 0 {hp + 0.00005}" material="marker"/>
-      <site name="part_top" pos="0 0 {hp}" size="0.002"/>
+      <site name="part_top" pos="0 0 {hp}" size="0.002" group="4"/>
     </body>
-    <body name="hand" mocap="true" pos="{_f(ppos + np.array([0, 0, hp + 0.05]))}">
-      <geom class="visual" type="sphere" size="0.012" rgba="0.9 0.7 0.6 0.5"/>
+    <body name="hand" mocap="true" pos="{_f(ppos)}">
+      <geom name="hand" class="visual" type="capsule" fromto="{-rp - 0.004} -0.012 {hp * 0.45} {-rp - 0.004} 0.012 {hp * 0.45}"
+            size="0.006" rgba="0.9 0.7 0.6 0"/>
     </body>
   </worldbody>
   <equality>

@@ -122,7 +122,7 @@ def arm_bodies_xml(flange_children: str = "") -> str:
     """
     inner = (
         f'<body name="flange" pos="{_fmt(dh_transform(5)[:3, 3])}">'
-        f'<site name="flange" size="0.005" rgba="1 0 0 1"/>{flange_children}</body>'
+        f'<site name="flange" size="0.005" rgba="1 0 0 1" group="4"/>{flange_children}</body>'
     )
     for i in reversed(range(6)):
         geoms = "".join(_link_geoms(i))

@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force-limit", type=float, default=150.0,
                    help="TCP force that triggers a protective stop [N] (0: off)")
     p.add_argument("--no-realtime", action="store_true", help="run the loop as fast as possible")
+    p.add_argument("--exit-with-parent", action="store_true",
+                   help="exit when the process that started this one dies (used by tests)")
     p.add_argument("--log-level", default="WARNING")
     return p
 
@@ -110,9 +112,11 @@ def main(argv: list[str] | None = None) -> int:
             "script_port": args.script_port, "camera_url": stream.url() if stream else "",
             "calibration": str(calibration) if calibration else "", "pid": os.getpid()}
     print("URSIM READY " + json.dumps(info), flush=True)
+    parent = os.getppid()
     try:
         while not done.wait(0.2):
-            pass
+            if args.exit_with_parent and os.getppid() != parent:
+                break
     finally:
         if stream is not None:
             stream.stop()

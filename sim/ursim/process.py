@@ -54,7 +54,7 @@ class UrsimProcess:
         if busy:
             raise RuntimeError(f"UR ports {busy} are in use on 127.0.0.1 (another controller running?)")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tendtree.sim.ursim", *self.args], stdout=subprocess.PIPE,
+            [sys.executable, "-m", "tendtree.sim.ursim", "--exit-with-parent", *self.args], stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True, env=self.env, start_new_session=True,
         )
         deadline = time.monotonic() + self.startup_timeout

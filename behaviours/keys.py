@@ -1,0 +1,28 @@
+"""Blackboard key names, in one place. Leaves register them relative to the episode namespace.
+
+Values are plain numpy arrays (4x4 poses in SI units), dataclasses from ``tendtree.skills`` or
+strings; the frames are in the names.
+"""
+
+# --- teaching ---------------------------------------------------------------------------------
+BASE_T_DGP = "base_T_dgp"  # desired grasp pose (4, 4)
+BASE_T_DVSP = "base_T_dvsp"  # desired visual-servoing pose (4, 4)
+RF1 = "rf1"  # ReferencePhoto at DVSP
+RF2 = "rf2"  # ReferencePhoto at the end of the demonstration
+CAM_T_OBJ = "cam_T_obj"  # relative pose of eq. (2) (4, 4)
+BASE_T_DFP = "base_T_dfp"  # desired final pose of eq. (3) (4, 4)
+TRAJECTORY = "trajectory"  # skills.taught_skill.Trajectory recorded during following
+IBVS_ERROR_PX = "ibvs_error_px"  # latest RMS feature error [px]
+TAUGHT_SKILL = "taught_skill"  # skills.taught_skill.TaughtSkill
+SKILL_DIR = "skill_dir"  # where the taught skill was saved
+
+# --- tending ----------------------------------------------------------------------------------
+PRE_INSERT = "base_T_pre_insert"  # pose above the DFP where insertion starts (4, 4)
+INSERTION = "insertion"  # dict: result of the insertion leaf (success, depth_m, time_s, ...)
+STEP_LOG = "step_log"  # list of per-decision records of learned leaves (state, action, alpha, ...)
+REPLAY = "replay"  # dict: replay statistics (duration_s, demo_duration_s, ratio, end_error_m, ...)
+
+# --- any tree ---------------------------------------------------------------------------------
+FAILURE_REASON = "failure_reason"  # "<leaf>: <why>" of the first failure
+GUARD_TRIPPED = "guard_tripped"  # reason a guard pre-empted its child, or ""
+IBVS_HISTORY = "ibvs_history"  # list of (t [s], rms error [px]) per camera frame

@@ -1,0 +1,124 @@
+"""Pick the part at the taught grasp pose with the suction cup.
+
+Blackboard: reads ``BASE_T_DGP`` (the taught grasp pose, TCP frame, tool z into the part).
+
+The leaf starts above the DGP (a :class:`~tendtree.behaviours.move_to_pose.MoveToPose` with a
+tool offset brings it there) and runs four phases on the robot clock:
+
+1. *descend*: switch the pump on and move straight along the tool axis to ``press_m`` past the
+   DGP at no more than ``descend_speed`` (slow: the cup touches the part at the end);
+2. *seal*: the descent stops as soon as the cup seals; if it has not sealed ``seal_timeout_s``
+   after the descent ended, the leaf fails (and switches the pump off);
+3. *lift*: straight back along the tool axis by ``lift_m``; a seal lost on the way fails;
+4. success once the lift has arrived, still sealed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from py_trees.common import Status
+
+from tendtree.behaviours import keys
+from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
+from tendtree.behaviours.motion import TcpLine
+from tendtree.skills.errors import ConfigError
+from tendtree.skills.transforms import make_T
+
+
+@dataclass(frozen=True)
+class PickConfig:
+    """Parameters of :class:`Pick`.
+
+    Attributes:
+        standoff_m: the approach stops this far above the DGP along the tool axis [m] (used by
+            the tree's approach move; the leaf descends from wherever it starts).
+        press_m: the descent ends this far past the DGP (into the part) [m]; the compliant
+            cup takes it up.
+        descend_speed: peak TCP speed of the descent [m/s] (contacts at <= 10-20 mm/s).
+        seal_timeout_s: time allowed for the seal after the descent ended [s] (robot clock).
+        lift_m: lift along the tool axis after sealing [m].
+        lift_speed: peak TCP speed of the lift [m/s].
+    """
+
+    standoff_m: float = 0.01
+    press_m: float = 0.001
+    descend_speed: float = 0.015
+    seal_timeout_s: float = 0.5
+    lift_m: float = 0.05
+    lift_speed: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("standoff_m", "descend_speed", "seal_timeout_s", "lift_m", "lift_speed"):
+            if not getattr(self, name) > 0.0:
+                raise ConfigError(f"PickConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.press_m <= 0.01:
+            raise ConfigError(f"PickConfig.press_m must be in [0, 0.01] m, got {self.press_m!r}")
+        if self.descend_speed > 0.02:
+            raise ConfigError(
+                f"PickConfig.descend_speed {self.descend_speed} m/s is too fast for a contact "
+                "(at most 0.02 m/s)"
+            )
+
+
+class Pick(RobotLeaf):
+    """Descend onto the part at the DGP, seal the cup within a timeout, lift.
+
+    Args:
+        config: pick parameters.
+        name: the leaf's name.
+        namespace: the episode's blackboard namespace.
+    """
+
+    def __init__(
+        self,
+        config: PickConfig | None = None,
+        *,
+        name: str = "Pick",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
+        super().__init__(name, namespace)
+        self.cfg = config or PickConfig()
+        self.reads(keys.BASE_T_DGP)
+        self._phase = "descend"
+        self._line: TcpLine | None = None
+        self._t_phase = 0.0
+
+    def _begin(self, phase: str, line: TcpLine | None) -> None:
+        self._phase, self._line, self._t_phase = phase, line, self.robot.time
+
+    def start(self) -> None:
+        dgp = np.asarray(self.bb.get(keys.BASE_T_DGP), float)
+        self.robot.set_suction(True)
+        goal = dgp @ make_T(p=[0.0, 0.0, self.cfg.press_m])
+        self._begin("descend", TcpLine(self.robot.tcp_pose(), goal, self.cfg.descend_speed))
+
+    def step(self) -> Status:
+        r = self.robot
+        t = r.time - self._t_phase
+        if self._phase in ("descend", "seal"):
+            if r.suction_sealed():  # stop pressing as soon as the cup holds
+                T = r.tcp_pose()
+                lift = TcpLine(T, T @ make_T(p=[0.0, 0.0, -self.cfg.lift_m]), self.cfg.lift_speed)
+                self._begin("lift", lift)
+                return Status.RUNNING
+            if self._phase == "descend":
+                assert self._line is not None
+                r.servo_tcp(self._line.pose(t))
+                if self._line.finished(t):
+                    self._begin("seal", None)
+                return Status.RUNNING
+            if t > self.cfg.seal_timeout_s:
+                r.set_suction(False)
+                return self.fail(
+                    f"no seal within {self.cfg.seal_timeout_s:.2f} s at the grasp pose "
+                    f"(pressed {self.cfg.press_m * 1e3:.1f} mm past the DGP): part missing or "
+                    "grasp pose wrong"
+                )
+            return Status.RUNNING
+        assert self._line is not None  # lift
+        if not r.suction_sealed():
+            return self.fail("the seal was lost while lifting the part")
+        r.servo_tcp(self._line.pose(t))
+        return Status.SUCCESS if self._line.finished(t) else Status.RUNNING

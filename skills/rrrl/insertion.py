@@ -1,0 +1,402 @@
+"""The RRRL insertion controller: eq. (7)'s switch between π_H and π_θ on any Robot.
+
+One search starts with the robot holding the part above the taught DFP. Every decision period
+(100 ms, the paper's 10 Hz state sampling) the controller
+
+1. samples the state, the 6-D wrench at the TCP in the TCP frame;
+2. evaluates the α guard of eq. (8) with CP = the current TCP position and DFP = the taught
+   desired final pose;
+3. if α = 1, executes the RL action for one period: UR force mode in the task frame fixed at the
+   search's start (the TCP frame), selection ``[1, 1, 1, 0, 0, 0]``: forces on x, y, z, torques 0,
+   orientation held in position mode so the suction cup's bellows can comply;
+4. if α = 0, runs π_H for one period: it leaves force mode and moves the TCP in a straight line
+   toward the DFP in the tool plane at ``home_speed_m_s``, holding height and orientation.
+
+Both the training environment (:mod:`tendtree.sim.insertion_env`) and the behaviour-tree leaf
+(:mod:`tendtree.behaviours.rrrl_insert`) drive this class, so training and execution run the
+same control law. Nothing here blocks: :meth:`RRRLInsertion.control` does one control period.
+
+**The distance in eq. (8).** ``‖CP − DFP‖`` is measured in the DFP's tool plane (perpendicular to
+the insertion axis). The search starts ``bore depth + clearance`` (≈ 23 mm) above the DFP and
+ends at it; a 3-D distance would put every start pose outside any region that is only about twice
+the lateral uncertainty, and the α guard would never let the learned policy act. The axial
+coordinate is the insertion progress, measured by :meth:`RRRLInsertion.depth_m`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tendtree.skills.config_io import check_range, field
+from tendtree.skills.errors import ConfigError, RobotFaultError, SensorError
+from tendtree.skills.robot import Fault, ForceModeCommand, Robot
+from tendtree.skills.rrrl.actions import (
+    DEFAULT_AMPLITUDE_N,
+    DEFAULT_K_MAX,
+    ActionSet,
+    WrenchNormaliser,
+    alpha,
+    get_action_set,
+)
+
+#: Selection vector of the RL actions: forces on x, y, z of the task frame, orientation held.
+SELECTION_FORCE_XYZ = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class RRRLConfig:
+    """Everything that defines one RRRL search besides the network weights.
+
+    The fields marked *policy* must equal the values the policy was trained with (they define
+    what the network's inputs and outputs mean); :meth:`from_checkpoint` builds a matching config.
+    Validated on construction; a bad value raises ConfigError naming the field.
+    """
+
+    action_set: str = field("paper_4", "policy: name of the discrete action set (eq. 10).")
+    amplitude_n: float = field(
+        DEFAULT_AMPLITUDE_N, "policy: force on every commanded axis of an action [N]."
+    )
+    radius_d_m: float = field(
+        0.005,
+        "policy: radius D of the α-guard region around the taught DFP, in the tool plane [m]. "
+        "5 mm covers the 2-4 mm uncertainty with the 1.25 mm capture radius of the bore "
+        "(chamfer + half clearance) and is > 2x pi_H's final error (< 0.5 mm, measured).",
+    )
+    k_max: int = field(DEFAULT_K_MAX, "policy: maximum decisions of one search (paper: 50).")
+    force_scale_n: float = field(10.0, "policy: state normalisation of the forces [N].")
+    torque_scale_nm: float = field(0.05, "policy: state normalisation of the torques [N·m].")
+    state_clip: float = field(5.0, "policy: bound of each normalised state channel [1].")
+    decision_period_s: float = field(0.1, "time each decision is held (10 Hz sampling) [s].")
+    bore_depth_m: float = field(0.020, "depth of the bore below its mouth [m].")
+    success_fraction: float = field(
+        0.8, "success once the TCP is this fraction of the bore depth past the mouth [1]."
+    )
+    speed_limit_m_s: float = field(
+        0.02, "force-mode speed limit of the compliant x, y, z axes [m/s] (contact <= 20 mm/s)."
+    )
+    rot_deviation_rad: float = field(
+        0.1, "force-mode deviation limit of the held rotations [rad] (protective stop beyond)."
+    )
+    damping: float = field(0.025, "force-mode damping in [0, 1] (set explicitly, as UR needs).")
+    gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2].")
+    home_speed_m_s: float = field(0.02, "pi_H: lateral speed toward the taught DFP [m/s].")
+
+    def __post_init__(self) -> None:
+        get_action_set(self.action_set)  # ConfigError names the known sets
+        for name in (
+            "amplitude_n",
+            "radius_d_m",
+            "force_scale_n",
+            "torque_scale_nm",
+            "state_clip",
+            "decision_period_s",
+            "bore_depth_m",
+            "speed_limit_m_s",
+            "rot_deviation_rad",
+            "home_speed_m_s",
+        ):
+            _positive(name, getattr(self, name))
+        check_range("amplitude_n", self.amplitude_n, 0.0, 50.0)
+        check_range("radius_d_m", self.radius_d_m, 0.0, 1.0)
+        check_range("speed_limit_m_s", self.speed_limit_m_s, 0.0, 0.25)
+        check_range("home_speed_m_s", self.home_speed_m_s, 0.0, 0.25)
+        check_range("success_fraction", self.success_fraction, 0.05, 1.0)
+        check_range("damping", self.damping, 0.0, 1.0)
+        check_range("gain_scaling", self.gain_scaling, 0.0, 2.0)
+        if isinstance(self.k_max, bool) or not isinstance(self.k_max, int) or self.k_max < 1:
+            raise ConfigError(f"k_max must be a positive integer, got {self.k_max!r}")
+
+    @property
+    def actions(self) -> ActionSet:
+        """The action set named by :attr:`action_set`."""
+        return get_action_set(self.action_set)
+
+    @property
+    def normaliser(self) -> WrenchNormaliser:
+        """Wrench → network state scaling."""
+        return WrenchNormaliser.from_scales(
+            self.force_scale_n, self.torque_scale_nm, self.state_clip
+        )
+
+    def replace(self, **changes: Any) -> RRRLConfig:
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Any, **overrides: Any) -> RRRLConfig:
+        """A config whose policy fields match ``checkpoint`` (a :class:`Checkpoint`).
+
+        Args:
+            checkpoint: the loaded policy checkpoint.
+            **overrides: further (non-policy) fields to change.
+        """
+        scale = checkpoint.normaliser.scale
+        policy = {
+            "action_set": checkpoint.action_set.name,
+            "amplitude_n": float(checkpoint.amplitude_n),
+            "radius_d_m": float(checkpoint.radius_d_m),
+            "k_max": int(checkpoint.k_max),
+            "force_scale_n": float(scale[0]),
+            "torque_scale_nm": float(scale[3]),
+            "state_clip": float(checkpoint.normaliser.clip),
+        }
+        return cls(**{**policy, **overrides})
+
+    def check_matches(self, checkpoint: Any) -> None:
+        """Raise ConfigError if a policy field differs from what ``checkpoint`` was trained with."""
+        if checkpoint.action_set != self.actions:
+            raise ConfigError(
+                f"the policy was trained with action set '{checkpoint.action_set.name}', the "
+                f"config asks for '{self.action_set}'; use RRRLConfig.from_checkpoint(...)"
+            )
+        if checkpoint.normaliser != self.normaliser:
+            raise ConfigError(
+                f"the policy's state normaliser {checkpoint.normaliser.to_dict()} differs from "
+                f"the config's {self.normaliser.to_dict()}; use RRRLConfig.from_checkpoint(...)"
+            )
+        for name, trained in (
+            ("amplitude_n", float(checkpoint.amplitude_n)),
+            ("radius_d_m", float(checkpoint.radius_d_m)),
+            ("k_max", int(checkpoint.k_max)),
+        ):
+            if not np.isclose(getattr(self, name), trained, rtol=1e-9, atol=0.0):
+                raise ConfigError(
+                    f"{name} = {getattr(self, name)} but the policy was trained with {trained}; "
+                    "use RRRLConfig.from_checkpoint(...)"
+                )
+
+
+def _positive(name: str, value: float) -> None:
+    check_range(name, value, 0.0)
+    if value <= 0.0:
+        raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One decision of a search (what the leaf writes to STEP_LOG, one record per decision).
+
+    Attributes:
+        k: decision number, from 1.
+        time_s: robot-clock time of the decision, relative to the search's start [s].
+        state: the wrench sampled for the decision (6,) [N, N·m], TCP frame.
+        alpha: 1 if the RL policy acted, 0 if π_H did.
+        proposed: the RL policy's action index (also when π_H overrode it).
+        action: the executed action index, or None when π_H acted.
+        command: the commanded force-mode wrench (6,) [N, N·m] (zeros for π_H).
+        lateral_error_m: ‖CP − DFP‖ in the tool plane at the decision [m].
+        depth_m: insertion depth estimate at the decision [m] (see ``depth_m``).
+    """
+
+    k: int
+    time_s: float
+    state: np.ndarray
+    alpha: int
+    proposed: int
+    action: int | None
+    command: np.ndarray
+    lateral_error_m: float
+    depth_m: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data record (lists, floats, ints)."""
+        return {
+            "k": self.k,
+            "time_s": self.time_s,
+            "state": [float(x) for x in self.state],
+            "alpha": self.alpha,
+            "proposed": self.proposed,
+            "action": self.action,
+            "wrench_cmd": [float(x) for x in self.command],
+            "lateral_error_m": self.lateral_error_m,
+            "depth_m": self.depth_m,
+        }
+
+
+class RRRLInsertion:
+    """One RRRL search on a robot, advanced one control period at a time.
+
+    Use: :meth:`start` once (the robot holds the part above the DFP); then every control period
+    call :meth:`decision_due` and, when it is, :meth:`decide` with the policy's action for
+    :meth:`state`; then :meth:`control`; then the robot's ``sync()``. Check :meth:`inserted`
+    after each period and :meth:`stop` at the end.
+
+    Args:
+        config: the search's parameters.
+        base_T_dfp: the taught desired final pose of the TCP (4, 4), base frame; its z axis is
+            the insertion direction.
+    """
+
+    def __init__(self, config: RRRLConfig, base_T_dfp: np.ndarray) -> None:
+        dfp = np.asarray(base_T_dfp, dtype=np.float64)
+        if dfp.shape != (4, 4) or not np.all(np.isfinite(dfp)):
+            raise ConfigError(f"base_T_dfp must be a finite (4, 4) pose, got shape {dfp.shape}")
+        self.config = config
+        self.base_T_dfp = dfp.copy()
+        self._actions = config.actions
+        self._axis = dfp[:3, 2] / np.linalg.norm(dfp[:3, 2])  # insertion direction (3,)
+        self._t0 = 0.0
+        self._t_next = 0.0
+        self._base_T_start = np.eye(4)
+        self._home: tuple[float, np.ndarray, np.ndarray] | None = None  # (t0, start xyz, goal xyz)
+        self.k = 0
+        self.started = False
+
+    # --- geometry --------------------------------------------------------------------------
+    def lateral_error(self, base_T_tcp: np.ndarray) -> np.ndarray:
+        """CP − DFP in the tool plane (3,) [m], base-frame coordinates."""
+        d = np.asarray(base_T_tcp)[:3, 3] - self.base_T_dfp[:3, 3]
+        return d - (d @ self._axis) * self._axis
+
+    def alpha_of(self, base_T_tcp: np.ndarray) -> int:
+        """The α guard of eq. (8) for a TCP pose: 1 inside the region of radius D, else 0."""
+        lateral = self.lateral_error(base_T_tcp)
+        return alpha(lateral, np.zeros(3), self.config.radius_d_m)
+
+    def depth_of(self, base_T_tcp: np.ndarray) -> float:
+        """How far the TCP is past the bore's mouth along the insertion axis [m].
+
+        0 with the TCP ``bore_depth_m`` short of the DFP (the part's bottom at the mouth), equal
+        to ``bore_depth_m`` at the DFP; negative above the mouth.
+        """
+        d = np.asarray(base_T_tcp)[:3, 3] - self.base_T_dfp[:3, 3]
+        return float(self.config.bore_depth_m + d @ self._axis)
+
+    def depth_m(self, robot: Robot) -> float:
+        """Insertion depth estimate of the robot's current TCP [m] (see :meth:`depth_of`)."""
+        return self.depth_of(robot.tcp_pose())
+
+    def inserted(self, robot: Robot) -> bool:
+        """Whether the TCP is ``success_fraction`` of the bore depth past the mouth."""
+        return self.depth_m(robot) >= self.config.success_fraction * self.config.bore_depth_m
+
+    # --- the search ------------------------------------------------------------------------
+    def start(self, robot: Robot) -> None:
+        """Begin the search at the robot's current pose: tare the F/T, first decision now.
+
+        Raises:
+            RobotFaultError: the robot is in a fault state.
+        """
+        _check_fault(robot)
+        robot.zero_ft()
+        self._base_T_start = robot.tcp_pose()
+        self._t0 = robot.time
+        self._t_next = robot.time
+        self._home = None
+        self.k = 0
+        self.started = True
+
+    def decision_due(self, robot: Robot) -> bool:
+        """Whether the current decision period is over (always at the first call after start)."""
+        return robot.time >= self._t_next - 0.25 * robot.period
+
+    @property
+    def exhausted(self) -> bool:
+        """Whether all ``k_max`` decisions have been taken."""
+        return self.k >= self.config.k_max
+
+    def state(self, robot: Robot) -> np.ndarray:
+        """The RRRL state, the 6-D wrench at the TCP in the TCP frame (6,) [N, N·m] (raw).
+
+        Raises:
+            SensorError: the wrench is not finite.
+        """
+        w = np.asarray(robot.wrench(), dtype=np.float64)
+        if w.shape != (6,) or not np.all(np.isfinite(w)):
+            raise SensorError(f"wrench must be 6 finite values, got {w!r}")
+        return w
+
+    def decide(self, robot: Robot, proposed: int, state: np.ndarray | None = None) -> Decision:
+        """Start the next decision period: the α guard picks π_θ's ``proposed`` action or π_H.
+
+        Args:
+            robot: the robot.
+            proposed: the RL policy's action index for the current state; ignored (but
+                recorded) when α = 0 and π_H acts.
+            state: the state the action was chosen for, recorded (default: sampled now).
+
+        Raises:
+            RobotFaultError: the robot is in a fault state.
+            ConfigError: called before :meth:`start` or after all k_max decisions.
+        """
+        if not self.started:
+            raise ConfigError("RRRLInsertion.decide called before start()")
+        if self.exhausted:
+            raise ConfigError(f"all k_max = {self.config.k_max} decisions were taken")
+        _check_fault(robot)
+        s = self.state(robot) if state is None else np.asarray(state, dtype=np.float64)
+        T = robot.tcp_pose()
+        a = self.alpha_of(T)
+        lateral = float(np.linalg.norm(self.lateral_error(T)))
+        self.k += 1
+        now = robot.time
+        self._t_next = self._t0 + self.k * self.config.decision_period_s
+        if a == 1:
+            command = self._actions.wrench(int(proposed), self.config.amplitude_n)
+            self._home = None
+            robot.force_mode(self._force_command(command))
+            executed: int | None = int(proposed)
+        else:
+            command = np.zeros(6)
+            robot.force_mode_stop()
+            goal = T[:3, 3] - self.lateral_error(T)  # the DFP's axis, at the current height
+            self._home = (now, T[:3, 3].copy(), goal)
+            executed = None
+        return Decision(
+            k=self.k,
+            time_s=now - self._t0,
+            state=s.copy(),
+            alpha=a,
+            proposed=int(proposed),
+            action=executed,
+            command=command,
+            lateral_error_m=lateral,
+            depth_m=self.depth_of(T),
+        )
+
+    def control(self, robot: Robot) -> None:
+        """One control period: π_H streams its servo target; force mode needs nothing."""
+        if self._home is None:
+            return
+        t_start, p_start, p_goal = self._home
+        travel = p_goal - p_start
+        dist = float(np.linalg.norm(travel))
+        s = 1.0
+        if dist > 1e-9:
+            s = min(1.0, self.config.home_speed_m_s * (robot.time + robot.period - t_start) / dist)
+        target = self._base_T_start.copy()  # orientation held at the search's start
+        target[:3, 3] = p_start + s * travel
+        robot.servo_tcp(target)
+
+    def stop(self, robot: Robot) -> None:
+        """End the search: leave force mode and hold the current pose."""
+        self._home = None
+        robot.force_mode_stop()
+        self.started = False
+
+    @property
+    def elapsed_decisions(self) -> int:
+        """Decisions taken so far."""
+        return self.k
+
+    def _force_command(self, wrench: np.ndarray) -> ForceModeCommand:
+        c = self.config
+        limits = np.r_[np.full(3, c.speed_limit_m_s), np.full(3, c.rot_deviation_rad)]
+        return ForceModeCommand(
+            task_frame=self._base_T_start.copy(),
+            selection=SELECTION_FORCE_XYZ.copy(),
+            wrench=np.asarray(wrench, dtype=np.float64).copy(),
+            limits=limits,
+            damping=c.damping,
+            gain_scaling=c.gain_scaling,
+        )
+
+
+def _check_fault(robot: Robot) -> None:
+    fault = robot.fault()
+    if fault is not Fault.NONE:
+        raise RobotFaultError(f"robot fault {fault.value}: {robot.fault_reason()}")

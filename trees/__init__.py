@@ -1,0 +1,1 @@
+"""Tree factories of tendtree, the tick runner, the bench and the command-line interface."""

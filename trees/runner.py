@@ -1,0 +1,93 @@
+"""Ticks a tree against a robot: one tick per control period, all timing on the robot clock.
+
+The runner is deterministic for a deterministic robot: the same seed gives the same statuses at
+the same ticks. A run that exceeds its time budget is pre-empted (every running leaf's
+``terminate(INVALID)`` stops the motion it started) and the robot is stopped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from tendtree.behaviours import keys
+from tendtree.behaviours.base import DEFAULT_NAMESPACE
+from tendtree.skills.robot import Robot
+
+
+@dataclass
+class RunResult:
+    """Outcome of one run: final status, ticks, robot-clock duration [s] and the failure reason."""
+
+    status: Status
+    ticks: int
+    duration_s: float
+    reason: str = ""
+    blackboard: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status is Status.SUCCESS
+
+
+def blackboard_snapshot(namespace: str) -> dict[str, Any]:
+    """The keys under ``namespace`` (relative names) and their values."""
+    storage = py_trees.blackboard.Blackboard.storage
+    prefix = namespace.rstrip("/") + "/"
+    return {k[len(prefix):]: v for k, v in storage.items() if k.startswith(prefix)}
+
+
+def run_tree(
+    root: py_trees.behaviour.Behaviour,
+    robot: Robot,
+    *,
+    timeout_s: float,
+    namespace: str = DEFAULT_NAMESPACE,
+    setup_kwargs: dict[str, Any] | None = None,
+    on_tick: Callable[[py_trees.trees.BehaviourTree, Robot], None] | None = None,
+    ticks_per_period: int = 1,
+) -> RunResult:
+    """Set up and tick ``root`` until it succeeds, fails, or ``timeout_s`` of robot time passes.
+
+    Args:
+        root: the tree's root behaviour.
+        robot: the robot every leaf receives in ``setup(robot=...)``.
+        timeout_s: time budget on the robot clock [s].
+        namespace: the episode's blackboard namespace (to read the result and failure reason).
+        setup_kwargs: further resources for ``setup`` (e.g. ``operator=``).
+        on_tick: called after every tick (progress display, episode log).
+        ticks_per_period: ``sync()`` calls per tick (1: tick at the control rate).
+    """
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(robot=robot, **(setup_kwargs or {}))
+    t0 = robot.time
+    ticks = 0
+    status = Status.RUNNING
+    try:
+        while True:
+            tree.tick()
+            ticks += 1
+            status = root.status
+            if on_tick is not None:
+                on_tick(tree, robot)
+            if status in (Status.SUCCESS, Status.FAILURE):
+                break
+            if robot.time - t0 >= timeout_s:
+                break
+            for _ in range(ticks_per_period):
+                robot.sync()
+    finally:
+        timed_out = status not in (Status.SUCCESS, Status.FAILURE)
+        if timed_out:
+            root.stop(Status.INVALID)  # pre-empt: every running leaf stops its motion
+        robot.stop()
+    bb = blackboard_snapshot(namespace)
+    reason = str(bb.get(keys.FAILURE_REASON, "") or "")
+    if timed_out:
+        status = Status.FAILURE
+        reason = reason or f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
+    return RunResult(status, ticks, robot.time - t0, reason, bb)

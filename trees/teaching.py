@@ -1,0 +1,114 @@
+"""The teaching tree (contribution C1): reference photo, IBVS following under constraints,
+trajectory recording, and the desired final pose.
+
+    Teach (Sequence, memory)
+    ├── Define grasp pose (DGP)              the user shows the grasp
+    ├── Move to DGP                           (2 mm stand-off: teaching touches nothing)
+    ├── Move up to DVSP                       writes base_T_dvsp
+    ├── Capture RF1                           + relative pose, eq. (2)
+    ├── Operator: demonstrate                 the user takes the part
+    ├── Follow and record (Parallel)          succeeds with its first child
+    │   ├── IBVS follow                       ← swappable: ``follow=``
+    │   └── Record trajectory
+    ├── Capture RF2
+    ├── Compute DFP (eq. 3)
+    ├── Operator: release
+    └── Save taught skill
+
+A new task swaps leaves by argument, e.g. ``teaching_tree(marker, follow=MyFollower(...))``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import ParallelPolicy
+
+from tendtree.behaviours import keys
+from tendtree.behaviours.base import DEFAULT_NAMESPACE
+from tendtree.behaviours.capture_reference import CaptureReference
+from tendtree.behaviours.compute_dfp import ComputeDFP
+from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
+from tendtree.behaviours.move_to_pose import MoveToPose
+from tendtree.behaviours.operator_request import DefineGrasp, OperatorRequest
+from tendtree.behaviours.record_trajectory import RecordTrajectory
+from tendtree.behaviours.save_skill import SaveTaughtSkill
+from tendtree.skills import operator as op
+
+
+@dataclass(frozen=True)
+class MarkerSpec:
+    """The visual feature the teaching follows: an ArUco marker (4X4_50) of known size."""
+
+    marker_id: int = 7
+    side_m: float = 0.012
+
+
+@dataclass(frozen=True)
+class TeachingConfig:
+    """Parameters of the teaching tree.
+
+    Attributes:
+        dgp_standoff_m: the robot stops this far above the DGP (no contact while teaching) [m].
+        dvsp_lift_m: how far the robot moves back along the tool from the DGP to the DVSP [m].
+        follow: IBVS following parameters.
+        correct_residual: remove IBVS's residual at RF2 when computing the DFP (see ComputeDFP).
+    """
+
+    dgp_standoff_m: float = 0.002
+    dvsp_lift_m: float = 0.06
+    follow: IbvsFollowConfig = field(default_factory=IbvsFollowConfig)
+    correct_residual: bool = False
+
+
+def teaching_tree(
+    marker: MarkerSpec,
+    *,
+    config: TeachingConfig | None = None,
+    out_dir: str | Path | None = None,
+    metadata: dict[str, Any] | None = None,
+    namespace: str = DEFAULT_NAMESPACE,
+    define_grasp: py_trees.behaviour.Behaviour | None = None,
+    follow: py_trees.behaviour.Behaviour | None = None,
+) -> py_trees.behaviour.Behaviour:
+    """The teaching tree; ``define_grasp`` and ``follow`` swap the grasp definition and the
+    following leaf (teaching baselines plug in here)."""
+    cfg = config or TeachingConfig()
+    ns = namespace
+    meta = {"robot": "UR5e", "tool": "suction cup + eye-in-hand camera", "cell": {},
+            "teaching_method": "ibvs"} | dict(metadata or {})
+    follower = follow or IbvsFollow(marker_id=marker.marker_id, marker_side_m=marker.side_m,
+                                    config=cfg.follow, namespace=ns)
+    follow_and_record = py_trees.composites.Parallel(
+        name="Follow and record",
+        policy=ParallelPolicy.SuccessOnSelected(children=[follower], synchronise=False),
+        children=[follower, RecordTrajectory(namespace=ns)],
+    )
+    return py_trees.composites.Sequence(
+        name="Teach",
+        memory=True,
+        children=[
+            define_grasp or DefineGrasp(namespace=ns),
+            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.dgp_standoff_m), name="Move to DGP",
+                       namespace=ns),
+            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m), write_key=keys.BASE_T_DVSP,
+                       name="Move up to DVSP", namespace=ns),
+            CaptureReference("rf1", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns),
+            OperatorRequest(op.DEMONSTRATE, name="Operator: demonstrate", namespace=ns),
+            follow_and_record,
+            CaptureReference("rf2", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns),
+            ComputeDFP(correct_residual=cfg.correct_residual, namespace=ns),
+            OperatorRequest(op.RELEASE, name="Operator: release", namespace=ns),
+            SaveTaughtSkill(marker_id=marker.marker_id, marker_side_m=marker.side_m, metadata=meta,
+                            out_dir=out_dir, namespace=ns),
+        ],
+    )
+
+
+def marker_of_cell(cell_cfg: Any) -> MarkerSpec:
+    """The marker a simulated cell puts on its part."""
+    return MarkerSpec(cell_cfg.part.marker_id, cell_cfg.part.marker_mm / 1e3)
