@@ -11,16 +11,25 @@ Blending. At an intermediate waypoint ``w`` with incoming and outgoing direction
 the exit at a corner speed ``c`` (``c u_in``, ``c u_out``, zero acceleration), chosen where it is
 safe (:func:`corner_speeds`); a waypoint where that is not safe (a turn of more than 90°, too
 short a segment) is reached exactly and at rest. The final waypoint is always reached exactly,
-at rest.
+at rest. A corner is given the duration in which every joint covers its part of the corner at
+the mean of its boundary speeds: a time-optimal corner would be shorter and bulge out, and other
+durations may fall into ruckig's blocked intervals of the fast joints and become long detours.
+The corner then cuts the polyline by less than ``r sin(φ/2)`` (φ the turn angle), in joint
+space.
 
 Straight lines. Between corners the motion is phase synchronised, i.e. exactly on the straight
-joint-space line that :func:`tendtree.skills.waypoints.simplify` checked for collisions. Ruckig
-accepts phase synchronisation only when the position difference and the velocities are
-collinear to within machine epsilon (absolute), so the boundary velocities are rounded to the
-nearest exactly collinear floating-point vector (a change of ~1e-16 rad/s) before each straight
-segment; otherwise ruckig falls back to time synchronisation and the segment bends. Only the
-corners (inside radius ``r`` of a waypoint) leave the lines.
+joint-space line that :func:`tendtree.skills.waypoints.simplify` checked for collisions. Two
+details make ruckig accept phase synchronisation every time:
 
+* it requires the position difference and the boundary velocities to be collinear to within
+  machine epsilon (absolute), so the boundary velocities are rounded to the nearest exactly
+  collinear floating-point vector (a change of ~1e-16 rad/s) before each straight segment;
+* with unequal per-joint limits the scaled profile of the limiting joint can violate another
+  joint's limit, so each straight segment runs with the limits along its line
+  (``v_line |u_j|`` per joint, ``v_line = min_j v_j / |u_j|``), which are never above the
+  joint's own and give the same time-optimal motion on the line.
+
+Otherwise ruckig silently falls back to time synchronisation and the segment bends.
 Joint limits are enforced here: the position extrema of every new plan and every commanded
 position are checked, and a violation stops the replay with a :class:`KinematicsError`.
 """
@@ -29,11 +38,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from numbers import Real
 
 import numpy as np
 import ruckig
 from ruckig import InputParameter, OutputParameter, Result, Ruckig, Synchronization, Trajectory
-
 from tendtree.skills import ur5e
 from tendtree.skills.errors import ConfigError, KinematicsError, TendtreeError
 from tendtree.skills.kinematics import Kinematics
@@ -48,6 +57,13 @@ _MIN_CORNER_SPEED = 1e-3
 #: Fraction of the acceleration and jerk limits a corner may use by the turn estimate: ruckig
 #: also has to synchronise the joints and may need the rest.
 _CORNER_MARGIN = 0.5
+
+
+def _real(value: object) -> float | None:
+    """A real number (not a bool) as a float, else None."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        return None
+    return float(value)
 
 
 def _vector(name: str, value: Sequence[float] | np.ndarray, positive: bool) -> np.ndarray:
@@ -95,9 +111,8 @@ class ReplayLimits:
                 f"q_min must be below q_max for every joint, got {self.q_min}, {self.q_max}"
             )
         s = self.speed_scale
-        if isinstance(s, bool) or not (
-            isinstance(s, int | float) and np.isfinite(s) and 0.0 < s <= 1.0
-        ):
+        sf = _real(s)
+        if sf is None or not (np.isfinite(sf) and 0.0 < sf <= 1.0):
             raise ConfigError(f"speed_scale must be in (0, 1], got {s!r}")
 
     @property
@@ -328,9 +343,10 @@ class JointReplay:
         dt: control period [s] (0.002 on a UR e-series).
         limits: velocity/acceleration/jerk/position limits; default :class:`ReplayLimits`.
         blend_radius: corners start this far before an intermediate waypoint [rad] (joint-space
-            norm); 0 stops exactly at every waypoint. The default 0.02 rad moves the TCP off the
-            checked segments by at most ~1-2 cm at full reach, only near waypoints; keep it
-            below the clearance the waypoints were checked with.
+            norm); 0 stops exactly at every waypoint. A corner cuts the checked segments by less
+            than ``r sin(φ/2)`` <= 0.71 r (turns above 90° are not blended): with the default
+            0.02 rad at most 14 mrad, about 1.4 cm at 1 m from the axes, and only near the
+            waypoint. Near obstacles keep it below the clearance, or pass ``kin``.
         kin: when given, every commanded configuration is also checked for collisions (about
             20 µs per step with a few obstacles) and a collision raises a KinematicsError.
 
@@ -355,7 +371,8 @@ class JointReplay:
             raise ConfigError(f"waypoints must have shape (M >= 1, 6), got {wps.shape}")
         if not np.all(np.isfinite(wps)):
             raise ConfigError("waypoints contain NaN or inf")
-        if isinstance(dt, bool) or not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
+        dt_f = _real(dt)
+        if dt_f is None or not (np.isfinite(dt_f) and dt_f > 0.0):
             raise ConfigError(f"dt must be a positive period [s], got {dt!r}")
         if not (np.isfinite(blend_radius) and blend_radius >= 0.0):
             raise ConfigError(f"blend_radius must be >= 0 [rad], got {blend_radius!r}")
@@ -366,7 +383,7 @@ class JointReplay:
         keep = np.ones(len(wps), dtype=bool)
         keep[1:] = np.max(np.abs(np.diff(wps, axis=0)), axis=1) > _SAME_POINT
         self.waypoints = wps[keep]
-        self.dt = float(dt)
+        self.dt = dt_f
         self.blend_radius = float(blend_radius)
         self.kin = kin
         self._otg = Ruckig(_DOF, self.dt)
@@ -650,6 +667,7 @@ def replay_offline(
     q_start: np.ndarray | None = None,
     qd_start: np.ndarray | None = None,
     blend_radius: float = 0.02,
+    kin: Kinematics | None = None,
     max_duration: float | None = None,
 ) -> ReplaySamples:
     """Run a :class:`JointReplay` to completion and return every commanded sample.
@@ -663,13 +681,16 @@ def replay_offline(
         q_start: start position (6,) [rad]; default the first waypoint.
         qd_start: start velocity (6,) [rad/s]; default zero.
         blend_radius: see :class:`JointReplay` [rad].
+        kin: check every sample for collisions (see :class:`JointReplay`); run this before
+            executing a blended replay near obstacles.
         max_duration: give up after this replay time [s]; default 10 x the duration estimate
             + 1 s.
 
     Raises:
-        KinematicsError: limit violation, or the replay did not finish in ``max_duration``.
+        KinematicsError: limit violation, collision (with ``kin``), or the replay did not
+            finish in ``max_duration``.
     """
-    rep = JointReplay(waypoints, dt, limits, blend_radius=blend_radius)
+    rep = JointReplay(waypoints, dt, limits, blend_radius=blend_radius, kin=kin)
     q0 = rep.waypoints[0] if q_start is None else np.asarray(q_start, dtype=float)
     rep.start(q0, qd_start)
     if max_duration is None:

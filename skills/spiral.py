@@ -34,10 +34,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
-
 from tendtree.skills.errors import ConfigError
+
+
+def _real(value: object) -> float | None:
+    """A real number (not a bool) as a float, else None."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        return None
+    return float(value)
 
 
 def max_pitch(diametral_clearance: float, chamfer_width: float = 0.0) -> float:
@@ -76,7 +83,7 @@ class SpiralConfig:
             ~32 s.
         max_angular_rate: cap on dθ/dt [rad/s]. Default 2π (one turn per second), reached
             inside r = 0.8 mm; ConnTact's 0.15 Hz is far slower on its large radii.
-        max_time: time budget [s]. Default 40 s: the full 5 mm spiral takes ~33 s at the
+        max_time: time budget [s]. Default 40 s: the full 5 mm spiral takes ~32 s at the
             defaults, the rest is margin; a trial must not run forever.
         press_force: force pressing the peg onto the surface along -z of the task frame [N]
             (positive number). Default 10 N: the amplitude of the RRRL actions, so the baseline
@@ -96,14 +103,15 @@ class SpiralConfig:
 
     def __post_init__(self) -> None:
         for name in ("pitch", "max_radius", "linear_speed", "max_angular_rate", "max_time"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
-                raise ConfigError(f"SpiralConfig.{name} must be > 0, got {value!r}")
+            value = _real(getattr(self, name))
+            if value is None or not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"SpiralConfig.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("start_radius", "press_force"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"SpiralConfig.{name} must be >= 0, got {value!r}")
-        if not math.isfinite(self.phase):
+            value = _real(getattr(self, name))
+            if value is None or not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"SpiralConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        phase = _real(self.phase)
+        if phase is None or not math.isfinite(phase):
             raise ConfigError(f"SpiralConfig.phase must be finite, got {self.phase!r}")
         if self.start_radius >= self.max_radius:
             raise ConfigError(

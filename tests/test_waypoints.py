@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from tendtree.skills import ur5e
 from tendtree.skills.errors import ConfigError, KinematicsError
 from tendtree.skills.kinematics import BoxObstacle, Capsule, Kinematics
@@ -149,10 +148,13 @@ def test_segments_admissible_above_a_table(demo):
     z_low = min(kin0.fk(qi)[2, 3] for qi in q[::10]) - 0.03
 
     def with_table(top: float) -> Kinematics:
-        table = BoxObstacle("table", make_T(p=np.array([-0.15, 0.43, top - 0.05])), (0.3, 0.17, 0.05))
+        table = BoxObstacle(
+            "table", make_T(p=np.array([-0.15, 0.43, top - 0.05])), (0.3, 0.17, 0.05)
+        )
         return Kinematics(obstacles=[table], **TOOL)
 
-    clearance = min(with_table(z_low).min_distance(qi)[0] for qi in q)
+    probe = with_table(z_low)
+    clearance = min(probe.min_distance(qi)[0] for qi in q)
     kin_table = with_table(z_low + clearance - 0.006)
     demo_clearance = min(kin_table.min_distance(qi)[0] for qi in q)
     assert demo_clearance == pytest.approx(0.006, abs=1e-6)
