@@ -28,29 +28,31 @@ class LowPass:
         a0 = 1.0 + k1 + k2
         self.b = np.array([k2, 2 * k2, k2]) / a0
         self.a = np.array([1.0, 2.0 * (k2 - 1.0) / a0, (1.0 - k1 + k2) / a0])
-        self._x = np.zeros((2, channels))
-        self._y = np.zeros((2, channels))
+        self._a1, self._a2 = float(self.a[1]), float(self.a[2])
+        self.b = tuple(float(v) for v in self.b)  # type: ignore[assignment]
+        self._s1 = np.zeros(channels)
+        self._s2 = np.zeros(channels)
         self._primed = False
 
     def reset(self, value: np.ndarray | None = None) -> None:
         """Reset the state; with a value, start at steady state on it."""
         if value is None:
-            self._x[:] = 0.0
-            self._y[:] = 0.0
+            self._s1[:] = 0.0
+            self._s2[:] = 0.0
             self._primed = False
         else:
-            self._x[:] = value
-            self._y[:] = value
+            # transposed direct form II at rest on y = x = value
+            v = np.asarray(value, float)
+            self._s2[:] = (self.b[2] - self.a[2]) * v
+            self._s1[:] = (self.b[1] - self.a[1]) * v + self._s2
             self._primed = True
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Filter one sample (channels,) and return the filtered sample (a new array)."""
         if not self._primed:
             self.reset(x)
-        b, a = self.b, self.a
-        y = b[0] * x + b[1] * self._x[0] + b[2] * self._x[1] - a[1] * self._y[0] - a[2] * self._y[1]
-        self._x[1] = self._x[0]
-        self._x[0] = x
-        self._y[1] = self._y[0]
-        self._y[0] = y
-        return y.copy()
+        b0, b1, b2 = self.b
+        y = b0 * x + self._s1
+        self._s1 = b1 * x - self._a1 * y + self._s2
+        self._s2 = b2 * x - self._a2 * y
+        return y
