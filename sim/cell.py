@@ -59,6 +59,7 @@ class SimCell:
         self.suction_cmd = False
         self.sealed = False
         self.seal_lost_reason = ""
+        self._seal_checks = 0
         self.demonstrator: Demonstrator | None = None
         self._holder_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6)
         self._holder_bias = np.zeros(6)
@@ -184,6 +185,9 @@ class SimCell:
         if tilt > np.radians(self.cfg.cup.seal_tilt_deg):
             self._release(f"seal broke: cup tilted {np.degrees(tilt):.1f} deg on the part")
             return
+        self._seal_checks += 1
+        if self._seal_checks % 5:
+            return  # the pull-off force is read every 10 ms (reading it costs a scan of all rows)
         pull = self._suction_pull()
         if pull > self.cfg.cup.seal_force_n:
             self._release(f"seal broke: pull-off force {pull:.1f} N")

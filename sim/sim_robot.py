@@ -25,7 +25,7 @@ from tendtree.skills.errors import SensorError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
-from tendtree.skills.transforms import cross3, exp6, inv_T, log6, wrench_transform
+from tendtree.skills.transforms import R_to_rotvec, cross3, inv_T, rotvec_to_R, wrench_transform
 
 #: Admittance gains of the emulated force mode at gain_scaling 1 [m/(s·N)], [rad/(s·N·m)].
 FORCE_MODE_K_LIN = 0.004
@@ -68,6 +68,7 @@ class SimRobot:
         self._fm_offset = np.zeros(6)
         self._fm_v = np.zeros(6)
         self._fm_program = np.eye(4)
+        self._fm_steps = 0
         self._fault = Fault.NONE
         self._fault_reason = ""
         self._raw_tcp = np.zeros(6)
@@ -235,18 +236,23 @@ class SimRobot:
         # reference = program pose displaced by the compliant offset (task-frame axes)
         ref = self._fm_program.copy()
         ref[:3, 3] += R_task @ self._fm_offset[:3]
-        ref[:3, :3] = exp6(np.r_[0, 0, 0, R_task @ self._fm_offset[3:]])[:3, :3] @ ref[:3, :3]
-        # held axes: protective stop beyond the deviation limits
-        actual = self.tcp_pose()
-        dev = np.concatenate([R_task.T @ (actual[:3, 3] - ref[:3, 3]),
-                              R_task.T @ (actual[:3, :3] @ log6(inv_T(actual) @ ref)[3:])])
-        held = fm.selection < 0.5
-        if np.any(held & (np.abs(dev) > fm.limits)):
-            ax = int(np.argmax(held & (np.abs(dev) > fm.limits)))
-            self.inject_fault(Fault.PROTECTIVE_STOP,
-                              f"force mode: deviation {abs(dev[ax]):.4f} on held axis {'xyz'[ax % 3]}"
-                              f"{'' if ax < 3 else ' (rot)'} exceeds the limit {fm.limits[ax]:.4f}")
-            return
+        if np.any(self._fm_offset[3:]):
+            ref[:3, :3] = rotvec_to_R(R_task @ self._fm_offset[3:]) @ ref[:3, :3]
+        self._fm_steps += 1
+        if self._fm_steps % 10 == 0:
+            # held axes: protective stop beyond the deviation limits (checked every 20 ms)
+            actual = self.tcp_pose()
+            dev = np.concatenate([R_task.T @ (actual[:3, 3] - ref[:3, 3]),
+                                  R_task.T @ R_to_rotvec(ref[:3, :3] @ actual[:3, :3].T)])
+            held = fm.selection < 0.5
+            over = held & (np.abs(dev) > fm.limits)
+            if np.any(over):
+                ax = int(np.argmax(over))
+                self.inject_fault(Fault.PROTECTIVE_STOP,
+                                  f"force mode: deviation {abs(dev[ax]):.4f} on held axis "
+                                  f"{'xyz'[ax % 3]}{'' if ax < 3 else ' (rot)'} exceeds the limit "
+                                  f"{fm.limits[ax]:.4f}")
+                return
         err = self._kin._pose_error_world(T_tcp, ref)
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3)
         self._q_cmd = self._clip_step(q_new)

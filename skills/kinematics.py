@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from tendtree.skills import ur5e
 from tendtree.skills.errors import KinematicsError
-from tendtree.skills.transforms import log6, make_T
+from tendtree.skills.transforms import R_to_rotvec, make_T
 
 
 @dataclass(frozen=True)
@@ -191,8 +191,8 @@ class Kinematics:
     def _pose_error_world(T: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Twist [v; w] (base frame) that moves T to target in unit time (first order)."""
         dp = target[:3, 3] - T[:3, 3]
-        w_local = log6(np.linalg.inv(T) @ target)[3:]
-        return np.concatenate([dp, T[:3, :3] @ w_local])
+        w = R_to_rotvec(target[:3, :3] @ T[:3, :3].T)  # rotation T -> target, base frame
+        return np.concatenate([dp, w])
 
     # --- constraints ---------------------------------------------------------------------------
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
