@@ -25,3 +25,7 @@ class KinematicsError(TendtreeError):
 
 class SensorError(TendtreeError):
     """A sensor returned unusable data (NaN wrench, empty image, lost features)."""
+
+
+class ForceLimitError(TendtreeError, ValueError):
+    """A force-mode command exceeds the configured force, torque or speed limit."""

@@ -25,6 +25,7 @@ def ur_config(cell: CellConfig, info: dict, camera: bool = True) -> URConfig:
     return URConfig(
         connection=ConnectionConfig(host="127.0.0.1"),
         tool=ToolConfig(tcp_offset=tcp),  # type: ignore[arg-type]
-        camera=URCameraConfig(source=info["camera_url"] or "0", calibration=info["calibration"] or "x",
-                              enabled=camera),
+        camera=URCameraConfig(
+            source=info["camera_url"] or "0", calibration=info["calibration"] or "x", enabled=camera
+        ),
     )

@@ -6,13 +6,14 @@ import time
 
 import numpy as np
 import pytest
-
 from _ursim_helpers import small_cell, ur_config
+
 from tendtree.sim.scene import build
 from tendtree.sim.ursim.process import UrsimProcess
 from tendtree.skills.robot import ForceModeCommand, check_robot
 from tendtree.skills.transforms import make_T, pose_error
-from tendtree.skills.ur.robot import ForceLimitError, URRobot
+from tendtree.skills.errors import ForceLimitError
+from tendtree.skills.ur.robot import URRobot
 
 pytest.importorskip("rtde_control")
 
@@ -65,8 +66,12 @@ def test_speed_and_force_limits_are_enforced(robot) -> None:
     step = robot.config.limits.max_joint_speed * robot.period
     np.testing.assert_allclose(np.abs(sent - q), step, rtol=1e-9, atol=1e-6)
     robot.stop()
-    cmd = ForceModeCommand(robot.tcp_pose(), np.array([0, 0, 1, 0, 0, 0.0]),
-                           np.array([0, 0, 60.0, 0, 0, 0]), np.array([0.01, 0.01, 0.05, 0.1, 0.1, 0.1]))
+    cmd = ForceModeCommand(
+        robot.tcp_pose(),
+        np.array([0, 0, 1, 0, 0, 0.0]),
+        np.array([0, 0, 60.0, 0, 0, 0]),
+        np.array([0.01, 0.01, 0.05, 0.1, 0.1, 0.1]),
+    )
     with pytest.raises(ForceLimitError, match="max_force"):
         robot.force_mode(cmd)
 
@@ -102,9 +107,14 @@ def test_force_mode_presses_with_the_protocol_sign(robot) -> None:
         robot.sync()
     robot.stop()
     robot.zero_ft()
-    cmd = ForceModeCommand(robot.tcp_pose(), np.array([0, 0, 1, 0, 0, 0.0]),
-                           np.array([0, 0, 10.0, 0, 0, 0]),
-                           np.array([0.01, 0.01, 0.05, 0.05, 0.05, 0.05]), damping=0.05, gain_scaling=1.0)
+    cmd = ForceModeCommand(
+        robot.tcp_pose(),
+        np.array([0, 0, 1, 0, 0, 0.0]),
+        np.array([0, 0, 10.0, 0, 0, 0]),
+        np.array([0.01, 0.01, 0.05, 0.05, 0.05, 0.05]),
+        damping=0.05,
+        gain_scaling=1.0,
+    )
     robot.force_mode(cmd)
     t_end = robot.time + 2.0
     fz = []

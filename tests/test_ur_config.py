@@ -22,8 +22,9 @@ def test_defaults_are_safe() -> None:
 
 
 def test_toml_round_trip(tmp_path) -> None:
-    cfg = URConfig.from_dict({"connection": {"host": "10.0.0.2"}, "suction": {"output": "standard",
-                                                                            "pin": 3}})
+    cfg = URConfig.from_dict(
+        {"connection": {"host": "10.0.0.2"}, "suction": {"output": "standard", "pin": 3}}
+    )
     p = tmp_path / "ur.toml"
     p.write_text(cfg.to_toml())
     back = URConfig.load(p)
@@ -34,16 +35,19 @@ def test_toml_round_trip(tmp_path) -> None:
     assert "[limits]" in cfg.to_toml() and "rad/s" in cfg.to_toml()
 
 
-@pytest.mark.parametrize(("data", "key"), [
-    ({"limits": {"max_force": 500.0}}, "limits.max_force"),
-    ({"limits": {"max_joint_speed": 5.0}}, "limits.max_joint_speed"),
-    ({"suction": {"output": "tool", "pin": 2}}, "suction.pin"),
-    ({"suction": {"output": "analog"}}, "suction.output"),
-    ({"servo": {"gain": 50.0}}, "servo.gain"),
-    ({"wrench": {"sign": 0.5}}, "wrench.sign"),
-    ({"connection": {"stall_timeout_s": 0.5}}, "connection.stall_timeout_s"),
-    ({"connection": {"hots": "x"}}, "connection.hots"),
-])
+@pytest.mark.parametrize(
+    ("data", "key"),
+    [
+        ({"limits": {"max_force": 500.0}}, "limits.max_force"),
+        ({"limits": {"max_joint_speed": 5.0}}, "limits.max_joint_speed"),
+        ({"suction": {"output": "tool", "pin": 2}}, "suction.pin"),
+        ({"suction": {"output": "analog"}}, "suction.output"),
+        ({"servo": {"gain": 50.0}}, "servo.gain"),
+        ({"wrench": {"sign": 0.5}}, "wrench.sign"),
+        ({"connection": {"stall_timeout_s": 0.5}}, "connection.stall_timeout_s"),
+        ({"connection": {"hots": "x"}}, "connection.hots"),
+    ],
+)
 def test_bad_values_name_the_key(data, key) -> None:
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         URConfig.from_dict(data)

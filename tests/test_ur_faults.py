@@ -8,8 +8,8 @@ import time
 
 import numpy as np
 import pytest
-
 from _ursim_helpers import small_cell, ur_config
+
 from tendtree.sim.ursim.process import UrsimProcess
 from tendtree.skills.errors import RobotFaultError
 from tendtree.skills.robot import Fault, ForceModeCommand
@@ -24,7 +24,9 @@ UNLOCK_DELAY = 0.3
 @pytest.fixture(scope="module")
 def cell_and_sim(tmp_path_factory):
     cfg, path = small_cell(tmp_path_factory.mktemp("ursim"))
-    sim = UrsimProcess(["--cell", str(path), "--camera-port", "0", "--unlock-delay", str(UNLOCK_DELAY)])
+    sim = UrsimProcess(
+        ["--cell", str(path), "--camera-port", "0", "--unlock-delay", str(UNLOCK_DELAY)]
+    )
     sim.start()
     yield cfg, sim
     sim.stop()
@@ -84,13 +86,22 @@ def test_protective_stop_mid_insertion(robot, cell_and_sim) -> None:
         robot.servo_tcp(start @ make_T(p=[0.0, 0.0, 0.09 * i / 300]))
         robot.sync()
     robot.zero_ft()
-    robot.force_mode(ForceModeCommand(robot.tcp_pose(), np.array([0, 0, 1, 0, 0, 0.0]),
-                                      np.array([0, 0, 10.0, 0, 0, 0]),
-                                      np.array([0.01, 0.01, 0.05, 0.05, 0.05, 0.05])))
+    robot.force_mode(
+        ForceModeCommand(
+            robot.tcp_pose(),
+            np.array([0, 0, 1, 0, 0, 0.0]),
+            np.array([0, 0, 10.0, 0, 0, 0]),
+            np.array([0.01, 0.01, 0.05, 0.05, 0.05, 0.05]),
+        )
+    )
     for _ in range(100):
         robot.sync()
     assert sim.dashboard("sim protective_stop collision with the holder") == "protective stop"
     latency, wall = _until_fault(robot, lambda: None)
+    print(
+        f"protective stop detected after {latency * 1e3:.0f} ms robot time, "
+        f"{wall * 1e3:.0f} ms wall"
+    )
     assert robot.fault() is Fault.PROTECTIVE_STOP
     assert "protective stop" in robot.fault_reason() and "teach pendant" in robot.fault_reason()
     assert latency <= 0.1 and wall < 0.5
@@ -114,6 +125,10 @@ def test_dropped_connection(robot, cell_and_sim) -> None:
         robot.sync()
     assert sim.dashboard("sim drop") == "dropping connections"
     latency, wall = _until_fault(robot, step)
+    print(
+        f"dropped connection detected after {latency * 1e3:.0f} ms robot time, "
+        f"{wall * 1e3:.0f} ms wall"
+    )
     assert robot.fault() is Fault.DISCONNECTED
     assert "connection" in robot.fault_reason() or "stalled" in robot.fault_reason()
     assert latency <= 0.1 and wall < 0.5
@@ -130,6 +145,9 @@ def test_stalled_rtde_stream(robot, cell_and_sim) -> None:
         robot.sync()
     assert sim.dashboard("sim stall 0.6").startswith("stalling")
     latency, wall = _until_fault(robot, step)
+    print(
+        f"stalled stream detected after {latency * 1e3:.0f} ms robot time, {wall * 1e3:.0f} ms wall"
+    )
     assert robot.fault() is Fault.DISCONNECTED
     assert "stalled" in robot.fault_reason()
     assert 0.04 <= latency <= 0.1 and wall < 0.5

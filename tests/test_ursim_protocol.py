@@ -33,13 +33,20 @@ def test_variable_types() -> None:
 
 
 def test_recipe_round_trip() -> None:
-    r = Recipe(3, ["input_int_register_0", "input_double_register_0", "tool_digital_output_mask"],
-               ["INT32", "DOUBLE", "UINT8"])
-    data = r.pack({"input_int_register_0": 11, "input_double_register_0": 0.25,
-                   "tool_digital_output_mask": 1})
+    r = Recipe(
+        3,
+        ["input_int_register_0", "input_double_register_0", "tool_digital_output_mask"],
+        ["INT32", "DOUBLE", "UINT8"],
+    )
+    data = r.pack(
+        {"input_int_register_0": 11, "input_double_register_0": 0.25, "tool_digital_output_mask": 1}
+    )
     assert data == bytes([3]) + struct.pack(">idB", 11, 0.25, 1)
-    assert r.unpack(data[1:]) == {"input_int_register_0": 11, "input_double_register_0": 0.25,
-                                  "tool_digital_output_mask": 1}
+    assert r.unpack(data[1:]) == {
+        "input_int_register_0": 11,
+        "input_double_register_0": 0.25,
+        "tool_digital_output_mask": 1,
+    }
     v = Recipe(1, ["actual_q"], ["VECTOR6D"])
     assert v.unpack(v.pack({"actual_q": (1, 2, 3, 4, 5, 6)})[1:])["actual_q"] == (1, 2, 3, 4, 5, 6)
 
@@ -48,7 +55,9 @@ def test_program_splitter() -> None:
     sp = ProgramSplitter()
     assert sp.feed("def prog():\n  textmsg(1)\n") == []
     assert sp.feed("  if True:\n    x = 1\n  end\nend\nstopj(2)\n") == [
-        "def prog():\n  textmsg(1)\n  if True:\n    x = 1\n  end\nend\n", "stopj(2)\n"]
+        "def prog():\n  textmsg(1)\n  if True:\n    x = 1\n  end\nend\n",
+        "stopj(2)\n",
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +79,9 @@ def test_clients_connect_and_read_state(ursim) -> None:
         dt = r.getTimestamp() - ts0
         assert 0.1 < dt < 0.4  # the controller clock runs in real time
         q = np.array(r.getActualQ())
-        np.testing.assert_allclose(q, [-np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0],
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            q, [-np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0], atol=1e-9
+        )
         assert r.getSafetyMode() == 1 and not r.isProtectiveStopped()
         assert r.getRobotMode() == 7 and r.getRuntimeState() == 2
         # a second control client finds the command registers taken, as on a real controller

@@ -29,17 +29,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dashboard-port", type=int, default=29999)
     p.add_argument("--script-port", type=int, default=30003)
     p.add_argument("--camera-port", type=int, default=8765, help="MJPEG camera port (0: no camera)")
-    p.add_argument("--calibration-out", type=Path,
-                   help="write the camera's true calibration (intrinsics, tcp_T_cam) here")
-    p.add_argument("--kinematic", action="store_true",
-                   help="drive a contact-free kinematic arm instead of the MuJoCo cell")
-    p.add_argument("--unlock-delay", type=float, default=5.0,
-                   help="seconds before a protective stop may be unlocked [s]")
-    p.add_argument("--force-limit", type=float, default=150.0,
-                   help="TCP force that triggers a protective stop [N] (0: off)")
+    p.add_argument(
+        "--calibration-out",
+        type=Path,
+        help="write the camera's true calibration (intrinsics, tcp_T_cam) here",
+    )
+    p.add_argument(
+        "--kinematic",
+        action="store_true",
+        help="drive a contact-free kinematic arm instead of the MuJoCo cell",
+    )
+    p.add_argument(
+        "--unlock-delay",
+        type=float,
+        default=5.0,
+        help="seconds before a protective stop may be unlocked [s]",
+    )
+    p.add_argument(
+        "--force-limit",
+        type=float,
+        default=150.0,
+        help="TCP force that triggers a protective stop [N] (0: off)",
+    )
     p.add_argument("--no-realtime", action="store_true", help="run the loop as fast as possible")
-    p.add_argument("--exit-with-parent", action="store_true",
-                   help="exit when the process that started this one dies (used by tests)")
+    p.add_argument(
+        "--exit-with-parent",
+        action="store_true",
+        help="exit when the process that started this one dies (used by tests)",
+    )
     p.add_argument("--log-level", default="WARNING")
     return p
 
@@ -48,8 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="ursim %(levelname)s %(message)s")
     if args.host not in LOOPBACK:
-        print(f"ursim: refusing to bind {args.host}: the simulated controller serves loopback only",
-              file=sys.stderr)
+        print(
+            f"ursim: refusing to bind {args.host}: the simulated controller serves loopback only",
+            file=sys.stderr,
+        )
         return 2
     os.environ.setdefault("MUJOCO_GL", "egl")
     stream = None
@@ -71,18 +90,23 @@ def main(argv: list[str] | None = None) -> int:
             stream = CameraProcess(cfg.to_dict(), m.nq, m.nmocap, args.host, args.camera_port)
             stream_rate = cfg.camera.rate_hz
     calibration = args.calibration_out
-    if calibration is None and stream is not None:
+    temporary = calibration is None and stream is not None
+    if temporary:
         calibration = Path(tempfile.gettempdir()) / f"ursim_calibration_{os.getpid()}.toml"
     if calibration is not None:
         from tendtree.skills.ur.calibration import CameraCalibration
 
         source = stream.url() if stream is not None else ""
-        CameraCalibration(robot.camera_intrinsics(), robot.tcp_T_cam(), source=source,
-                          method="ground truth of the simulated cell").save(calibration)
+        CameraCalibration(
+            robot.camera_intrinsics(),
+            robot.tcp_T_cam(),
+            source=source,
+            method="ground truth of the simulated cell",
+        ).save(calibration)
 
     on_cycle = None
     if stream is not None:
-        data = robot.cell.data  # type: ignore[union-attr]
+        data = robot.cell.data
         every = max(1, int(round(1.0 / (robot.period * stream_rate))))
         counter = [0]
 
@@ -91,10 +115,15 @@ def main(argv: list[str] | None = None) -> int:
             if counter[0] % every == 0:
                 stream.offer(data.qpos, data.mocap_pos, data.mocap_quat)
 
-    opt = ControllerOptions(host=args.host, rtde_port=args.rtde_port,
-                            dashboard_port=args.dashboard_port, script_port=args.script_port,
-                            realtime=not args.no_realtime, unlock_delay_s=args.unlock_delay,
-                            force_limit_n=args.force_limit)
+    opt = ControllerOptions(
+        host=args.host,
+        rtde_port=args.rtde_port,
+        dashboard_port=args.dashboard_port,
+        script_port=args.script_port,
+        realtime=not args.no_realtime,
+        unlock_delay_s=args.unlock_delay,
+        force_limit_n=args.force_limit,
+    )
     ctrl = URController(robot, opt, on_cycle=on_cycle)
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
@@ -108,9 +137,15 @@ def main(argv: list[str] | None = None) -> int:
         if stream is not None:
             stream.stop()
         return 3
-    info = {"host": args.host, "rtde_port": args.rtde_port, "dashboard_port": args.dashboard_port,
-            "script_port": args.script_port, "camera_url": stream.url() if stream else "",
-            "calibration": str(calibration) if calibration else "", "pid": os.getpid()}
+    info = {
+        "host": args.host,
+        "rtde_port": args.rtde_port,
+        "dashboard_port": args.dashboard_port,
+        "script_port": args.script_port,
+        "camera_url": stream.url() if stream else "",
+        "calibration": str(calibration) if calibration else "",
+        "pid": os.getpid(),
+    }
     print("URSIM READY " + json.dumps(info), flush=True)
     parent = os.getppid()
     try:
@@ -121,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         if stream is not None:
             stream.stop()
         ctrl.stop()
+        if temporary and calibration is not None:
+            calibration.unlink(missing_ok=True)
         print("ursim: " + ctrl.stats.summary(), flush=True)
     return 0
 

@@ -36,8 +36,15 @@ class SnapshotRenderer:
         seed: noise seed.
     """
 
-    def __init__(self, model: mujoco.MjModel, camera: str, width: int, height: int,
-                 noise_px: float = 0.0, seed: int = 0) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        camera: str,
+        width: int,
+        height: int,
+        noise_px: float = 0.0,
+        seed: int = 0,
+    ) -> None:
         self.model = model
         self.camera = camera
         self.width, self.height = width, height
@@ -59,8 +66,9 @@ class SnapshotRenderer:
         self._renderer.update_scene(d, camera=self.camera)
         img = self._renderer.render()
         if self.noise_px > 0:
-            img = np.clip(img.astype(np.float32) + self._rng.normal(0.0, self.noise_px, img.shape),
-                          0, 255).astype(np.uint8)
+            img = np.clip(
+                img.astype(np.float32) + self._rng.normal(0.0, self.noise_px, img.shape), 0, 255
+            ).astype(np.uint8)
         return img
 
     def close(self) -> None:
@@ -79,8 +87,14 @@ class CameraStream:
         jpeg_quality: JPEG quality 1-100.
     """
 
-    def __init__(self, make_renderer: Callable[[], SnapshotRenderer], host: str = "127.0.0.1",
-                 port: int = 8765, rate_hz: float = 30.0, jpeg_quality: int = 95) -> None:
+    def __init__(
+        self,
+        make_renderer: Callable[[], SnapshotRenderer],
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        rate_hz: float = 30.0,
+        jpeg_quality: int = 95,
+    ) -> None:
         self.make_renderer = make_renderer
         self.host, self.port = host, port
         self.rate_hz = rate_hz
@@ -112,7 +126,10 @@ class CameraStream:
         s.settimeout(0.1)
         self._sock = s
         self._running.set()
-        for target, name in ((self._render_loop, "camera-render"), (self._accept_loop, "camera-http")):
+        for target, name in (
+            (self._render_loop, "camera-render"),
+            (self._accept_loop, "camera-http"),
+        ):
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
@@ -129,8 +146,9 @@ class CameraStream:
                     watched = bool(self._clients) or self._jpeg is None
                 if snap is not None and watched:  # render only while someone watches
                     img = renderer.render(*snap)
-                    ok, buf = cv2.imencode(".jpg", img[:, :, ::-1],
-                                           [int(cv2.IMWRITE_JPEG_QUALITY), self.quality])
+                    ok, buf = cv2.imencode(
+                        ".jpg", img[:, :, ::-1], [int(cv2.IMWRITE_JPEG_QUALITY), self.quality]
+                    )
                     if ok:
                         with self._frame:
                             self._jpeg = buf.tobytes()
@@ -182,21 +200,34 @@ class CameraStream:
                 if jpeg is None:
                     c.sendall(b"HTTP/1.0 503 Service Unavailable\r\n\r\n")
                     return
-                c.sendall(b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                          + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg)
+                c.sendall(
+                    b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                    + str(len(jpeg)).encode()
+                    + b"\r\n\r\n"
+                    + jpeg
+                )
                 return
             if not path.startswith(b"/stream"):
                 c.sendall(b"HTTP/1.0 404 Not Found\r\n\r\n")
                 return
-            c.sendall(b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
-                      b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n")
+            c.sendall(
+                b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
+                b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n"
+            )
             last = 0
             while self._running.is_set():
                 last, jpeg = self._wait_frame(last)
                 if jpeg is None:
                     continue
-                c.sendall(b"--" + BOUNDARY + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                          + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg + b"\r\n")
+                c.sendall(
+                    b"--"
+                    + BOUNDARY
+                    + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                    + str(len(jpeg)).encode()
+                    + b"\r\n\r\n"
+                    + jpeg
+                    + b"\r\n"
+                )
         except OSError:
             pass
         finally:
@@ -222,10 +253,17 @@ class CameraStream:
                 t.join(join_timeout)
 
 
-def _camera_main(cfg_dict: dict, host: str, port: int, shared: tuple, ready: object,
-                 stop: object) -> None:  # pragma: no cover - runs in the child process
+def _camera_main(
+    cfg_dict: dict, host: str, port: int, shared: tuple, ready: object, stop: object
+) -> None:  # pragma: no cover - runs in the child process
     import os
+    import signal
 
+    # the parent stops this process through ``stop``; dying on the process group's SIGTERM
+    # while holding a shared lock would deadlock the parent
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa's software rasteriser: leave a core free
     os.nice(10)  # the control loop has priority over pictures
@@ -238,19 +276,25 @@ def _camera_main(cfg_dict: dict, host: str, port: int, shared: tuple, ready: obj
     cam = cfg.camera
 
     def make() -> SnapshotRenderer:
-        return SnapshotRenderer(model, "wrist_cam", cam.width, cam.height, cam.noise_px, cfg.seed + 7)
+        return SnapshotRenderer(
+            model, "wrist_cam", cam.width, cam.height, cam.noise_px, cfg.seed + 7
+        )
 
     stream = CameraStream(make, host, port, cam.rate_hz)
     last = -1
     stream.start()
     ready.set()  # type: ignore[attr-defined]
     try:
-        while not stop.wait(0.2 / cam.rate_hz):  # type: ignore[attr-defined]
+        while not stop.value and os.getppid() == parent:  # type: ignore[attr-defined]
+            time.sleep(0.2 / cam.rate_hz)
             if seq.value != last:
                 with seq.get_lock():
                     last = seq.value
-                    snap = (np.frombuffer(qpos.get_obj()).copy(), np.frombuffer(mpos.get_obj()).copy(),
-                            np.frombuffer(mquat.get_obj()).copy())
+                    snap = (
+                        np.frombuffer(qpos.get_obj()).copy(),
+                        np.frombuffer(mpos.get_obj()).copy(),
+                        np.frombuffer(mquat.get_obj()).copy(),
+                    )
                 stream.offer(snap[0], snap[1].reshape(-1, 3), snap[2].reshape(-1, 4))
     finally:
         stream.stop()
@@ -265,8 +309,9 @@ class CameraProcess:
         host / port: where the MJPEG server listens.
     """
 
-    def __init__(self, cfg_dict: dict, nq: int, nmocap: int, host: str = "127.0.0.1",
-                 port: int = 8765) -> None:
+    def __init__(
+        self, cfg_dict: dict, nq: int, nmocap: int, host: str = "127.0.0.1", port: int = 8765
+    ) -> None:
         ctx = mp.get_context("spawn")
         self.host, self.port = host, port
         self._seq = ctx.Value("l", 0)
@@ -274,11 +319,19 @@ class CameraProcess:
         self._mpos = ctx.Array("d", max(3 * nmocap, 1))
         self._mquat = ctx.Array("d", max(4 * nmocap, 1))
         self._ready = ctx.Event()
-        self._stop = ctx.Event()
+        self._stop = ctx.RawValue("b", 0)  # lock-free: set by the parent, read by the child
         self._proc = ctx.Process(
-            target=_camera_main, name="ursim-camera", daemon=True,
-            args=(cfg_dict, host, port, (self._seq, self._qpos, self._mpos, self._mquat),
-                  self._ready, self._stop),
+            target=_camera_main,
+            name="ursim-camera",
+            daemon=True,
+            args=(
+                cfg_dict,
+                host,
+                port,
+                (self._seq, self._qpos, self._mpos, self._mquat),
+                self._ready,
+                self._stop,
+            ),
         )
 
     def url(self) -> str:
@@ -301,7 +354,7 @@ class CameraProcess:
             self._seq.value += 1
 
     def stop(self, timeout: float = 5.0) -> None:
-        self._stop.set()
+        self._stop.value = 1
         if self._proc.is_alive():
             self._proc.join(timeout)
         if self._proc.is_alive():

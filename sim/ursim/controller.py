@@ -47,12 +47,22 @@ STOP_SCRIPT = 255
 ROBOT_MODE_POWER_OFF, ROBOT_MODE_IDLE, ROBOT_MODE_RUNNING = 3, 5, 7
 SAFETY_NORMAL, SAFETY_PROTECTIVE_STOP, SAFETY_ROBOT_EMERGENCY_STOP = 1, 3, 7
 RUNTIME_STOPPED, RUNTIME_PLAYING = 1, 2
-_SAFETY_NAMES = {SAFETY_NORMAL: "NORMAL", SAFETY_PROTECTIVE_STOP: "PROTECTIVE_STOP",
-                 SAFETY_ROBOT_EMERGENCY_STOP: "ROBOT_EMERGENCY_STOP"}
-_ROBOT_MODE_NAMES = {ROBOT_MODE_POWER_OFF: "POWER_OFF", ROBOT_MODE_IDLE: "IDLE",
-                     ROBOT_MODE_RUNNING: "RUNNING"}
+_SAFETY_NAMES = {
+    SAFETY_NORMAL: "NORMAL",
+    SAFETY_PROTECTIVE_STOP: "PROTECTIVE_STOP",
+    SAFETY_ROBOT_EMERGENCY_STOP: "ROBOT_EMERGENCY_STOP",
+}
+_ROBOT_MODE_NAMES = {
+    ROBOT_MODE_POWER_OFF: "POWER_OFF",
+    ROBOT_MODE_IDLE: "IDLE",
+    ROBOT_MODE_RUNNING: "RUNNING",
+}
 #: Bit offsets of the output groups in ``actual_digital_output_bits`` / input bits.
-_DO_GROUPS = {"standard_digital_output": 0, "configurable_digital_output": 8, "tool_digital_output": 16}
+_DO_GROUPS = {
+    "standard_digital_output": 0,
+    "configurable_digital_output": 8,
+    "tool_digital_output": 16,
+}
 
 
 class CellRobot(Protocol):
@@ -124,8 +134,10 @@ class LoopStats:
 
     def summary(self) -> str:
         mean = self.sum_cycle / self.cycles if self.cycles else 0.0
-        return (f"cycles={self.cycles} overruns={self.overruns} max_late_ms={self.max_late * 1e3:.3f} "
-                f"mean_cycle_ms={mean * 1e3:.3f} max_cycle_ms={self.max_cycle * 1e3:.3f}")
+        return (
+            f"cycles={self.cycles} overruns={self.overruns} max_late_ms={self.max_late * 1e3:.3f} "
+            f"mean_cycle_ms={mean * 1e3:.3f} max_cycle_ms={self.max_cycle * 1e3:.3f}"
+        )
 
 
 def _default_outputs() -> dict[str, Any]:
@@ -170,8 +182,12 @@ class URController:
         on_cycle: called after every cycle with the controller (e.g. to feed the camera stream).
     """
 
-    def __init__(self, robot: CellRobot, options: ControllerOptions | None = None,
-                 on_cycle: Callable[[URController], None] | None = None) -> None:
+    def __init__(
+        self,
+        robot: CellRobot,
+        options: ControllerOptions | None = None,
+        on_cycle: Callable[[URController], None] | None = None,
+    ) -> None:
         self.robot = robot
         self.opt = options or ControllerOptions()
         self.on_cycle = on_cycle
@@ -179,8 +195,9 @@ class URController:
         self.board = StateBoard(cycle_hz=1.0 / self.dt)
         major = int(self.opt.polyscope_version.split(".")[0])
         self.rtde = RTDEServer(self.board, self.opt.host, self.opt.rtde_port, (major, 15, 0, 0))
-        self.dashboard = DashboardServer(self, self.opt.host, self.opt.dashboard_port,
-                                         self.opt.polyscope_version)
+        self.dashboard = DashboardServer(
+            self, self.opt.host, self.opt.dashboard_port, self.opt.polyscope_version
+        )
         self.script = ScriptServer(self._on_program, self.opt.host, self.opt.script_port)
         self.stats = LoopStats()
         self._lock = threading.RLock()
@@ -342,9 +359,12 @@ class URController:
             self._speed_joint = cmd == 9
         elif cmd == 6:  # forceMode
             fm = ForceModeCommand(
-                task_frame=pose_to_T(d[0:6]), selection=np.array(n[2:8], float),
-                wrench=np.array(d[6:12]), limits=np.array(d[12:18]),
-                damping=self._damping, gain_scaling=self._gain_scaling,
+                task_frame=pose_to_T(d[0:6]),
+                selection=np.array(n[2:8], float),
+                wrench=np.array(d[6:12]),
+                limits=np.array(d[12:18]),
+                damping=self._damping,
+                gain_scaling=self._gain_scaling,
             )
             if n[1] != 2:
                 self._note(f"force mode type {n[1]} simulated as type 2")
@@ -458,7 +478,9 @@ class URController:
         self._mode = "idle"
         start = self._fk_active(self.robot.joint_positions())
         xi = log6(inv_T(start) @ goal)
-        dist = max(float(np.linalg.norm(goal[:3, 3] - start[:3, 3])), 0.1 * float(np.linalg.norm(xi[3:])))
+        dist = max(
+            float(np.linalg.norm(goal[:3, 3] - start[:3, 3])), 0.1 * float(np.linalg.norm(xi[3:]))
+        )
         q = self.robot.joint_positions()
         for s in _trapezoid(dist, max(v, 1e-3), max(a, 1e-3), self.dt):
             T = start @ exp6(s * xi)
@@ -594,8 +616,10 @@ class URController:
         with self._lock:
             first = program.lstrip().splitlines()[0] if program.strip() else ""
             if self.safety_mode != SAFETY_NORMAL or self.robot_mode != ROBOT_MODE_RUNNING:
-                self._note(f"cannot start program while {_SAFETY_NAMES.get(self.safety_mode)} / "
-                           f"{_ROBOT_MODE_NAMES.get(self.robot_mode)}")
+                self._note(
+                    f"cannot start program while {_SAFETY_NAMES.get(self.safety_mode)} / "
+                    f"{_ROBOT_MODE_NAMES.get(self.robot_mode)}"
+                )
                 return
             if first.startswith("def rtde_control"):
                 self.program_name = "rtde_control"
@@ -615,10 +639,12 @@ class URController:
 
     # --- dashboard backend ---------------------------------------------------------------------
     def dashboard_state(self) -> dict[str, str]:
-        return {"robotmode": _ROBOT_MODE_NAMES.get(self.robot_mode, "RUNNING"),
-                "safetymode": _SAFETY_NAMES.get(self.safety_mode, "NORMAL"),
-                "program_running": "true" if self.program_running else "false",
-                "program": self.program_name}
+        return {
+            "robotmode": _ROBOT_MODE_NAMES.get(self.robot_mode, "RUNNING"),
+            "safetymode": _SAFETY_NAMES.get(self.safety_mode, "NORMAL"),
+            "program_running": "true" if self.program_running else "false",
+            "program": self.program_name,
+        }
 
     def stop_program(self) -> None:
         with self._lock:
@@ -681,8 +707,10 @@ class URController:
                 self.rtde.stalled.set()
                 return f"stalling RTDE for {secs:g} s"
             if what == "status":
-                return (f"safety={_SAFETY_NAMES.get(self.safety_mode)} program={self.program_running} "
-                        f"mode={self._mode} conns={self.rtde.connection_count()} {self.stats.summary()}")
+                return (
+                    f"safety={_SAFETY_NAMES.get(self.safety_mode)} program={self.program_running} "
+                    f"mode={self._mode} conns={self.rtde.connection_count()} {self.stats.summary()}"
+                )
             if what == "reset_stats":
                 self.stats = LoopStats()
                 return "statistics reset"
@@ -692,7 +720,7 @@ class URController:
 
 
 def _trapezoid(dist: float, v: float, a: float, dt: float) -> Iterator[float]:
-    """Path parameter s in (0, 1] of a trapezoidal velocity profile over ``dist``, one per period."""
+    """Path parameter s in (0, 1] of a trapezoidal speed profile over ``dist``, one per period."""
     if dist < 1e-9:
         return
     t_acc = v / a

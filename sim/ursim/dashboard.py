@@ -47,8 +47,14 @@ class DashboardBackend(Protocol):
 class DashboardServer:
     """Threaded line server answering dashboard requests from a :class:`DashboardBackend`."""
 
-    def __init__(self, backend: DashboardBackend, host: str = "127.0.0.1", port: int = 29999,
-                 polyscope_version: str = "5.15.0.1234", serial: str = "20235500042") -> None:
+    def __init__(
+        self,
+        backend: DashboardBackend,
+        host: str = "127.0.0.1",
+        port: int = 29999,
+        polyscope_version: str = "5.15.0.1234",
+        serial: str = "20235500042",
+    ) -> None:
         self.backend = backend
         self.host = host
         self.port = port
@@ -85,7 +91,9 @@ class DashboardServer:
             c.settimeout(None)
             with self._lock:
                 self._clients.append(c)
-            t = threading.Thread(target=self._serve, args=(c,), name="dashboard-client", daemon=True)
+            t = threading.Thread(
+                target=self._serve, args=(c,), name="dashboard-client", daemon=True
+            )
             t.start()
             self._threads.append(t)
 
@@ -162,7 +170,9 @@ class DashboardServer:
             return "Brake releasing"
         if low == "unlock protective stop":
             ok, why = b.unlock_protective_stop()
-            return "Protective stop releasing" if ok else f"Cannot unlock protective stop until {why}"
+            return (
+                "Protective stop releasing" if ok else f"Cannot unlock protective stop until {why}"
+            )
         if low == "close safety popup":
             return "closing safety popup"
         if low == "close popup":

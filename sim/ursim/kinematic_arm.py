@@ -24,8 +24,12 @@ class KinematicArm:
         flange_T_tcp: TCP in the flange frame (4, 4).
     """
 
-    def __init__(self, q0: np.ndarray | None = None, time_constant: float = 0.02,
-                 flange_T_tcp: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        q0: np.ndarray | None = None,
+        time_constant: float = 0.02,
+        flange_T_tcp: np.ndarray | None = None,
+    ) -> None:
         self._kin = Kinematics(flange_T_tcp if flange_T_tcp is not None else make_T(p=[0, 0, 0.1]))
         self._q = np.array(ur5e.HOME_Q if q0 is None else q0, dtype=float)
         self._qd = np.zeros(6)

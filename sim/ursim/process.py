@@ -41,8 +41,12 @@ class UrsimProcess:
         env: extra environment variables.
     """
 
-    def __init__(self, args: Sequence[str] = (), startup_timeout: float = 60.0,
-                 env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        args: Sequence[str] = (),
+        startup_timeout: float = 60.0,
+        env: dict[str, str] | None = None,
+    ) -> None:
         self.args = list(args)
         self.startup_timeout = startup_timeout
         self.env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env or {})}
@@ -52,10 +56,16 @@ class UrsimProcess:
     def start(self) -> UrsimProcess:
         busy = [p for p in UR_PORTS if not port_free(p)]
         if busy:
-            raise RuntimeError(f"UR ports {busy} are in use on 127.0.0.1 (another controller running?)")
+            raise RuntimeError(
+                f"UR ports {busy} are in use on 127.0.0.1 (another controller running?)"
+            )
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tendtree.sim.ursim", "--exit-with-parent", *self.args], stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True, env=self.env, start_new_session=True,
+            [sys.executable, "-m", "tendtree.sim.ursim", "--exit-with-parent", *self.args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=self.env,
+            start_new_session=True,
         )
         deadline = time.monotonic() + self.startup_timeout
         assert self.proc.stdout is not None
@@ -64,7 +74,7 @@ class UrsimProcess:
             if ready:
                 line = self.proc.stdout.readline()
                 if line.startswith("URSIM READY "):
-                    self.info = json.loads(line[len("URSIM READY "):])
+                    self.info = json.loads(line[len("URSIM READY ") :])
                     return self
                 if not line and self.proc.poll() is not None:
                     break
@@ -75,8 +85,9 @@ class UrsimProcess:
 
     def dashboard(self, request: str, timeout: float = 2.0) -> str:
         """Send one dashboard request and return the reply line."""
-        with socket.create_connection(("127.0.0.1", int(self.info.get("dashboard_port", 29999))),
-                                      timeout=timeout) as s:
+        with socket.create_connection(
+            ("127.0.0.1", int(self.info.get("dashboard_port", 29999))), timeout=timeout
+        ) as s:
             f = s.makefile("rwb")
             f.readline()  # welcome
             f.write((request + "\n").encode())

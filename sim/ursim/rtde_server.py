@@ -53,13 +53,32 @@ _V6 = "VECTOR6D"
 #: Controller outputs (RTDE guide, "Field names and associated types", e-Series).
 OUTPUT_TYPES: dict[str, str] = {
     "timestamp": "DOUBLE",
-    **{n: _V6 for n in (
-        "target_q", "target_qd", "target_qdd", "target_current", "target_moment", "actual_q",
-        "actual_qd", "actual_qdd", "actual_current", "actual_current_window", "joint_control_output",
-        "actual_TCP_pose", "actual_TCP_speed", "actual_TCP_force", "target_TCP_pose",
-        "target_TCP_speed", "joint_temperatures", "actual_joint_voltage", "ft_raw_wrench",
-        "payload_inertia", "actual_current_as_torque",
-    )},
+    **{
+        n: _V6
+        for n in (
+            "target_q",
+            "target_qd",
+            "target_qdd",
+            "target_current",
+            "target_moment",
+            "actual_q",
+            "actual_qd",
+            "actual_qdd",
+            "actual_current",
+            "actual_current_window",
+            "joint_control_output",
+            "actual_TCP_pose",
+            "actual_TCP_speed",
+            "actual_TCP_force",
+            "target_TCP_pose",
+            "target_TCP_speed",
+            "joint_temperatures",
+            "actual_joint_voltage",
+            "ft_raw_wrench",
+            "payload_inertia",
+            "actual_current_as_torque",
+        )
+    },
     "actual_digital_input_bits": "UINT64",
     "actual_digital_output_bits": "UINT64",
     "actual_execution_time": "DOUBLE",
@@ -274,8 +293,12 @@ class _Connection:
         self.started = False
         self.closed = threading.Event()
         self._send_lock = threading.Lock()
-        self.reader = threading.Thread(target=self._read_loop, name=f"rtde-read-{addr}", daemon=True)
-        self.sender = threading.Thread(target=self._send_loop, name=f"rtde-send-{addr}", daemon=True)
+        self.reader = threading.Thread(
+            target=self._read_loop, name=f"rtde-read-{addr}", daemon=True
+        )
+        self.sender = threading.Thread(
+            target=self._send_loop, name=f"rtde-send-{addr}", daemon=True
+        )
 
     def start(self) -> None:
         self.reader.start()
@@ -349,7 +372,9 @@ class _Connection:
         elif ptype == DATA_PACKAGE:
             recipe = self.inputs.get(payload[0])
             if recipe is None or len(payload) - 1 != recipe.fmt.size:
-                log.warning("rtde: data package with unknown recipe %d / size %d", payload[0], len(payload))
+                log.warning(
+                    "rtde: data package with unknown recipe %d / size %d", payload[0], len(payload)
+                )
                 return
             srv.board.write_inputs(recipe.unpack(payload[1:]))
         else:

@@ -52,8 +52,9 @@ class ProgramSplitter:
 class ScriptServer:
     """Accepts script connections and forwards every complete program to ``on_program``."""
 
-    def __init__(self, on_program: Callable[[str], None], host: str = "127.0.0.1",
-                 port: int = 30003) -> None:
+    def __init__(
+        self, on_program: Callable[[str], None], host: str = "127.0.0.1", port: int = 30003
+    ) -> None:
         self.on_program = on_program
         self.host = host
         self.port = port

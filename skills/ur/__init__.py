@@ -1,1 +1,1 @@
-"""Universal Robots UR5e backend over ur_rtde: configuration, the Robot implementation, calibration."""
+"""UR5e backend over ur_rtde: configuration, the Robot implementation, camera calibration."""

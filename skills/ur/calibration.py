@@ -1,4 +1,4 @@
-"""Eye-in-hand camera calibration: the calibration file and hand-eye calibration with an ArUco marker.
+"""Eye-in-hand camera calibration: the calibration file, and hand-eye calibration with a marker.
 
 The file (TOML) holds the pinhole intrinsics, distortion and ``tcp_T_cam``::
 
@@ -65,12 +65,15 @@ class CameraCalibration:
 
     def to_toml(self) -> str:
         k = self.intrinsics
-        rows = ",\n  ".join("[" + ", ".join(repr(float(v)) for v in r) + "]" for r in self.tcp_T_cam)
+        rows = ",\n  ".join(
+            "[" + ", ".join(repr(float(v)) for v in r) + "]" for r in self.tcp_T_cam
+        )
         esc = lambda s: s.replace("\\", "\\\\").replace('"', '\\"')  # noqa: E731
         return (
             f'source = "{esc(self.source)}"\nmethod = "{esc(self.method)}"\n\n'
             f"[intrinsics]  # pixels\nwidth = {int(k.width)}\nheight = {int(k.height)}\n"
-            f"fx = {float(k.fx)!r}\nfy = {float(k.fy)!r}\ncx = {float(k.cx)!r}\ncy = {float(k.cy)!r}\n\n"
+            f"fx = {float(k.fx)!r}\nfy = {float(k.fy)!r}\n"
+            f"cx = {float(k.cx)!r}\ncy = {float(k.cy)!r}\n\n"
             f"[distortion]  # OpenCV k1, k2, p1, p2, k3\n"
             f"coefficients = [{', '.join(repr(float(v)) for v in self.distortion)}]\n\n"
             f"[hand_eye]  # camera frame (x right, y down, z forward) in the TCP frame [m]\n"
@@ -97,13 +100,23 @@ class CameraCalibration:
             raise ConfigError(f"{p} is not valid TOML: {e}") from e
         try:
             k = data["intrinsics"]
-            intr = CameraIntrinsics(int(k["width"]), int(k["height"]), float(k["fx"]), float(k["fy"]),
-                                    float(k["cx"]), float(k["cy"]))
+            intr = CameraIntrinsics(
+                int(k["width"]),
+                int(k["height"]),
+                float(k["fx"]),
+                float(k["fy"]),
+                float(k["cx"]),
+                float(k["cy"]),
+            )
             T = np.array(data["hand_eye"]["tcp_T_cam"], dtype=float)
-            dist = tuple(float(v) for v in data.get("distortion", {}).get("coefficients", [0.0] * 5))
+            dist = tuple(
+                float(v) for v in data.get("distortion", {}).get("coefficients", [0.0] * 5)
+            )
         except KeyError as e:
-            raise ConfigError(f"{p}: missing key {e.args[0]!r} (need [intrinsics] width, height, fx, fy, "
-                              "cx, cy and [hand_eye] tcp_T_cam)") from e
+            raise ConfigError(
+                f"{p}: missing key {e.args[0]!r} (need [intrinsics] width, height, fx, fy, "
+                "cx, cy and [hand_eye] tcp_T_cam)"
+            ) from e
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{p}: malformed value: {e}") from e
         if T.shape != (4, 4):
@@ -111,11 +124,16 @@ class CameraCalibration:
         return cls(intr, T, dist, str(data.get("source", "")), str(data.get("method", "")))
 
 
-# --- marker observation ----------------------------------------------------------------------------
+# --- marker observation ------------------------------------------------------------------------
 
 
-def detect_marker_pose(image_rgb: np.ndarray, intrinsics: CameraIntrinsics, marker_id: int,
-                       marker_size: float, distortion: Sequence[float] = (0.0,) * 5) -> np.ndarray | None:
+def detect_marker_pose(
+    image_rgb: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    marker_id: int,
+    marker_size: float,
+    distortion: Sequence[float] = (0.0,) * 5,
+) -> np.ndarray | None:
     """cam_T_marker (4, 4) of one ArUco marker (4X4_50), or None when it is not seen.
 
     Args:
@@ -152,8 +170,14 @@ class HandEyeResult:
     base_T_marker: np.ndarray = field(repr=False, default_factory=lambda: np.eye(4))
 
 
-def viewing_poses(base_T_view: np.ndarray, n: int = 16, tilt_deg: float = 12.0,
-                  shift: float = 0.02, turn_deg: float = 30.0, seed: int = 0) -> list[np.ndarray]:
+def viewing_poses(
+    base_T_view: np.ndarray,
+    n: int = 16,
+    tilt_deg: float = 12.0,
+    shift: float = 0.02,
+    turn_deg: float = 30.0,
+    seed: int = 0,
+) -> list[np.ndarray]:
     """Well-spread TCP poses around a viewing pose: tilts about x and y, turns about the viewing
     axis and small shifts, all keeping the marker in view (rotations about the TCP origin).
 
@@ -181,15 +205,20 @@ def viewing_poses(base_T_view: np.ndarray, n: int = 16, tilt_deg: float = 12.0,
     return poses
 
 
-def solve_hand_eye(base_T_tcp: Sequence[np.ndarray], cam_T_marker: Sequence[np.ndarray],
-                   method: int = cv2.CALIB_HAND_EYE_TSAI) -> HandEyeResult:
+def solve_hand_eye(
+    base_T_tcp: Sequence[np.ndarray],
+    cam_T_marker: Sequence[np.ndarray],
+    method: int = cv2.CALIB_HAND_EYE_TSAI,
+) -> HandEyeResult:
     """tcp_T_cam from pairs (base_T_tcp, cam_T_marker) of a marker fixed in the base frame.
 
     Raises:
         SensorError: fewer than 3 pairs.
     """
     if len(base_T_tcp) < 3 or len(base_T_tcp) != len(cam_T_marker):
-        raise SensorError(f"hand-eye needs at least 3 views with the marker, got {len(cam_T_marker)}")
+        raise SensorError(
+            f"hand-eye needs at least 3 views with the marker, got {len(cam_T_marker)}"
+        )
     R_g2b = [T[:3, :3] for T in base_T_tcp]
     t_g2b = [T[:3, 3] for T in base_T_tcp]
     R_t2c = [T[:3, :3] for T in cam_T_marker]
@@ -201,7 +230,9 @@ def solve_hand_eye(base_T_tcp: Sequence[np.ndarray], cam_T_marker: Sequence[np.n
     U, _, Vt = np.linalg.svd(sum(M[:3, :3] for M in marks))
     R_mean = U @ np.diag([1, 1, np.linalg.det(U @ Vt)]) @ Vt
     res_p = math.sqrt(float(np.mean([np.sum((M[:3, 3] - mean_p) ** 2) for M in marks])))
-    angs = [float(np.arccos(np.clip((np.trace(R_mean.T @ M[:3, :3]) - 1) / 2, -1, 1))) for M in marks]
+    angs = [
+        float(np.arccos(np.clip((np.trace(R_mean.T @ M[:3, :3]) - 1) / 2, -1, 1))) for M in marks
+    ]
     res_r = math.degrees(math.sqrt(float(np.mean(np.square(angs)))))
     return HandEyeResult(X, len(marks), res_p * 1e3, res_r, make_T(R_mean, mean_p))
 
@@ -220,14 +251,24 @@ def _move_to(robot: Robot, base_T_tcp: np.ndarray, max_time: float, tol: float =
     while robot.time < t_end:
         robot.servo_joints(q1)
         robot.sync()
-        if float(np.max(np.abs(robot.joint_positions() - q1))) < tol and \
-                float(np.max(np.abs(robot.joint_velocities()))) < 1e-3:
+        if (
+            float(np.max(np.abs(robot.joint_positions() - q1))) < tol
+            and float(np.max(np.abs(robot.joint_velocities()))) < 1e-3
+        ):
             break
 
 
-def calibrate_hand_eye(robot: Robot, poses: Sequence[np.ndarray], marker_id: int, marker_size: float,
-                       *, settle_s: float = 0.25, frames_per_pose: int = 3, frame_interval_s: float = 0.04,
-                       distortion: Sequence[float] = (0.0,) * 5) -> HandEyeResult:
+def calibrate_hand_eye(
+    robot: Robot,
+    poses: Sequence[np.ndarray],
+    marker_id: int,
+    marker_size: float,
+    *,
+    settle_s: float = 0.25,
+    frames_per_pose: int = 3,
+    frame_interval_s: float = 0.04,
+    distortion: Sequence[float] = (0.0,) * 5,
+) -> HandEyeResult:
     """Visit ``poses``, observe the fixed marker at each and solve tcp_T_cam (Tsai).
 
     The robot must be free to move between the poses (they are visited in order by joint
@@ -253,8 +294,11 @@ def calibrate_hand_eye(robot: Robot, poses: Sequence[np.ndarray], marker_id: int
                 corners.append(det.corners)
         if len(corners) == frames_per_pose:
             tcps.append(robot.tcp_pose())
-            obs.append(marker_pose(np.mean(corners, axis=0), marker_size, K.K,
-                                   np.asarray(distortion, float)))
+            obs.append(
+                marker_pose(
+                    np.mean(corners, axis=0), marker_size, K.K, np.asarray(distortion, float)
+                )
+            )
     robot.stop()
     return solve_hand_eye(tcps, obs)
 
@@ -274,11 +318,16 @@ def main(argv: list[str] | None = None) -> int:
     The robot must hold the TCP at a pose from which the marker is seen (move it there on the
     pendant first); the poses visited stay within ``--tilt`` degrees and ``--shift`` metres of it.
     """
-    p = argparse.ArgumentParser(prog="tendtree calibrate", description=main.__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        prog="tendtree calibrate", description="hand-eye calibration of the eye-in-hand camera"
+    )
     p.add_argument("--config", type=Path, required=True, help="UR backend configuration (ur.toml)")
     p.add_argument("--out", type=Path, required=True, help="calibration file to write")
-    p.add_argument("--intrinsics", type=Path,
-                   help="calibration file whose intrinsics to use (default: the configured one)")
+    p.add_argument(
+        "--intrinsics",
+        type=Path,
+        help="calibration file whose intrinsics to use (default: the configured one)",
+    )
     p.add_argument("--marker-id", type=int, default=7)
     p.add_argument("--marker-size", type=float, default=0.013, help="marker side [m]")
     p.add_argument("--poses", type=int, default=16)
@@ -294,16 +343,24 @@ def main(argv: list[str] | None = None) -> int:
     with URRobot(cfg, calibration=calib) as robot:
         start = robot.tcp_pose()
         poses = viewing_poses(start, args.poses, args.tilt, args.shift)
-        res = calibrate_hand_eye(robot, poses, args.marker_id, args.marker_size,
-                                 distortion=calib.distortion)
+        res = calibrate_hand_eye(
+            robot, poses, args.marker_id, args.marker_size, distortion=calib.distortion
+        )
         _move_to(robot, start, max_time=3.0)
         robot.stop()
-    out = CameraCalibration(calib.intrinsics, res.tcp_T_cam, calib.distortion, cfg.camera.source,
-                            f"tsai, {res.poses_used} poses, residual {res.residual_mm:.2f} mm / "
-                            f"{res.residual_deg:.3f} deg")
+    out = CameraCalibration(
+        calib.intrinsics,
+        res.tcp_T_cam,
+        calib.distortion,
+        cfg.camera.source,
+        f"tsai, {res.poses_used} poses, residual {res.residual_mm:.2f} mm / "
+        f"{res.residual_deg:.3f} deg",
+    )
     out.save(args.out)
-    print(f"wrote {args.out}: {res.poses_used} poses, residual {res.residual_mm:.2f} mm, "
-          f"{res.residual_deg:.3f} deg")
+    print(
+        f"wrote {args.out}: {res.poses_used} poses, residual {res.residual_mm:.2f} mm, "
+        f"{res.residual_deg:.3f} deg"
+    )
     return 0
 
 

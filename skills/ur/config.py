@@ -24,8 +24,10 @@ IO_PINS = {"standard": 8, "configurable": 8, "tool": 2}
 class ConnectionConfig:
     host: str = field("192.168.1.10", "robot controller IP address or host name")
     frequency_hz: float = field(500.0, "control and receive rate [Hz] (e-Series: 500)")
-    stall_timeout_s: float = field(0.05, "no new RTDE state for this long is a lost connection [s]")
-    connect_retries: int = field(3, "attempts per connect (UR controllers refuse right after stops)")
+    stall_timeout_s: float = field(0.08, "no new RTDE state for this long is a lost connection [s]")
+    connect_retries: int = field(
+        3, "attempts per connect (UR controllers refuse right after stops)"
+    )
 
     def __post_init__(self) -> None:
         if not self.host.strip():
@@ -39,10 +41,12 @@ class ConnectionConfig:
 class ToolConfig:
     tcp_offset: tuple[float, float, float, float, float, float] = field(
         (0.0, 0.0, 0.1, 0.0, 0.0, 0.0),
-        "TCP in the flange frame, UR pose [x, y, z (m), rx, ry, rz (axis-angle, rad)]")
+        "TCP in the flange frame, UR pose [x, y, z (m), rx, ry, rz (axis-angle, rad)]",
+    )
     payload_kg: float = field(0.3, "tool + cup mass [kg] (set on the controller at connect)")
-    payload_cog_m: tuple[float, float, float] = field((0.0, 0.0, 0.03),
-                                                      "payload centre of mass in the flange frame [m]")
+    payload_cog_m: tuple[float, float, float] = field(
+        (0.0, 0.0, 0.03), "payload centre of mass in the flange frame [m]"
+    )
 
     def __post_init__(self) -> None:
         for i, v in enumerate(self.tcp_offset[:3]):
@@ -56,19 +60,28 @@ class ToolConfig:
 
 @dataclass(frozen=True)
 class SuctionConfig:
-    output: str = field("tool", "digital output kind driving the pump: tool, standard, configurable")
+    output: str = field(
+        "tool", "digital output kind driving the pump: tool, standard, configurable"
+    )
     pin: int = field(0, "output pin (tool 0-1, standard/configurable 0-7)")
-    vacuum_input: str = field("tool", "digital input of the vacuum switch: tool, standard, "
-                                      "configurable or none (then sealed = pump on)")
+    vacuum_input: str = field(
+        "tool",
+        "digital input of the vacuum switch: tool, standard, "
+        "configurable or none (then sealed = pump on)",
+    )
     vacuum_pin: int = field(0, "vacuum switch input pin")
 
     def __post_init__(self) -> None:
         if self.output not in _IO_KINDS:
-            raise ConfigError(f"suction.output = {self.output!r}; use one of {', '.join(_IO_KINDS)}")
+            raise ConfigError(
+                f"suction.output = {self.output!r}; use one of {', '.join(_IO_KINDS)}"
+            )
         check_range("suction.pin", self.pin, 0, IO_PINS[self.output] - 1)
         if self.vacuum_input not in (*_IO_KINDS, "none"):
-            raise ConfigError(f"suction.vacuum_input = {self.vacuum_input!r}; use one of "
-                              f"{', '.join(_IO_KINDS)} or none")
+            raise ConfigError(
+                f"suction.vacuum_input = {self.vacuum_input!r}; use one of "
+                f"{', '.join(_IO_KINDS)} or none"
+            )
         if self.vacuum_input != "none":
             check_range("suction.vacuum_pin", self.vacuum_pin, 0, IO_PINS[self.vacuum_input] - 1)
 
@@ -80,7 +93,11 @@ class SuctionConfig:
     @property
     def vacuum_bit(self) -> int | None:
         """Index of the vacuum switch in ``actual_digital_input_bits`` (None: no switch)."""
-        return None if self.vacuum_input == "none" else IO_BIT_OFFSET[self.vacuum_input] + self.vacuum_pin
+        return (
+            None
+            if self.vacuum_input == "none"
+            else IO_BIT_OFFSET[self.vacuum_input] + self.vacuum_pin
+        )
 
 
 @dataclass(frozen=True)
@@ -110,8 +127,11 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class WrenchConfig:
-    sign: float = field(-1.0, "multiplies UR's actual_TCP_force (the force of the environment on "
-                              "the tool) to give the protocol's wrench (the tool on the environment)")
+    sign: float = field(
+        -1.0,
+        "multiplies UR's actual_TCP_force (the force of the environment on "
+        "the tool) to give the protocol's wrench (the tool on the environment)",
+    )
     cutoff_hz: float = field(9.37, "low-pass cut-off of the wrench [Hz] (the paper's filter)")
 
     def __post_init__(self) -> None:
@@ -123,8 +143,9 @@ class WrenchConfig:
 @dataclass(frozen=True)
 class CameraConfig:
     source: str = field("0", "OpenCV VideoCapture source: a device index ('0') or a URL")
-    calibration: str = field("calibration.toml",
-                             "calibration file (intrinsics + tcp_T_cam), relative to this file")
+    calibration: str = field(
+        "calibration.toml", "calibration file (intrinsics + tcp_T_cam), relative to this file"
+    )
     first_frame_timeout_s: float = field(3.0, "connect fails if no frame arrives in this time [s]")
     enabled: bool = field(True, "open the camera at connect")
 

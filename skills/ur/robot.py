@@ -21,6 +21,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import importlib
 import logging
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -30,7 +31,13 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from tendtree.skills.errors import ConfigError, RobotFaultError, SensorError, TendtreeError
+from tendtree.skills.errors import (
+    ConfigError,
+    ForceLimitError,
+    RobotFaultError,
+    SensorError,
+    TendtreeError,
+)
 from tendtree.skills.filters import LowPass
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
@@ -43,23 +50,40 @@ T = TypeVar("T")
 
 #: RTDE fields the backend reads (an explicit recipe keeps the 500 Hz stream small).
 RECEIVE_VARIABLES = [
-    "timestamp", "actual_q", "actual_qd", "actual_TCP_pose", "actual_TCP_force", "robot_mode",
-    "safety_mode", "safety_status_bits", "runtime_state", "robot_status_bits",
-    "actual_digital_output_bits", "actual_digital_input_bits",
+    "timestamp",
+    "actual_q",
+    "actual_qd",
+    "actual_TCP_pose",
+    "actual_TCP_force",
+    "robot_mode",
+    "safety_mode",
+    "safety_status_bits",
+    "runtime_state",
+    "robot_status_bits",
+    "actual_digital_output_bits",
+    "actual_digital_input_bits",
 ]
 RUNTIME_PLAYING = 2
-_SAFETY_MODE_NAMES = {1: "normal", 2: "reduced", 3: "protective stop", 4: "recovery",
-                      5: "safeguard stop", 6: "system emergency stop", 7: "robot emergency stop",
-                      8: "violation", 9: "fault", 10: "validate joint id", 11: "undefined",
-                      12: "automatic mode safeguard stop", 13: "three-position enabling stop"}
+_SAFETY_MODE_NAMES = {
+    1: "normal",
+    2: "reduced",
+    3: "protective stop",
+    4: "recovery",
+    5: "safeguard stop",
+    6: "system emergency stop",
+    7: "robot emergency stop",
+    8: "violation",
+    9: "fault",
+    10: "validate joint id",
+    11: "undefined",
+    12: "automatic mode safeguard stop",
+    13: "three-position enabling stop",
+}
 
 
 #: ur_rtde interfaces that could not be disconnected; destroying them would abort the process.
 _UNCLOSABLE: list[Any] = []
 
-
-class ForceLimitError(TendtreeError, ValueError):
-    """A force-mode command exceeds the configured force, torque or speed limit."""
 
 
 def _import(name: str) -> ModuleType:
@@ -70,6 +94,42 @@ def _import(name: str) -> ModuleType:
             f"the UR backend needs the '{name}' module of ur_rtde: pip install 'ur-rtde==1.6.5' "
             "(the version the simulated controller is tested against)"
         ) from e
+
+
+class _Worker:
+    """One daemon thread that runs blocking ur_rtde calls so the caller can stop waiting.
+
+    (concurrent.futures joins its threads at interpreter exit, which would hang on a call the
+    controller never answers; a daemon thread does not.)
+    """
+
+    def __init__(self) -> None:
+        self._q: queue.Queue[tuple[Callable[..., Any], tuple[Any, ...], cf.Future[Any]] | None] = (
+            queue.Queue()
+        )
+        self._thread = threading.Thread(target=self._run, name="ur-cmd", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is None:
+                return
+            fn, args, fut = item
+            if fut.set_running_or_notify_cancel():
+                try:
+                    fut.set_result(fn(*args))
+                except BaseException as e:  # handed to the caller
+                    fut.set_exception(e)
+
+    def submit(self, fn: Callable[..., T], *args: Any) -> cf.Future[T]:
+        fut: cf.Future[T] = cf.Future()
+        self._q.put((fn, args, fut))
+        return fut
+
+    def shutdown(self, timeout: float = 0.5) -> None:
+        self._q.put(None)
+        self._thread.join(timeout)
 
 
 class _FrameGrabber:
@@ -132,21 +192,28 @@ class URRobot:
         kinematics: kinematic model (TCP offset from ``config.tool``); default: no obstacles.
     """
 
-    def __init__(self, config: URConfig | None = None, *, calibration: CameraCalibration | None = None,
-                 kinematics: Kinematics | None = None) -> None:
+    def __init__(
+        self,
+        config: URConfig | None = None,
+        *,
+        calibration: CameraCalibration | None = None,
+        kinematics: Kinematics | None = None,
+    ) -> None:
         self.config = config or URConfig()
         self._calibration = calibration
         flange_T_tcp = pose_to_T(np.array(self.config.tool.tcp_offset))
         self._kin = kinematics or Kinematics(flange_T_tcp)
         if not np.allclose(self._kin.flange_T_tcp, flange_T_tcp, atol=1e-9):
-            raise ConfigError("kinematics.flange_T_tcp differs from tool.tcp_offset; build the "
-                              "kinematics with the configured TCP")
+            raise ConfigError(
+                "kinematics.flange_T_tcp differs from tool.tcp_offset; build the "
+                "kinematics with the configured TCP"
+            )
         self._dt = 1.0 / self.config.connection.frequency_hz
         self._c: Any = None  # RTDEControlInterface
         self._r: Any = None  # RTDEReceiveInterface
         self._io: Any = None  # RTDEIOInterface
         self._camera: _FrameGrabber | None = None
-        self._worker: cf.ThreadPoolExecutor | None = None
+        self._worker: _Worker | None = None
         self._lp = LowPass(self.config.wrench.cutoff_hz, self._dt, 6)
         self._reset_state()
 
@@ -201,13 +268,20 @@ class URRobot:
                 self._close_interfaces()
                 time.sleep(0.5 * (attempt + 1))
         else:
-            raise RobotFaultError(f"cannot connect to the UR controller at {host}: {last}") from last
-        self._worker = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="ur-cmd")
+            raise RobotFaultError(
+                f"cannot connect to the UR controller at {host}: {last}"
+            ) from last
+        self._worker = _Worker()
         self._reset_state()
         try:
             self._blocking("setTcp", self._c.setTcp, list(cfg.tool.tcp_offset), timeout=1.0)
-            self._blocking("setPayload", self._c.setPayload, cfg.tool.payload_kg,
-                           list(cfg.tool.payload_cog_m), timeout=1.0)
+            self._blocking(
+                "setPayload",
+                self._c.setPayload,
+                cfg.tool.payload_kg,
+                list(cfg.tool.payload_cog_m),
+                timeout=1.0,
+            )
             self._poll()
             self._lp.reset(self._raw_wrench_tcp())
             self._wrench = self._raw_wrench_tcp()
@@ -218,8 +292,10 @@ class URRobot:
                     self._calibration = CameraCalibration.load(cfg.resolve(cfg.camera.calibration))
                 self._camera = _FrameGrabber(cfg.camera.source)
                 if not self._camera.wait_first(cfg.camera.first_frame_timeout_s):
-                    raise SensorError(f"no image from camera {cfg.camera.source!r} within "
-                                      f"{cfg.camera.first_frame_timeout_s} s")
+                    raise SensorError(
+                        f"no image from camera {cfg.camera.source!r} within "
+                        f"{cfg.camera.first_frame_timeout_s} s"
+                    )
         except Exception:
             self.disconnect()
             raise
@@ -236,12 +312,15 @@ class URRobot:
         if r.isEmergencyStopped():
             why = "emergency stop is active: release it and power the robot on"
         elif r.isProtectiveStopped():
-            why = ("protective stop is active: clear its cause, unlock it on the teach pendant, "
-                   "then reconnect()")
+            why = (
+                "protective stop is active: clear its cause, unlock it on the teach pendant, "
+                "then reconnect()"
+            )
         if why:
             self._close_interfaces()
-            raise RobotFaultError(f"cannot connect to the UR controller at "
-                                  f"{self.config.connection.host}: {why}")
+            raise RobotFaultError(
+                f"cannot connect to the UR controller at {self.config.connection.host}: {why}"
+            )
 
     def reconnect(self) -> URRobot:
         """Explicit recovery: disconnect everything and connect again (uploads the script).
@@ -260,8 +339,11 @@ class URRobot:
         pipe"). They are reconnected first and then closed; an interface that cannot be closed
         (controller unreachable) is kept alive in ``_UNCLOSABLE`` instead of being destroyed.
         """
-        ifaces = [(n, i) for n, i in (("io", self._io), ("control", self._c), ("receive", self._r))
-                  if i is not None]
+        ifaces = [
+            (n, i)
+            for n, i in (("io", self._io), ("control", self._c), ("receive", self._r))
+            if i is not None
+        ]
         lost = self._fault is Fault.DISCONNECTED
         self._c = self._r = self._io = None
         if not ifaces:
@@ -274,14 +356,18 @@ class URRobot:
                         iface.reconnect()
                     iface.disconnect()
                 except RuntimeError as e:
-                    log.warning("ur_rtde %s interface could not be closed (%s); keeping it", name, e)
+                    log.warning(
+                        "ur_rtde %s interface could not be closed (%s); keeping it", name, e
+                    )
                     _UNCLOSABLE.append(iface)
 
         t = threading.Thread(target=close_all, name="ur-close", daemon=True)
         t.start()
         t.join(timeout)
         if t.is_alive():
-            log.warning("closing the ur_rtde interfaces takes longer than %.0f s; leaving it", timeout)
+            log.warning(
+                "closing the ur_rtde interfaces takes longer than %.0f s; leaving it", timeout
+            )
             _UNCLOSABLE.extend(i for _, i in ifaces)
 
     def disconnect(self) -> None:
@@ -295,7 +381,7 @@ class URRobot:
             self._camera.close()
             self._camera = None
         if self._worker is not None:
-            self._worker.shutdown(wait=False, cancel_futures=True)
+            self._worker.shutdown()
             self._worker = None
         self._close_interfaces()
 
@@ -305,7 +391,9 @@ class URRobot:
     def __exit__(self, *exc: object) -> None:
         self.disconnect()
 
-    def _blocking(self, name: str, fn: Callable[..., T], *args: Any, timeout: float | None = None) -> T:
+    def _blocking(
+        self, name: str, fn: Callable[..., T], *args: Any, timeout: float | None = None
+    ) -> T:
         """Run a ur_rtde call that waits for the controller's answer, with a time-out [s].
 
         The call runs in the worker thread (ur_rtde releases the GIL); if the controller does
@@ -313,14 +401,33 @@ class URRobot:
         """
         if self._worker is None:
             raise RobotFaultError(f"{name}: not connected")
-        limit = self.config.connection.stall_timeout_s + 0.04 if timeout is None else timeout
+        limit = 0.09 if timeout is None else timeout
         fut = self._worker.submit(fn, *args)
         try:
             return fut.result(timeout=limit)
         except cf.TimeoutError:
-            self._set_fault(Fault.DISCONNECTED, f"the controller did not answer {name} within "
-                                                f"{limit * 1e3:.0f} ms")
+            self._set_fault(
+                Fault.DISCONNECTED,
+                f"the controller did not answer {name} within {limit * 1e3:.0f} ms",
+            )
             raise RobotFaultError(self._reason) from None
+        except RuntimeError as e:
+            raise self._lost(name, e) from e
+
+    def _lost(self, name: str, e: Exception) -> RobotFaultError:
+        """ur_rtde raised (socket closed under it): the connection is lost."""
+        self._set_fault(
+            Fault.DISCONNECTED,
+            f"lost the connection to the controller during {name} (ur_rtde: {e})",
+        )
+        return RobotFaultError(self._reason)
+
+    def _rt(self, name: str, fn: Callable[..., T], *args: Any) -> T:
+        """A real-time (fire-and-forget) ur_rtde call; a RuntimeError means a lost connection."""
+        try:
+            return fn(*args)
+        except RuntimeError as e:
+            raise self._lost(name, e) from e
 
     # --- clock --------------------------------------------------------------------------------
     @property
@@ -356,8 +463,10 @@ class URRobot:
         r = self._r
         if self._fault is Fault.NONE:
             if not r.isConnected():
-                self._set_fault(Fault.DISCONNECTED, "lost the connection to the controller (RTDE "
-                                                    "receive interface disconnected)")
+                self._set_fault(
+                    Fault.DISCONNECTED,
+                    "lost the connection to the controller (RTDE receive interface disconnected)",
+                )
         ts = float(r.getTimestamp())
         if ts != self._last_ts:
             self._last_ts = ts
@@ -372,20 +481,32 @@ class URRobot:
             return
         stalled = self._time - self._last_ts_change
         if stalled > self.config.connection.stall_timeout_s:
-            self._set_fault(Fault.DISCONNECTED, f"RTDE state stream stalled: no new state for "
-                                                f"{stalled * 1e3:.0f} ms")
+            self._set_fault(
+                Fault.DISCONNECTED,
+                f"RTDE state stream stalled: no new state for {stalled * 1e3:.0f} ms",
+            )
         elif r.isEmergencyStopped():
-            self._set_fault(Fault.EMERGENCY_STOP, "emergency stop "
-                            f"({_SAFETY_MODE_NAMES.get(r.getSafetyMode(), 'unknown')})")
+            self._set_fault(
+                Fault.EMERGENCY_STOP,
+                f"emergency stop ({_SAFETY_MODE_NAMES.get(r.getSafetyMode(), 'unknown')})",
+            )
         elif r.isProtectiveStopped():
-            self._set_fault(Fault.PROTECTIVE_STOP, "protective stop reported by the controller: "
-                            "clear its cause, then unlock it on the teach pendant")
+            self._set_fault(
+                Fault.PROTECTIVE_STOP,
+                "protective stop reported by the controller: "
+                "clear its cause, then unlock it on the teach pendant",
+            )
         elif int(r.getSafetyMode()) not in (1, 2):
             mode = int(r.getSafetyMode())
-            self._set_fault(Fault.FAULT, f"safety mode {mode} ({_SAFETY_MODE_NAMES.get(mode, '?')})")
+            self._set_fault(
+                Fault.FAULT, f"safety mode {mode} ({_SAFETY_MODE_NAMES.get(mode, '?')})"
+            )
         elif int(r.getRuntimeState()) != RUNTIME_PLAYING:
-            self._set_fault(Fault.FAULT, "the ur_rtde control script is not running on the "
-                            f"controller (runtime state {int(r.getRuntimeState())})")
+            self._set_fault(
+                Fault.FAULT,
+                "the ur_rtde control script is not running on the "
+                f"controller (runtime state {int(r.getRuntimeState())})",
+            )
 
     def _set_fault(self, fault: Fault, reason: str) -> None:
         if self._fault is not Fault.NONE:
@@ -401,11 +522,22 @@ class URRobot:
             return  # the robot's safety system has stopped it already
         try:
             if self._in_force_mode:  # hold every axis: no compliant axis, no motion
-                c.forceMode(T_to_pose(self._base_T_tcp).tolist(), [0] * 6, [0.0] * 6, 2,
-                            [0.005, 0.005, 0.005, 0.02, 0.02, 0.02])
+                c.forceMode(
+                    T_to_pose(self._base_T_tcp).tolist(),
+                    [0] * 6,
+                    [0.0] * 6,
+                    2,
+                    [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
+                )
             elif self._q_cmd is not None:
-                c.servoJ(self._q.tolist(), 0.0, 0.0, self._dt, self.config.servo.lookahead_time,
-                         self.config.servo.gain)
+                c.servoJ(
+                    self._q.tolist(),
+                    0.0,
+                    0.0,
+                    self._dt,
+                    self.config.servo.lookahead_time,
+                    self.config.servo.gain,
+                )
         except RuntimeError:
             pass
 
@@ -458,9 +590,13 @@ class URRobot:
             step = self.config.limits.max_joint_speed * self._dt
             q = prev + np.clip(q - prev, -step, step)
         s = self.config.servo
-        if not self._c.servoJ(q.tolist(), 0.0, 0.0, self._dt, s.lookahead_time, s.gain):
+        if not self._rt(
+            "servoJ", self._c.servoJ, q.tolist(), 0.0, 0.0, self._dt, s.lookahead_time, s.gain
+        ):
             self._poll()
-            raise RobotFaultError(f"servoJ rejected by the controller: {self._reason or 'not running'}")
+            raise RobotFaultError(
+                f"servoJ rejected by the controller: {self._reason or 'not running'}"
+            )
         self._q_cmd = q
         return q.copy()
 
@@ -478,15 +614,19 @@ class URRobot:
         w = np.abs(np.asarray(command.wrench, float)) * sel
         f, m = float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:]))
         if f > lim.max_force:
-            raise ForceLimitError(f"force-mode force {f:.1f} N exceeds limits.max_force = "
-                                  f"{lim.max_force} N")
+            raise ForceLimitError(
+                f"force-mode force {f:.1f} N exceeds limits.max_force = {lim.max_force} N"
+            )
         if m > lim.max_torque:
-            raise ForceLimitError(f"force-mode torque {m:.2f} N·m exceeds limits.max_torque = "
-                                  f"{lim.max_torque} N·m")
+            raise ForceLimitError(
+                f"force-mode torque {m:.2f} N·m exceeds limits.max_torque = {lim.max_torque} N·m"
+            )
         v = float(np.max(np.abs(np.asarray(command.limits, float)[:3]) * sel[:3], initial=0.0))
         if v > lim.max_force_mode_speed:
-            raise ForceLimitError(f"force-mode speed limit {v:.3f} m/s exceeds "
-                                  f"limits.max_force_mode_speed = {lim.max_force_mode_speed} m/s")
+            raise ForceLimitError(
+                f"force-mode speed limit {v:.3f} m/s exceeds "
+                f"limits.max_force_mode_speed = {lim.max_force_mode_speed} m/s"
+            )
 
     def force_mode(self, command: ForceModeCommand) -> None:
         """Enter/update force mode; damping and gain scaling are sent explicitly whenever they
@@ -496,27 +636,40 @@ class URRobot:
         params = (float(command.damping), float(command.gain_scaling))
         if params != self._fm_params:
             if not 0.0 <= params[0] <= 1.0 or not 0.0 <= params[1] <= 2.0:
-                raise ForceLimitError(f"force-mode damping {params[0]} must be in [0, 1] and gain "
-                                      f"scaling {params[1]} in [0, 2]")
+                raise ForceLimitError(
+                    f"force-mode damping {params[0]} must be in [0, 1] and gain "
+                    f"scaling {params[1]} in [0, 2]"
+                )
             if self._q_cmd is not None and not self._in_force_mode:
                 self._blocking("servoStop", self._c.servoStop, 10.0)
                 self._q_cmd = None
             ok1 = self._blocking("forceModeSetDamping", self._c.forceModeSetDamping, params[0])
-            ok2 = self._blocking("forceModeSetGainScaling", self._c.forceModeSetGainScaling, params[1])
+            ok2 = self._blocking(
+                "forceModeSetGainScaling", self._c.forceModeSetGainScaling, params[1]
+            )
             if not (ok1 and ok2):
                 self._poll()
-                raise RobotFaultError(f"force-mode parameters rejected: {self._reason or 'unknown'}")
+                raise RobotFaultError(
+                    f"force-mode parameters rejected: {self._reason or 'unknown'}"
+                )
             self._fm_params = params
         elif self._q_cmd is not None and not self._in_force_mode:
             self._blocking("servoStop", self._c.servoStop, 10.0)
             self._q_cmd = None
-        ok = self._c.forceMode(T_to_pose(np.asarray(command.task_frame, float)).tolist(),
-                               [int(round(s)) for s in command.selection],
-                               [float(v) for v in command.wrench], 2,
-                               [float(v) for v in command.limits])
+        ok = self._rt(
+            "forceMode",
+            self._c.forceMode,
+            T_to_pose(np.asarray(command.task_frame, float)).tolist(),
+            [int(round(s)) for s in command.selection],
+            [float(v) for v in command.wrench],
+            2,
+            [float(v) for v in command.limits],
+        )
         if not ok:
             self._poll()
-            raise RobotFaultError(f"forceMode rejected by the controller: {self._reason or 'unknown'}")
+            raise RobotFaultError(
+                f"forceMode rejected by the controller: {self._reason or 'unknown'}"
+            )
         self._in_force_mode = True
 
     def force_mode_stop(self) -> None:
@@ -562,9 +715,16 @@ class URRobot:
         if on:
             self._require_ok("set_suction(on)")
         s = self.config.suction
-        setter = {"tool": self._io.setToolDigitalOut, "standard": self._io.setStandardDigitalOut,
-                  "configurable": self._io.setConfigurableDigitalOut}[s.output]
-        if not setter(s.pin, bool(on)) and on:
+        setter = {
+            "tool": self._io.setToolDigitalOut,
+            "standard": self._io.setStandardDigitalOut,
+            "configurable": self._io.setConfigurableDigitalOut,
+        }[s.output]
+        try:
+            accepted = setter(s.pin, bool(on))
+        except RuntimeError as e:
+            raise self._lost("set_suction", e) from e
+        if not accepted and on:
             raise RobotFaultError("the controller did not accept the suction output")
 
     def suction_on(self) -> bool:
@@ -592,8 +752,10 @@ class URRobot:
             raise SensorError(f"camera_image: no frame yet ({self._camera.error or 'waiting'})")
         k = self._calib().intrinsics
         if img.shape[:2] != (k.height, k.width):
-            raise SensorError(f"camera image {img.shape[1]}x{img.shape[0]} does not match the "
-                              f"calibration {k.width}x{k.height}")
+            raise SensorError(
+                f"camera image {img.shape[1]}x{img.shape[0]} does not match the "
+                f"calibration {k.width}x{k.height}"
+            )
         return img
 
     def camera_intrinsics(self) -> CameraIntrinsics:
