@@ -46,7 +46,8 @@ class SimRobot:
         self._dt = self.cell.dt
         m = self.cell.model
         cfg = self.cell.cfg
-        self._rng = np.random.default_rng(cfg.seed + 1)
+        self._rng = np.random.default_rng(cfg.seed + 1)  # F/T noise
+        self._cam_rng = np.random.default_rng(cfg.seed + 2)  # pixel noise: reading the camera must not change the physics
         self._bias = np.concatenate([self._rng.normal(0, cfg.ft.bias_n, 3),
                                      self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)])
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
@@ -69,6 +70,8 @@ class SimRobot:
         self._fm_v = np.zeros(6)
         self._fm_program = np.eye(4)
         self._fm_steps = 0
+        self._fm_gain = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)]
+        self._tare_avg = np.zeros(6)  # 0.1 s running mean of the reading, what zero_ft tares
         self._fault = Fault.NONE
         self._fault_reason = ""
         self._raw_tcp = np.zeros(6)
@@ -79,6 +82,7 @@ class SimRobot:
         self._frame: np.ndarray | None = None
         self._update_wrench()
         self._lp.reset(self._raw_tcp.copy())
+        self._tare_avg = self._raw_tcp.copy()
         self._lp_ctrl.reset(self._raw_tcp.copy())
         self._wrench = self._raw_tcp.copy()
         self._wrench_ctrl = self._raw_tcp.copy()
@@ -164,13 +168,17 @@ class SimRobot:
         noisy = self._raw_tcp + self._rng.normal(0.0, 1.0, 6) * self._noise
         self._wrench = self._lp(noisy)
         self._wrench_ctrl = self._lp_ctrl(noisy)
+        self._tare_avg += (self._dt / 0.1) * (noisy - self._tare_avg)
 
     def zero_ft(self) -> None:
-        self._tare = self._tare + self._wrench_ctrl
-        self._lp.reset(self._wrench - self._wrench_ctrl)
-        self._lp_ctrl.reset(np.zeros(6))
-        self._wrench = self._wrench - self._wrench_ctrl
-        self._wrench_ctrl = np.zeros(6)
+        """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
+        offset = self._tare_avg.copy()
+        self._tare = self._tare + offset
+        self._tare_avg -= offset
+        self._wrench = self._wrench - offset
+        self._wrench_ctrl = self._wrench_ctrl - offset
+        self._lp.reset(self._wrench)
+        self._lp_ctrl.reset(self._wrench_ctrl)
 
     # --- motion ---------------------------------------------------------------------------
     def _clip_step(self, q: np.ndarray) -> np.ndarray:
@@ -196,8 +204,10 @@ class SimRobot:
         if self._fm is not None:
             self._fm_program = np.array(base_T_tcp, float)
             return self._q_cmd.copy()
-        q = self._kin.ik(base_T_tcp, self._q_cmd)
-        return self.servo_joints(q)
+        target = np.asarray(base_T_tcp, float)
+        if target.shape != (4, 4) or not np.all(np.isfinite(target)):
+            raise ValueError(f"servo_tcp needs a finite 4x4 pose, got {target!r}")
+        return self.servo_joints(self._kin.track(target, self._q_cmd))
 
     def force_mode(self, command: ForceModeCommand) -> None:
         if self._fault is not Fault.NONE:
@@ -228,7 +238,7 @@ class SimRobot:
         # measured wrench (tool on environment) expressed in the task frame at the TCP
         R = R_task.T @ T_tcp[:3, :3]
         w_task = np.concatenate([R @ w[:3], R @ w[3:]])
-        k = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)] * fm.gain_scaling
+        k = self._fm_gain * fm.gain_scaling
         v_cmd = np.clip(k * (fm.wrench - w_task), -fm.limits, fm.limits) * fm.selection
         tau = 0.002 + 0.2 * fm.damping
         self._fm_v += (self._dt / (tau + self._dt)) * (v_cmd - self._fm_v)
@@ -295,8 +305,10 @@ class SimRobot:
             self._renderer.update_scene(self.cell.data, camera="wrist_cam")
             img = self._renderer.render()
             if cfg.noise_px > 0:
-                noise = self._rng.normal(0.0, cfg.noise_px, img.shape)
-                img = np.clip(img.astype(np.float32) + noise, 0, 255).astype(np.uint8)
+                noise = self._cam_rng.standard_normal(img.shape, dtype=np.float32)
+                noise *= cfg.noise_px
+                noise += img
+                img = np.clip(noise, 0, 255, out=noise).astype(np.uint8)
             self._frame = img
             self._frame_index = idx
         return self._frame.copy()

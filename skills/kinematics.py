@@ -187,6 +187,15 @@ class Kinematics:
             f"{np.degrees(np.linalg.norm(err[3:])):.3f} deg)"
         )
 
+    def track(self, base_T_tcp: np.ndarray, q_seed: np.ndarray, iterations: int = 2,
+              damping: float = 1e-3) -> np.ndarray:
+        """A few damped-least-squares steps from ``q_seed`` toward a nearby target (for streaming
+        servo targets at the control rate; never raises, the caller checks the limits)."""
+        q = np.array(q_seed, dtype=float)
+        for _ in range(iterations):
+            q = q + self.dls(q, self._pose_error_world(self.fk(q), base_T_tcp), damping)
+        return q
+
     @staticmethod
     def _pose_error_world(T: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Twist [v; w] (base frame) that moves T to target in unit time (first order)."""
