@@ -65,7 +65,7 @@ class ReplayConfig:
     limits: ReplayLimits = field(default_factory=ReplayLimits)
     pre_insert_m: float = 0.025
     cut_margin_m: float = 0.01
-    sample_dt: float = 0.02
+    sample_dt: float = 0.04
     tol_m: float = 0.005
     tol_rad: float = float(np.radians(2.0))
     blend_radius: float = 0.02

@@ -183,7 +183,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
   <camera name="wrist_cam" pos="{_f(cam_pos)}" xyaxes="{_f(cam_xy)}" fovy="{fovy}"/>
   <site name="tcp" pos="0 0 {tcp_len}" size="0.003" rgba="0 1 0 1" group="4"/>
   <body name="cup" pos="0 0 {ADAPTER_LEN}" gravcomp="1">
-    <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="0.1" armature="1e-4"/>
+    <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="0.1" armature="1e-3"/>
     <joint name="cup_axial" type="slide" axis="0 0 1" stiffness="{cfg.cup.axial_stiffness}" damping="10"
            range="-0.012 0.012" armature="1e-3"/>
     <inertial pos="0 0 {cup_len / 2}" mass="{CUP_MASS}" diaginertia="1e-5 1e-5 2e-6"/>
@@ -238,7 +238,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
 <mujoco model="tendtree_cell">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="1" solver="Newton"
-          iterations="60" ls_iterations="20" tolerance="1e-9"/>
+          iterations="60" ls_iterations="20" tolerance="1e-8"/>
   <size memory="64M"/>
   <visual><global offwidth="{max(w, 1280)}" offheight="{max(h, 960)}"/>
           <quality shadowsize="0"/><headlight ambient="0.45 0.45 0.45" diffuse="0.6 0.6 0.6"/></visual>

@@ -21,6 +21,7 @@ program; a protective stop is unlocked only through the dashboard, never by the 
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -42,6 +43,10 @@ log = logging.getLogger(__name__)
 #: Commands the control script processes every cycle without the done handshake.
 RT_COMMANDS = frozenset({24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71})
 STOP_SCRIPT = 255
+#: ``sim`` requests about the simulated cell: the demonstrator and the ground truth.
+CELL_REQUESTS = frozenset(
+    {"grasp_pose", "demonstrate", "demo_status", "release", "truth", "reset_max_force"}
+)
 
 # RTDE enumerations (UR's RTDE guide).
 ROBOT_MODE_POWER_OFF, ROBOT_MODE_IDLE, ROBOT_MODE_RUNNING = 3, 5, 7
@@ -716,7 +721,57 @@ class URController:
                 return "statistics reset"
             if what == "messages":
                 return " | ".join(self.messages[-10:])
+            if what in CELL_REQUESTS:
+                return self._cell_request(what)
             return f"unknown sim request {what!r}"
+
+    # --- the simulated person and the ground truth (dashboard side channel) --------------------
+    def _cell_request(self, what: str) -> str:
+        """Answer a ``sim`` request about the simulated cell (caller holds the lock).
+
+        Replies: ``grasp_pose`` and ``truth`` give one line of JSON; the others one word or a
+        short sentence. Without a MuJoCo cell (``--kinematic``) the reply starts with ``error:``.
+        """
+        cell = getattr(self.robot, "cell", None)
+        if cell is None:
+            return f"error: {what} needs the simulated cell (the controller runs --kinematic)"
+        if what == "grasp_pose":  # the user's grasp-pose definition (DGP), with the human error
+            return json.dumps({"base_T_tcp": cell.grasp_pose_taught().tolist()})
+        if what == "demonstrate":
+            if cell.demonstrator is None:
+                demo = cell.start_demonstration()
+                self._note(f"demonstration started, hand at rest at t={demo.t_end:.2f} s")
+            return "demonstrating"
+        if what == "demo_status":
+            d = cell.demonstrator
+            if d is None:
+                return "demo none"
+            return "demo done" if d.finished(cell.time) else "demo running"
+        if what == "release":
+            cell.end_demonstration()
+            self._note("the hand let go of the part")
+            return "released"
+        if what == "reset_max_force":
+            cell.max_holder_force = 0.0
+            return "max holder force reset"
+        # truth
+        return json.dumps(
+            {
+                "time": float(cell.time),
+                "part_pose": cell.part_pose().tolist(),
+                "seated_part_pose": cell.seated_part_pose().tolist(),
+                "seated_depth_m": float(cell.seated_depth()),
+                "offset_from_bore_m": float(cell.part_offset_from_bore()),
+                "holder_force_n": float(cell.holder_force()),
+                "max_holder_force_n": float(cell.max_holder_force),
+                "suction_on": bool(cell.suction_cmd),
+                "sealed": bool(cell.sealed),
+                "demonstrating": cell.demonstrator is not None,
+                "safety_mode": _SAFETY_NAMES.get(self.safety_mode, str(self.safety_mode)),
+                "overruns": int(self.stats.overruns),
+                "cycles": int(self.stats.cycles),
+            }
+        )
 
 
 def _trapezoid(dist: float, v: float, a: float, dt: float) -> Iterator[float]:

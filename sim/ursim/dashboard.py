@@ -10,6 +10,17 @@ answers them with ``could not understand``:
 - ``sim drop`` - close every RTDE, dashboard and script connection (cable pulled).
 - ``sim stall <seconds>`` - keep the RTDE sockets open but send no state for that long.
 - ``sim status`` - one-line summary of the controller state.
+
+The simulated person and the ground truth of the MuJoCo cell (what the operator does in the cell,
+and what a test measures; :class:`tendtree.sim.ursim.remote_operator.RemoteOperator` uses them):
+
+- ``sim grasp_pose`` - the user's grasp-pose definition, ``{"base_T_tcp": 4x4}`` as JSON.
+- ``sim demonstrate`` - the hand takes the part and carries it into the holder.
+- ``sim demo_status`` - ``demo none`` / ``demo running`` / ``demo done`` (hand at rest).
+- ``sim release`` - the hand lets go of the part.
+- ``sim truth`` - one line of JSON: part pose, seated depth, offset from the bore axis, holder
+  force and its maximum, suction state, cell time, loop overruns.
+- ``sim reset_max_force`` - restart the maximum holder force.
 """
 
 from __future__ import annotations

@@ -1,6 +1,9 @@
 """The RRRL insertion controller: eq. (7)'s switch between π_H and π_θ on any Robot.
 
-One search starts with the robot holding the part above the taught DFP. Every decision period
+One search starts with the robot holding the part above the taught DFP. It first approaches:
+force mode pushing ``+Fz`` only, until the part touches (``contact_force_n``); the first state
+is then a contact wrench, as in the paper, whose search starts at the taught pose. Then, every
+decision period
 (100 ms, the paper's 10 Hz state sampling) the controller
 
 1. samples the state, the 6-D wrench at the TCP in the TCP frame;
@@ -75,8 +78,11 @@ class RRRLConfig:
     success_fraction: float = field(
         0.8, "success once the TCP is this fraction of the bore depth past the mouth [1]."
     )
-    speed_limit_m_s: float = field(
-        0.02, "force-mode speed limit of the compliant x, y, z axes [m/s] (contact <= 20 mm/s)."
+    lateral_speed_m_s: float = field(
+        0.01, "force-mode speed limit of the compliant x and y axes [m/s]."
+    )
+    axial_speed_m_s: float = field(
+        0.02, "force-mode speed limit of the compliant z axis [m/s] (contact at <= 20 mm/s)."
     )
     rot_deviation_rad: float = field(
         0.1, "force-mode deviation limit of the held rotations [rad] (protective stop beyond)."
@@ -84,6 +90,12 @@ class RRRLConfig:
     damping: float = field(0.025, "force-mode damping in [0, 1] (set explicitly, as UR needs).")
     gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2].")
     home_speed_m_s: float = field(0.02, "pi_H: lateral speed toward the taught DFP [m/s].")
+    contact_force_n: float = field(
+        3.0,
+        "approach: push +Fz only until the measured Fz reaches this, then decide [N]; before "
+        "contact the wrench carries no information and lateral actions only drift the part.",
+    )
+    approach_timeout_s: float = field(1.0, "approach: start deciding after this at most [s].")
 
     def __post_init__(self) -> None:
         get_action_set(self.action_set)  # ConfigError names the known sets
@@ -95,14 +107,18 @@ class RRRLConfig:
             "state_clip",
             "decision_period_s",
             "bore_depth_m",
-            "speed_limit_m_s",
+            "lateral_speed_m_s",
+            "axial_speed_m_s",
             "rot_deviation_rad",
             "home_speed_m_s",
+            "contact_force_n",
+            "approach_timeout_s",
         ):
             _positive(name, getattr(self, name))
         check_range("amplitude_n", self.amplitude_n, 0.0, 50.0)
         check_range("radius_d_m", self.radius_d_m, 0.0, 1.0)
-        check_range("speed_limit_m_s", self.speed_limit_m_s, 0.0, 0.25)
+        check_range("lateral_speed_m_s", self.lateral_speed_m_s, 0.0, 0.25)
+        check_range("axial_speed_m_s", self.axial_speed_m_s, 0.0, 0.25)
         check_range("home_speed_m_s", self.home_speed_m_s, 0.0, 0.25)
         check_range("success_fraction", self.success_fraction, 0.05, 1.0)
         check_range("damping", self.damping, 0.0, 1.0)
@@ -245,6 +261,8 @@ class RRRLInsertion:
         self._home: tuple[float, np.ndarray, np.ndarray] | None = None  # (t0, start xyz, goal xyz)
         self.k = 0
         self.started = False
+        self.approaching = False
+        self._t_first = 0.0
 
     # --- geometry --------------------------------------------------------------------------
     def lateral_error(self, base_T_tcp: np.ndarray) -> np.ndarray:
@@ -289,9 +307,15 @@ class RRRLInsertion:
         self._home = None
         self.k = 0
         self.started = True
+        self.approaching = True
+        push = np.zeros(6)
+        push[2] = self.config.amplitude_n
+        robot.force_mode(self._force_command(push))
 
     def decision_due(self, robot: Robot) -> bool:
-        """Whether the current decision period is over (always at the first call after start)."""
+        """Whether a decision is due: the approach is over and the last period has passed."""
+        if self.approaching:
+            return False
         return robot.time >= self._t_next - 0.25 * robot.period
 
     @property
@@ -328,13 +352,16 @@ class RRRLInsertion:
         if self.exhausted:
             raise ConfigError(f"all k_max = {self.config.k_max} decisions were taken")
         _check_fault(robot)
+        self.approaching = False  # deciding ends the approach
+        if self.k == 0:
+            self._t_first = robot.time  # the 10 Hz schedule starts at the first decision
         s = self.state(robot) if state is None else np.asarray(state, dtype=np.float64)
         T = robot.tcp_pose()
         a = self.alpha_of(T)
         lateral = float(np.linalg.norm(self.lateral_error(T)))
         self.k += 1
         now = robot.time
-        self._t_next = self._t0 + self.k * self.config.decision_period_s
+        self._t_next = self._t_first + self.k * self.config.decision_period_s
         if a == 1:
             command = self._actions.wrench(int(proposed), self.config.amplitude_n)
             self._home = None
@@ -359,7 +386,14 @@ class RRRLInsertion:
         )
 
     def control(self, robot: Robot) -> None:
-        """One control period: π_H streams its servo target; force mode needs nothing."""
+        """One control period: ends the approach at contact; π_H streams its servo target."""
+        if self.approaching:
+            timeout = robot.time - self._t0 >= self.config.approach_timeout_s - 0.25 * robot.period
+            if robot.wrench()[2] >= self.config.contact_force_n or timeout:
+                self.approaching = False
+                self._t_first = robot.time
+                self._t_next = robot.time
+            return
         if self._home is None:
             return
         t_start, p_start, p_goal = self._home
@@ -377,6 +411,7 @@ class RRRLInsertion:
         self._home = None
         robot.force_mode_stop()
         self.started = False
+        self.approaching = False
 
     @property
     def elapsed_decisions(self) -> int:
@@ -385,7 +420,12 @@ class RRRLInsertion:
 
     def _force_command(self, wrench: np.ndarray) -> ForceModeCommand:
         c = self.config
-        limits = np.r_[np.full(3, c.speed_limit_m_s), np.full(3, c.rot_deviation_rad)]
+        limits = np.r_[
+            c.lateral_speed_m_s,
+            c.lateral_speed_m_s,
+            c.axial_speed_m_s,
+            np.full(3, c.rot_deviation_rad),
+        ]
         return ForceModeCommand(
             task_frame=self._base_T_start.copy(),
             selection=SELECTION_FORCE_XYZ.copy(),

@@ -673,8 +673,13 @@ class URRobot:
         self._in_force_mode = True
 
     def force_mode_stop(self) -> None:
-        """Leave force mode and hold the current pose."""
-        self._require_ok("force_mode_stop")
+        """Leave force mode and hold the current pose. While faulted it behaves like ``stop()``
+        (never raises: a leaf cleaning up after a fault must not crash the tree)."""
+        if self._c is None:
+            return
+        if self._fault is not Fault.NONE:
+            self.stop()
+            return
         if self._in_force_mode:
             self._blocking("forceModeStop", self._c.forceModeStop, timeout=0.3)
             self._in_force_mode = False

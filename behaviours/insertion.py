@@ -1,0 +1,216 @@
+"""The contract every insertion leaf keeps, and the base class of the force-mode insertions.
+
+Insertion leaves are swapped by name in the tending tree (``none``, ``spiral``, ``rrrl``), so they
+share one blackboard contract:
+
+- **reads** ``PRE_INSERT`` (base_T_tcp above the DFP where the insertion starts; the leaf fails
+  at once if the TCP is not within ``start_tolerance_m`` of it) and ``BASE_T_DFP`` (the taught
+  final pose; the depth is measured along its tool axis);
+- **zeroes** the wrist F/T at the start (the part hangs in the air at the pre-insertion pose);
+- **fails** at once if the cup's seal breaks (the part is lost);
+- **succeeds** when the TCP has been at least ``success_fraction`` of ``bore_depth_m`` deep for
+  ``settle_s``, depth = ``bore_depth_m - (DFP - TCP) · z_DFP`` (0 at the bore mouth for a TCP at
+  the DFP height minus the bore depth, ``bore_depth_m`` at the DFP);
+- **writes** ``INSERTION``: a dict with ``success`` (bool), ``reason`` (str, "" on success),
+  ``time_s`` (robot-clock duration [s]), ``t_start``/``t_end`` (robot clock [s]),
+  ``max_wrench_n`` (largest wrist force magnitude [N]), ``depth_m`` (final depth [m]) and
+  ``max_depth_m`` [m], also when it fails or is pre-empted;
+- **stops force mode** when it ends, also when pre-empted (``terminate(INVALID)``).
+
+:class:`InsertionLeaf` implements all of that; a subclass starts its motion in :meth:`begin`
+and does one control step in :meth:`control`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from py_trees.common import Status
+
+from tendtree.behaviours import keys
+from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
+from tendtree.skills.errors import ConfigError, TendtreeError
+from tendtree.skills.robot import ForceModeCommand
+
+
+@dataclass(frozen=True)
+class InsertionConfig:
+    """Parameters shared by the insertion leaves.
+
+    Attributes:
+        bore_depth_m: depth of the bore [m] (from the cell or the skill's metadata).
+        success_fraction: inserted when the depth reaches this fraction of the bore depth.
+        settle_s: the depth must hold this long [s] (the part has come to rest in the bore).
+        time_budget_s: the leaf fails after this long [s] (the spiral leaf: to find contact).
+        start_tolerance_m: the TCP must start this close to ``PRE_INSERT`` [m].
+        approach_speed: force-mode speed limit along the tool axis [m/s] (contacts at
+            <= 10-20 mm/s: faster impacts give large transient penetrations).
+        lateral_limit_m: allowed deviation of the position-held axes from their set point [m]
+            (beyond it the controller protective-stops).
+        rotation_limit_rad: allowed deviation of the held rotations [rad].
+        damping: force-mode damping in [0, 1] (set explicitly: the UR script default differs).
+        gain_scaling: force-mode gain scaling in [0, 2].
+    """
+
+    bore_depth_m: float = 0.02
+    success_fraction: float = 0.8
+    settle_s: float = 0.2
+    time_budget_s: float = 5.0
+    start_tolerance_m: float = 1e-3
+    approach_speed: float = 0.02
+    lateral_limit_m: float = 0.01
+    rotation_limit_rad: float = 0.1
+    damping: float = 0.025
+    gain_scaling: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("bore_depth_m", "time_budget_s", "start_tolerance_m", "approach_speed",
+                     "lateral_limit_m", "rotation_limit_rad"):
+            if not getattr(self, name) > 0.0:
+                raise ConfigError(
+                    f"InsertionConfig.{name} must be > 0, got {getattr(self, name)!r}"
+                )
+        if not 0.0 < self.success_fraction <= 1.0:
+            raise ConfigError(
+                f"InsertionConfig.success_fraction must be in (0, 1], got {self.success_fraction}"
+            )
+        if self.settle_s < 0.0:
+            raise ConfigError(f"InsertionConfig.settle_s must be >= 0 [s], got {self.settle_s}")
+        if self.approach_speed > 0.02:
+            raise ConfigError(
+                f"InsertionConfig.approach_speed {self.approach_speed} m/s is too fast for a "
+                "contact (at most 0.02 m/s)"
+            )
+        if not (0.0 <= self.damping <= 1.0 and 0.0 <= self.gain_scaling <= 2.0):
+            raise ConfigError("InsertionConfig: damping must be in [0, 1], gain_scaling in [0, 2]")
+
+    @property
+    def min_depth_m(self) -> float:
+        """Depth counted as inserted [m]."""
+        return self.success_fraction * self.bore_depth_m
+
+
+class InsertionLeaf(RobotLeaf):
+    """Base of the insertion leaves: the contract of the module docstring.
+
+    Args:
+        config: shared insertion parameters.
+        name: the leaf's name.
+        namespace: the episode's blackboard namespace.
+    """
+
+    def __init__(self, config: InsertionConfig | None = None, *, name: str,
+                 namespace: str = DEFAULT_NAMESPACE) -> None:
+        super().__init__(name, namespace)
+        self.cfg = config or InsertionConfig()
+        self.reads(keys.PRE_INSERT, keys.BASE_T_DFP)
+        self.writes(keys.INSERTION)
+        self.pre = np.eye(4)
+        self.dfp = np.eye(4)
+        self._max_f = 0.0
+        self._depth = 0.0
+        self._max_depth = 0.0
+        self._deep_since: float | None = None
+        self._result: dict[str, Any] | None = None
+
+    # --- for subclasses ------------------------------------------------------------------------
+    def begin(self) -> None:
+        """Start the motion (F/T already zeroed, TCP at ``self.pre``)."""
+
+    def control(self) -> str | None:
+        """One control step; return a failure reason to give up, None to go on."""
+        return None
+
+    def force_command(self, force_n: float,
+                      task_frame: np.ndarray | None = None) -> ForceModeCommand:
+        """Force mode pressing ``force_n`` [N] along the tool axis of ``task_frame`` (default
+        the pre-insertion pose), all other axes position-held."""
+        c = self.cfg
+        lim = c.lateral_limit_m
+        rot = c.rotation_limit_rad
+        return ForceModeCommand(
+            task_frame=self.pre if task_frame is None else task_frame,
+            selection=np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+            wrench=np.array([0.0, 0.0, float(force_n), 0.0, 0.0, 0.0]),
+            limits=np.array([lim, lim, c.approach_speed, rot, rot, rot]),
+            damping=c.damping,
+            gain_scaling=c.gain_scaling,
+        )
+
+    def depth(self) -> float:
+        """Insertion depth of the TCP along the DFP's tool axis [m] (see the module docstring)."""
+        gap = float((self.dfp[:3, 3] - self.robot.tcp_pose()[:3, 3]) @ self.dfp[:3, 2])
+        return self.cfg.bore_depth_m - gap
+
+    # --- the contract ----------------------------------------------------------------------------
+    def start(self) -> None:
+        r = self.robot
+        self.pre = np.asarray(self.bb.get(keys.PRE_INSERT), float)
+        self.dfp = np.asarray(self.bb.get(keys.BASE_T_DFP), float)
+        self._max_f = 0.0
+        self._max_depth = -np.inf
+        self._deep_since = None
+        self._result = None
+        self._depth = self.depth()
+        off = float(np.linalg.norm(r.tcp_pose()[:3, 3] - self.pre[:3, 3]))
+        if off > self.cfg.start_tolerance_m:
+            tol = self.cfg.start_tolerance_m
+            self._result = self._record(False, f"not at the pre-insertion pose ({off * 1e3:.1f} "
+                                               f"mm away, tolerance {tol * 1e3:.1f} mm)")
+            raise TendtreeError(self._result["reason"])
+        r.zero_ft()
+        self.begin()
+
+    def step(self) -> Status:
+        r = self.robot
+        self._max_f = max(self._max_f, float(np.linalg.norm(r.wrench()[:3])))
+        self._depth = self.depth()
+        self._max_depth = max(self._max_depth, self._depth)
+        if not r.suction_sealed():  # without the part the TCP would sink and fake a success
+            reason = "the part was lost: the cup's seal broke during the insertion"
+            self._result = self._record(False, reason)
+            return self.fail(reason)
+        if self._depth >= self.cfg.min_depth_m:
+            if self._deep_since is None:
+                self._deep_since = r.time
+            if r.time - self._deep_since >= self.cfg.settle_s:
+                self._result = self._record(True, "")
+                return Status.SUCCESS
+        else:
+            self._deep_since = None
+        reason = self.control()
+        if reason is None and self.elapsed > self.budget_s():
+            reason = (f"not inserted within {self.budget_s():.1f} s (depth "
+                      f"{self._depth * 1e3:.1f} mm of {self.cfg.bore_depth_m * 1e3:.1f} mm)")
+        if reason is not None:
+            self._result = self._record(False, reason)
+            return self.fail(reason)
+        return Status.RUNNING
+
+    def budget_s(self) -> float:
+        """Time after which the leaf fails [s]."""
+        return self.cfg.time_budget_s
+
+    def finish(self, new_status: Status) -> None:
+        if self._robot is not None:
+            self._robot.force_mode_stop()
+        if self._result is None:
+            self._result = self._record(False, "pre-empted" if new_status is Status.INVALID
+                                        else f"ended {new_status.value}")
+        self.bb.set(keys.INSERTION, self._result)
+
+    def _record(self, success: bool, reason: str) -> dict[str, Any]:
+        t = self.robot.time
+        return {
+            "leaf": type(self).__name__,
+            "success": bool(success),
+            "reason": reason,
+            "time_s": t - self.t_start,
+            "t_start": self.t_start,
+            "t_end": t,
+            "max_wrench_n": self._max_f,
+            "depth_m": self._depth,
+            "max_depth_m": max(self._max_depth, self._depth),
+        }

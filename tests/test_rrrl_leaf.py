@@ -1,0 +1,98 @@
+"""RRRLInsert in a tree on the simulated cell, with the shipped policy."""
+
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from tendtree.behaviours import keys
+from tendtree.behaviours.rrrl_insert import DEFAULT_POLICY_PATH, RRRLInsert
+from tendtree.sim.insertion_env import InsertionEnv
+from tendtree.skills.errors import ConfigError
+from tendtree.skills.rrrl.insertion import RRRLConfig
+from tendtree.skills.scripted import move_tcp_linear
+from tendtree.trees.runner import run_tree
+
+NS = "/test_rrrl"
+
+
+def _start(offset_m: tuple[float, float]) -> InsertionEnv:
+    """The robot holding the part above the believed DFP, the bore δP away; keys set."""
+    env = InsertionEnv()
+    env.reset(seed=4, options={"offset_m": offset_m})
+    env.controller.stop(env.robot)  # the env's own approach touched the holder: back up
+    move_tcp_linear(env.robot, env.base_T_pre_insert, 0.3, settle=0.2)
+    bb = py_trees.blackboard.Client(name="test", namespace=NS)
+    for key, value in ((keys.PRE_INSERT, env.base_T_pre_insert), (keys.BASE_T_DFP, env.base_T_dfp)):
+        bb.register_key(key, access=py_trees.common.Access.WRITE)
+        bb.set(key, value)
+    return env
+
+
+def _tree() -> tuple[py_trees.composites.Sequence, RRRLInsert]:
+    leaf = RRRLInsert(namespace=NS)
+    root = py_trees.composites.Sequence("tend", memory=True, children=[leaf])
+    return root, leaf
+
+
+def test_shipped_policy_seats_the_part_from_3_mm():
+    assert DEFAULT_POLICY_PATH.is_file()
+    env = _start((0.003 * np.cos(2.0), 0.003 * np.sin(2.0)))
+    root, _ = _tree()
+    result = run_tree(root, env.robot, timeout_s=8.0, namespace=NS)
+    assert result.success, result.reason
+    ins = result.blackboard[keys.INSERTION]
+    assert ins["success"] and ins["reason"] == "" and ins["leaf"] == "rrrl"
+    assert ins["depth_m"] >= 0.8 * 0.020
+    assert env.robot.cell.seated_depth() > 0.012  # the part itself is deep in the bore
+    assert env.robot.cell.max_holder_force < 15.0
+    log = result.blackboard[keys.STEP_LOG]
+    assert 1 <= len(log) == ins["decisions"] <= 50
+    assert {"state", "action", "alpha", "wrench", "time_s"} <= set(log[0])
+    assert log[0]["alpha"] == 1 and 0.0 < log[0]["time_s"] < 0.5  # after the approach
+    assert [r["k"] for r in log] == list(range(1, len(log) + 1))
+    times = np.array([r["time_s"] for r in log])
+    np.testing.assert_allclose(np.diff(times), 0.1, atol=1e-9)  # 10 Hz on the robot clock
+    assert ins["time_s"] <= log[0]["time_s"] + len(log) * 0.1 + 1e-9  # approach + decisions
+
+
+def test_preemption_stops_force_mode_and_records_the_result():
+    env = _start((0.003, 0.0))
+    robot = env.robot
+    root, leaf = _tree()
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(robot=robot)
+    for _ in range(1000):  # the approach, then until the second action (force mode) runs
+        tree.tick()
+        robot.sync()
+        if len(leaf.bb.get(keys.STEP_LOG)) == 2:
+            break
+    assert leaf.status is Status.RUNNING
+    assert len(leaf.bb.get(keys.STEP_LOG)) == 2 and leaf.bb.get(keys.STEP_LOG)[1]["alpha"] == 1
+    root.stop(Status.INVALID)
+    z0 = robot.tcp_pose()[:3, 3]
+    for _ in range(150):
+        robot.sync()
+    # in force mode the TCP would keep moving at up to 20 mm/s: it holds still instead
+    assert np.linalg.norm(robot.tcp_pose()[:3, 3] - z0) < 2e-4
+    ins = leaf.bb.get(keys.INSERTION)
+    assert not ins["success"] and ins["reason"] == "pre-empted"
+
+
+def test_a_config_that_does_not_match_the_policy_is_refused_at_setup():
+    env = _start((0.0, 0.0))
+    leaf = RRRLInsert(namespace=NS, config=RRRLConfig(radius_d_m=0.008))
+    with pytest.raises(ConfigError, match="radius_d_m"):
+        leaf.setup(robot=env.robot)
+
+
+def test_missing_keys_fail_with_a_reason():
+    env = InsertionEnv()
+    env.reset(seed=0)
+    env.controller.stop(env.robot)
+    root, _ = _tree()
+    result = run_tree(root, env.robot, timeout_s=1.0, namespace=NS)
+    assert not result.success
+    assert "base_T_pre_insert" in result.reason
