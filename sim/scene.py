@@ -238,7 +238,12 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
 <mujoco model="tendtree_cell">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="1" solver="Newton"
-          iterations="60" ls_iterations="20" tolerance="1e-8"/>
+          iterations="60" ls_iterations="20" tolerance="1e-8">
+    <!-- Newton warm-started from the previous step sometimes stops at iteration 0 with a wrong
+         solution in this contact-rich scene (parts thrown at metres per second); cold starts
+         converge in a few iterations -->
+    <flag warmstart="disable"/>
+  </option>
   <size memory="64M"/>
   <visual><global offwidth="{max(w, 1280)}" offheight="{max(h, 960)}"/>
           <quality shadowsize="0"/><headlight ambient="0.45 0.45 0.45" diffuse="0.6 0.6 0.6"/></visual>
