@@ -46,9 +46,15 @@ class HandGuideTeach(RobotLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, config: FreedriveConfig | None = None, *, force_limit_n: float = 150.0,
-                 timeout_s: float = 600.0, name: str = "Hand guiding: freedrive and confirm",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        config: FreedriveConfig | None = None,
+        *,
+        force_limit_n: float = 150.0,
+        timeout_s: float = 600.0,
+        name: str = "Hand guiding: freedrive and confirm",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or FreedriveConfig()
         self.force_limit_n, self.timeout_s = float(force_limit_n), float(timeout_s)
@@ -74,8 +80,10 @@ class HandGuideTeach(RobotLeaf):
         f = float(np.linalg.norm(f_ext))
         self.max_force_n = max(self.max_force_n, f)
         if f > self.force_limit_n:
-            return self.fail(f"wrist force {f:.0f} N beyond the limit {self.force_limit_n:.0f} N "
-                             "(protective stop in freedrive)")
+            return self.fail(
+                f"wrist force {f:.0f} N beyond the limit {self.force_limit_n:.0f} N "
+                "(protective stop in freedrive)"
+            )
         if self.elapsed > self.timeout_s:
             return self.fail(f"the operator did not confirm within {self.timeout_s:.0f} s")
         flange = r.kinematics.fk(r.joint_positions(), "flange")

@@ -69,9 +69,13 @@ class PendantTeach(RobotLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, config: PendantTeachConfig | None = None, *,
-                 name: str = "Teach pendant: jog and confirm",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        config: PendantTeachConfig | None = None,
+        *,
+        name: str = "Teach pendant: jog and confirm",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or PendantTeachConfig()
         self.writes(keys.BASE_T_DFP, keys.CAM_T_OBJ)
@@ -103,13 +107,18 @@ class PendantTeach(RobotLeaf):
             return Status.SUCCESS
         f = float(np.linalg.norm(r.wrench()[:3]))
         if f > self.cfg.force_limit_n:
-            return self.fail(f"wrist force {f:.0f} N beyond the limit {self.cfg.force_limit_n:.0f} N "
-                             "(protective stop while jogging)")
+            return self.fail(
+                f"wrist force {f:.0f} N beyond the limit {self.cfg.force_limit_n:.0f} N "
+                "(protective stop while jogging)"
+            )
         if self.elapsed > self.cfg.timeout_s:
             return self.fail(f"the operator did not confirm within {self.cfg.timeout_s:.0f} s")
         cmd = op.jog_command()
-        v_des = np.zeros(6) if cmd is None else np.clip(cmd.twist(), -self.cfg.max_speed,
-                                                        self.cfg.max_speed)
+        v_des = (
+            np.zeros(6)
+            if cmd is None
+            else np.clip(cmd.twist(), -self.cfg.max_speed, self.cfg.max_speed)
+        )
         if cmd is not None and not self._pressed:
             self.presses += 1
         self._pressed = cmd is not None

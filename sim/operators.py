@@ -72,11 +72,13 @@ class _SimPerson:
         self.mouth_z = float(seated[2, 3] + g.bore_depth)  # part bottom at the bore mouth
         self.bore_depth = float(g.bore_depth)
         hc = cell.cfg.holder
-        self.rim_z = float(hc.position_m[2] + (hc.box_height_mm / 1e3 if hc.box else hc.height_mm / 1e3))
+        self.rim_z = float(
+            hc.position_m[2] + (hc.box_height_mm / 1e3 if hc.box else hc.height_mm / 1e3)
+        )
         self._p_prev: np.ndarray | None = None
         self.part_v = np.zeros(3)
 
-    # --- Operator protocol -------------------------------------------------------------------------
+    # --- Operator protocol --------------------------------------------------------------------
     def request(self, task: str) -> None:
         self.requests.append((self.cell.time, task))
         if task == op.DEFINE_GRASP:
@@ -96,7 +98,7 @@ class _SimPerson:
     def grasp_pose(self) -> np.ndarray | None:
         return None if self._grasp is None else self._grasp.copy()
 
-    # --- helpers -----------------------------------------------------------------------------------
+    # --- helpers ------------------------------------------------------------------------------
     def _begin_task(self) -> None:
         raise NotImplementedError
 
@@ -119,8 +121,10 @@ class _SimPerson:
     def part_in(self) -> bool:
         """Whether the person sees the part fully in the bore (its top where a seated part's
         is, within a tenth of the bore depth; on the bore's axis)."""
-        return self.cell.seated_depth() > 0.9 * self.bore_depth and \
-            self.cell.part_offset_from_bore() < 1e-3
+        return (
+            self.cell.seated_depth() > 0.9 * self.bore_depth
+            and self.cell.part_offset_from_bore() < 1e-3
+        )
 
     def part_entering(self) -> bool:
         """Whether the person sees the part started into the bore (over 1 mm deep, on axis)."""
@@ -143,8 +147,9 @@ class SimPendantOperator(_SimPerson):
 
     task = om.PENDANT_TEACH
 
-    def __init__(self, cell: SimCell, seed: int = 0,
-                 config: om.PendantOperatorConfig | None = None) -> None:
+    def __init__(
+        self, cell: SimCell, seed: int = 0, config: om.PendantOperatorConfig | None = None
+    ) -> None:
         super().__init__(cell, seed)
         self.cfg = config or om.PendantOperatorConfig()
         self._cmd: om.JogCommand | None = None
@@ -159,8 +164,10 @@ class SimPendantOperator(_SimPerson):
 
     def _begin_task(self) -> None:
         c = self.cfg
-        self._coarse = np.r_[self.rng.normal(0.0, c.coarse_sd_m, 2),
-                             np.clip(self.rng.normal(0.0, c.hover_m / 4), -c.hover_m / 2, c.hover_m / 2)]
+        self._coarse = np.r_[
+            self.rng.normal(0.0, c.coarse_sd_m, 2),
+            np.clip(self.rng.normal(0.0, c.hover_m / 4), -c.hover_m / 2, c.hover_m / 2),
+        ]
         self._observe("lift")
 
     def _observe(self, phase: str) -> None:
@@ -168,7 +175,9 @@ class SimPendantOperator(_SimPerson):
         if phase != self.phase:
             self._set_phase(phase)
         self._cmd = None
-        self._until = self.cell.time + om.draw_time(self.rng, self.cfg.observe_s, self.cfg.observe_sd_s)
+        self._until = self.cell.time + om.draw_time(
+            self.rng, self.cfg.observe_s, self.cfg.observe_sd_s
+        )
 
     def _press(self, cmd: om.JogCommand, hold: float) -> None:
         self._cmd = cmd
@@ -272,8 +281,9 @@ class SimPendantOperator(_SimPerson):
             moving = abs(self.part_v[2]) > 0.2 * c.descend_speed
             started = t - self.log.phases[-1][0] > 0.3
             if self._release_at is None and started and not moving:
-                self._release_at = t + om.draw_time(self.rng, c.timing.notice_stop_s,
-                                                    c.timing.notice_stop_sd_s)
+                self._release_at = t + om.draw_time(
+                    self.rng, c.timing.notice_stop_s, c.timing.notice_stop_sd_s
+                )
             if self._release_at is not None and t >= self._release_at:
                 self._cmd = None
                 self._set_phase("check")
@@ -300,8 +310,9 @@ class SimHandGuideOperator(_SimPerson):
 
     task = om.HAND_GUIDE
 
-    def __init__(self, cell: SimCell, seed: int = 0,
-                 config: om.HandGuideOperatorConfig | None = None) -> None:
+    def __init__(
+        self, cell: SimCell, seed: int = 0, config: om.HandGuideOperatorConfig | None = None
+    ) -> None:
         super().__init__(cell, seed)
         self.cfg = config or om.HandGuideOperatorConfig()
         self._tool = cell.model.body("tool").id
@@ -351,8 +362,9 @@ class SimHandGuideOperator(_SimPerson):
             return
         c, t, dt = self.cfg, self.cell.time, self.cell.dt
         if t >= self._next_look:
-            self._look = np.r_[self.rng.normal(0.0, c.look_sd_m, 2), 0.0] if c.look_sd_m > 0 \
-                else np.zeros(3)
+            self._look = (
+                np.r_[self.rng.normal(0.0, c.look_sd_m, 2), 0.0] if c.look_sd_m > 0 else np.zeros(3)
+            )
             self._next_look = t + c.observe_s
         transfer_z = self.rim_z + c.safe_height_m
         hover_z = self.mouth_z + c.hover_m
@@ -371,8 +383,11 @@ class SimHandGuideOperator(_SimPerson):
             goal = np.r_[self.bore_xy + self._bias[:2] + self._look[:2], p[2]]
             push = c.push_force_n
         e = goal - p
-        self._integral = np.clip(self._integral + e * dt, -c.max_force_n / max(c.integral, 1e-9),
-                                 c.max_force_n / max(c.integral, 1e-9))
+        self._integral = np.clip(
+            self._integral + e * dt,
+            -c.max_force_n / max(c.integral, 1e-9),
+            c.max_force_n / max(c.integral, 1e-9),
+        )
         if push:
             self._integral[2] = 0.0
         self._apply(om.hand_force(e, self._integral, c, push))
@@ -384,16 +399,20 @@ class SimHandGuideOperator(_SimPerson):
                     self._new_attempt()
                 self._goto(nxt)
         elif self.phase in ("align", "retry"):
-            if np.linalg.norm(e[:2]) < c.align_tol_m and speed < c.settle_speed and \
-                    (self.phase == "align" or abs(e[2]) < 1e-3):
+            if (
+                np.linalg.norm(e[:2]) < c.align_tol_m
+                and speed < c.settle_speed
+                and (self.phase == "align" or abs(e[2]) < 1e-3)
+            ):
                 self.log.attempts += 1
                 self._pushes = 1
                 self._goto("push")
         elif self.phase == "push":
             stopped = speed < 0.1 * c.settle_speed and t - self.log.phases[-1][0] > 0.3
             if self._t_event is None and stopped:
-                self._t_event = t + om.draw_time(self.rng, c.timing.notice_stop_s,
-                                                 c.timing.notice_stop_sd_s)
+                self._t_event = t + om.draw_time(
+                    self.rng, c.timing.notice_stop_s, c.timing.notice_stop_sd_s
+                )
             if self._t_event is not None and t >= self._t_event:
                 if not self.part_in() and self.part_entering() and self._pushes < _MAX_PUSHES:
                     self._pushes += 1  # it has started in: push on

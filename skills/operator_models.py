@@ -41,7 +41,7 @@ UR5E_REACH_M = 0.85
 UR5E_SHOULDER_Z = 0.1625
 
 
-# --- the operator side ---------------------------------------------------------------------------
+# --- the operator side ------------------------------------------------------------------------
 @dataclass(frozen=True)
 class JogCommand:
     """One pressed jog button (PolyScope's Move tab: one axis at a time, constant speed).
@@ -93,7 +93,7 @@ class JogOperator(Protocol):
         """The jog button held now, or None when no button is pressed."""
 
 
-# --- the robot's freedrive -------------------------------------------------------------------------
+# --- the robot's freedrive --------------------------------------------------------------------
 @dataclass(frozen=True)
 class FreedriveConfig:
     """The arm's admittance in freedrive (hand-guiding), translation only.
@@ -120,8 +120,9 @@ class FreedriveConfig:
         check_range("FreedriveConfig.breakaway_n [N]", self.breakaway_n, 0.0, 30.0)
         check_range("FreedriveConfig.max_speed [m/s]", self.max_speed, 1e-3, 1.0)
         check_range("FreedriveConfig.reach_m [m]", self.reach_m, 0.3, 2.0)
-        check_range("FreedriveConfig.boundary_start_m [m]", self.boundary_start_m, 0.1,
-                    self.reach_m - 1e-3)
+        check_range(
+            "FreedriveConfig.boundary_start_m [m]", self.boundary_start_m, 0.1, self.reach_m - 1e-3
+        )
         check_range("FreedriveConfig.boundary_gain", self.boundary_gain, 1e-3, 1.0)
 
 
@@ -156,7 +157,7 @@ def freedrive_velocity(f_ext: np.ndarray, reach: float, cfg: FreedriveConfig) ->
     return v if s <= cfg.max_speed else v * (cfg.max_speed / s)
 
 
-# --- the person ------------------------------------------------------------------------------------
+# --- the person -------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class HumanTiming:
     """Timing of a person's reactions (shared by both baseline operators).
@@ -301,8 +302,9 @@ class HandGuideOperatorConfig:
         check_range("HandGuideOperatorConfig.stiffness [N/m]", self.stiffness, 10.0, 5000.0)
         check_range("HandGuideOperatorConfig.integral [N/(m·s)]", self.integral, 0.0, 5000.0)
         check_range("HandGuideOperatorConfig.max_force_n [N]", self.max_force_n, 5.0, 150.0)
-        check_range("HandGuideOperatorConfig.push_force_n [N]", self.push_force_n, 0.0,
-                    self.max_force_n)
+        check_range(
+            "HandGuideOperatorConfig.push_force_n [N]", self.push_force_n, 0.0, self.max_force_n
+        )
         for name in ("align_sd_m", "look_sd_m", "coarse_sd_m"):
             check_range(f"HandGuideOperatorConfig.{name} [m]", getattr(self, name), 0.0, 0.02)
         check_range("HandGuideOperatorConfig.observe_s [s]", self.observe_s, 0.01, 5.0)
@@ -329,8 +331,9 @@ def alignment_bias(rng: np.random.Generator, sd: float) -> np.ndarray:
     return np.array([e[0], e[1], 0.0])
 
 
-def perceive(true_offset: np.ndarray, bias: np.ndarray, rng: np.random.Generator,
-             look_sd: float) -> np.ndarray:
+def perceive(
+    true_offset: np.ndarray, bias: np.ndarray, rng: np.random.Generator, look_sd: float
+) -> np.ndarray:
     """What the person believes the part-to-target offset (3,) [m] is: the truth plus the
     attempt's bias plus a fresh horizontal error of this look."""
     look = np.zeros(3)
@@ -339,9 +342,13 @@ def perceive(true_offset: np.ndarray, bias: np.ndarray, rng: np.random.Generator
     return np.asarray(true_offset, float) + bias + look
 
 
-def plan_press(perceived: np.ndarray, cfg: PendantOperatorConfig, rng: np.random.Generator,
-               axes: tuple[int, ...] = (0, 1, 2),
-               tol: float | None = None) -> tuple[JogCommand, float] | None:
+def plan_press(
+    perceived: np.ndarray,
+    cfg: PendantOperatorConfig,
+    rng: np.random.Generator,
+    axes: tuple[int, ...] = (0, 1, 2),
+    tol: float | None = None,
+) -> tuple[JogCommand, float] | None:
     """One move of an observe–move cycle: the button for the axis (among ``axes``) with the
     largest perceived error and how long to hold it [s], or None when every error on ``axes``
     is within ``tol`` [m] (default ``align_tol_m``).
@@ -360,11 +367,12 @@ def plan_press(perceived: np.ndarray, cfg: PendantOperatorConfig, rng: np.random
     return JogCommand(ax, 1 if e[ax] > 0 else -1, speed), float(hold)
 
 
-def hand_force(error: np.ndarray, integral: np.ndarray, cfg: HandGuideOperatorConfig,
-               push_down_n: float = 0.0) -> np.ndarray:
+def hand_force(
+    error: np.ndarray, integral: np.ndarray, cfg: HandGuideOperatorConfig, push_down_n: float = 0.0
+) -> np.ndarray:
     """The hand's force on the tool (3,) [N], base axes: ``stiffness · error + integral_gain ·
-    ∫error`` plus ``push_down_n`` along −z, limited to ``max_force_n`` in magnitude (the push
-    keeps priority: the guiding part is scaled down first).
+    ∫error`` plus ``push_down_n`` along −z. The push keeps priority: the guiding part is
+    limited to ``max_force_n − push_down_n``, so the total never exceeds ``max_force_n``.
 
     Args:
         error: perceived target minus part position (3,) [m].

@@ -28,3 +28,14 @@ def small_cell_config():
     from tendtree.sim.config import CameraConfig, CellConfig
 
     return CellConfig(camera=CameraConfig(width=320, height=240))
+
+
+@pytest.fixture(autouse=True)
+def _restore_action_set_registry():
+    """Tests may register custom RRRL action sets: give every test the built-in registry."""
+    from tendtree.skills.rrrl import actions
+
+    saved = dict(actions._REGISTRY)
+    yield
+    actions._REGISTRY.clear()
+    actions._REGISTRY.update(saved)

@@ -11,12 +11,12 @@ from tendtree.skills.rrrl.actions import ActionSet, register_action_set
 from tendtree.skills.rrrl.insertion import RRRLConfig
 
 LIFT = ActionSet("test_lift_or_push", np.array([[0, 0, -1, 0, 0, 0], [0, 0, 1, 0, 0, 0]]))
-register_action_set(LIFT)
 
 
 @pytest.fixture(scope="module")
 def env():
     # action 0 lifts the part off the holder: an episode that neither succeeds nor fails
+    register_action_set(LIFT)  # the registry is restored after each test (conftest)
     e = InsertionEnv(rrrl=RRRLConfig(k_max=3, action_set=LIFT.name))
     e.reset(seed=0)
     return e

@@ -207,7 +207,7 @@ def test_other_action_sets() -> None:
     assert o.shape == (6, 6) and np.all(np.count_nonzero(o, axis=1) == 1)
     np.testing.assert_array_equal(o[:, :3].sum(axis=0), [0, 0, 0])  # ± of each axis
     np.testing.assert_array_equal(np.abs(o[:, :3]).sum(axis=0), [2, 2, 2])
-    assert set(ACTION_SETS) == {"paper_4", "fz_plus_one_axis", "operational_space_6d"}
+    assert {"paper_4", "fz_plus_one_axis", "operational_space_6d"} <= set(ACTION_SETS)
 
 
 def test_action_set_errors_and_immutability() -> None:

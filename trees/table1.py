@@ -41,10 +41,23 @@ PAPER_TABLE1: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
 #: The paper's row labels.
 PAPER_LABELS = {"pendant": "Teach-pendant", "hand-guiding": "Hand-guiding", "ibvs": "Our method"}
 #: Row fields, in order.
-FIELDS = ("teaching", "runs", "successes", "time_s_min", "time_s_max", "time_s_mean",
-          "max_force_n_min", "max_force_n_max", "max_force_n_mean", "dfp_error_mm_mean",
-          "dfp_error_mm_max", "dfp_offset_z_mm_mean", "attempts_mean", "paper_time_s",
-          "paper_max_force_n")
+FIELDS = (
+    "teaching",
+    "runs",
+    "successes",
+    "time_s_min",
+    "time_s_max",
+    "time_s_mean",
+    "max_force_n_min",
+    "max_force_n_max",
+    "max_force_n_mean",
+    "dfp_error_mm_mean",
+    "dfp_error_mm_max",
+    "dfp_offset_z_mm_mean",
+    "attempts_mean",
+    "paper_time_s",
+    "paper_max_force_n",
+)
 
 
 def _stat(values: Sequence[float], fn: Any) -> float:
@@ -61,12 +74,17 @@ def row(method: str, runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     a = [float(m["attempts"]) for m in ok if m.get("attempts") is not None]
     paper = PAPER_TABLE1.get(method)
     return {
-        "teaching": method, "runs": len(runs), "successes": len(ok),
-        "time_s_min": _stat(t, np.min), "time_s_max": _stat(t, np.max),
+        "teaching": method,
+        "runs": len(runs),
+        "successes": len(ok),
+        "time_s_min": _stat(t, np.min),
+        "time_s_max": _stat(t, np.max),
         "time_s_mean": _stat(t, np.mean),
-        "max_force_n_min": _stat(f, np.min), "max_force_n_max": _stat(f, np.max),
+        "max_force_n_min": _stat(f, np.min),
+        "max_force_n_max": _stat(f, np.max),
         "max_force_n_mean": _stat(f, np.mean),
-        "dfp_error_mm_mean": _stat(e, np.mean), "dfp_error_mm_max": _stat(e, np.max),
+        "dfp_error_mm_mean": _stat(e, np.mean),
+        "dfp_error_mm_max": _stat(e, np.max),
         "dfp_offset_z_mm_mean": _stat(z, np.mean),
         "attempts_mean": _stat(a, np.mean),
         "paper_time_s": None if paper is None else f"{paper[0][0]:g}–{paper[0][1]:g}",
@@ -74,9 +92,12 @@ def row(method: str, runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def measure(cell_cfg: CellConfig, methods: Iterable[str] = tuple(TEACHING_METHODS),
-            seeds: Iterable[int] = range(5),
-            out_dir: str | Path | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def measure(
+    cell_cfg: CellConfig,
+    methods: Iterable[str] = tuple(TEACHING_METHODS),
+    seeds: Iterable[int] = range(5),
+    out_dir: str | Path | None = None,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Teach with every method for every seed; returns (rows, per-run metrics).
 
     Args:
@@ -102,14 +123,17 @@ def measure(cell_cfg: CellConfig, methods: Iterable[str] = tuple(TEACHING_METHOD
 def _fmt_range(lo: float, hi: float, unit: str) -> str:
     if math.isnan(lo):
         return "—"
-    return f"{lo:.0f}–{hi:.0f} {unit}"
+    nd = 1 if hi < 10.0 else 0
+    return f"{lo:.{nd}f}–{hi:.{nd}f} {unit}"
 
 
 def to_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """Table I as Markdown, the simulated figures next to the paper's."""
-    out = ["| Teaching | runs (ok) | time, sim | time, paper | max force, sim | max force, paper "
-           "| DFP error mean (max) | DFP z offset mean | attempts |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| Teaching | runs (ok) | time, sim | time, paper | max force, sim | max force, paper "
+        "| DFP error mean (max) | DFP z offset mean | attempts |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         out.append(
             f"| {PAPER_LABELS.get(r['teaching'], r['teaching'])} | {r['runs']} ({r['successes']}) "
@@ -118,7 +142,8 @@ def to_markdown(rows: Sequence[dict[str, Any]]) -> str:
             f"| {r['paper_max_force_n'] or '—'} N "
             f"| {r['dfp_error_mm_mean']:.2f} ({r['dfp_error_mm_max']:.2f}) mm "
             f"| {r['dfp_offset_z_mm_mean']:+.2f} mm "
-            f"| {'—' if math.isnan(r['attempts_mean']) else format(r['attempts_mean'], '.1f')} |")
+            f"| {'—' if math.isnan(r['attempts_mean']) else format(r['attempts_mean'], '.1f')} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -148,25 +173,33 @@ def write(rows: Sequence[dict[str, Any]], runs: Sequence[dict[str, Any]], out: s
     d.mkdir(parents=True, exist_ok=True)
     (d / "table1.md").write_text(to_markdown(rows), encoding="utf-8")
     (d / "table1.csv").write_text(to_csv(rows), encoding="utf-8")
-    (d / "table1.json").write_text(json.dumps(_json_safe(list(rows)), indent=2) + "\n", encoding="utf-8")
-    (d / "runs.json").write_text(json.dumps(_json_safe(list(runs)), indent=2, default=str) + "\n",
-                                 encoding="utf-8")
+    (d / "table1.json").write_text(
+        json.dumps(_json_safe(list(rows)), indent=2) + "\n", encoding="utf-8"
+    )
+    (d / "runs.json").write_text(
+        json.dumps(_json_safe(list(runs)), indent=2, default=str) + "\n", encoding="utf-8"
+    )
     return d
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: measure Table I and write it (see the module docstring)."""
-    ap = argparse.ArgumentParser(prog="python -m tendtree.trees.table1", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m tendtree.trees.table1", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--seeds", type=int, default=5, help="runs per method (seeds 0..N-1)")
     ap.add_argument("--methods", default=",".join(TEACHING_METHODS), help="comma-separated names")
     ap.add_argument("--cell", type=Path, default=None, help="cell TOML (default: the default cell)")
     ap.add_argument("--out", type=Path, default=Path("table1"), help="output directory")
-    ap.add_argument("--skills", action="store_true", help="also save every taught skill under --out")
+    ap.add_argument(
+        "--skills", action="store_true", help="also save every taught skill under --out"
+    )
     args = ap.parse_args(argv)
     cell = CellConfig.load(args.cell) if args.cell else CellConfig()
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    rows, runs = measure(cell, methods, range(args.seeds),
-                         out_dir=args.out / "skills" if args.skills else None)
+    rows, runs = measure(
+        cell, methods, range(args.seeds), out_dir=args.out / "skills" if args.skills else None
+    )
     write(rows, runs, args.out)
     print(to_markdown(rows), end="")
     return 0

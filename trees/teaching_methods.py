@@ -115,8 +115,11 @@ def guided_teaching_tree(
     """
     cfg = config or GuidedTeachingConfig()
     ns = namespace
-    meta = {"robot": "UR5e", "tool": "suction cup + eye-in-hand camera", "cell": {}} | \
-        dict(metadata or {}) | {"teaching_method": method}
+    meta = (
+        {"robot": "UR5e", "tool": "suction cup + eye-in-hand camera", "cell": {}}
+        | dict(metadata or {})
+        | {"teaching_method": method}
+    )
     side, mid = marker.side_m, marker.marker_id
     guide_and_record = py_trees.composites.Parallel(
         name="Guide and record",
@@ -128,19 +131,33 @@ def guided_teaching_tree(
         memory=True,
         children=[
             DefineGrasp(namespace=ns),
-            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
-                       write_key=keys.BASE_T_DVSP, name="Move up to DVSP", namespace=ns),
+            MoveToPose(
+                keys.BASE_T_DGP,
+                tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
+                write_key=keys.BASE_T_DVSP,
+                name="Move up to DVSP",
+                namespace=ns,
+            ),
             CaptureReference("rf1", marker_id=mid, marker_side_m=side, namespace=ns),
-            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.pick.standoff_m),
-                       name="Approach DGP", namespace=ns),
+            MoveToPose(
+                keys.BASE_T_DGP,
+                tool_offset=(0.0, 0.0, -cfg.pick.standoff_m),
+                name="Approach DGP",
+                namespace=ns,
+            ),
             Pick(cfg.pick, namespace=ns),
             guide_and_record,
             Release(namespace=ns),
-            MoveToPose(keys.BASE_T_DFP, tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
-                       name="Move up to the RF2 pose", namespace=ns),
+            MoveToPose(
+                keys.BASE_T_DFP,
+                tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
+                name="Move up to the RF2 pose",
+                namespace=ns,
+            ),
             CaptureReference("rf2", marker_id=mid, marker_side_m=side, namespace=ns),
-            SaveTaughtSkill(marker_id=mid, marker_side_m=side, metadata=meta, out_dir=out_dir,
-                            namespace=ns),
+            SaveTaughtSkill(
+                marker_id=mid, marker_side_m=side, metadata=meta, out_dir=out_dir, namespace=ns
+            ),
         ],
     )
 
@@ -161,8 +178,11 @@ def seated_dfp_metrics(skill: Any, cell: SimCell, part_at_pick: np.ndarray) -> d
     (ground truth; the same for every method)."""
     true_dfp = cell.seated_part_pose() @ inv_T(part_at_pick) @ skill.base_T_dgp
     dp, da = pose_error(skill.base_T_dfp, true_dfp)
-    return {"dfp_error_mm": dp * 1e3, "dfp_error_deg": float(np.degrees(da)),
-            "dfp_offset_xyz_mm": ((skill.base_T_dfp[:3, 3] - true_dfp[:3, 3]) * 1e3).tolist()}
+    return {
+        "dfp_error_mm": dp * 1e3,
+        "dfp_error_deg": float(np.degrees(da)),
+        "dfp_offset_xyz_mm": ((skill.base_T_dfp[:3, 3] - true_dfp[:3, 3]) * 1e3).tolist(),
+    }
 
 
 def teach_guided(
@@ -195,9 +215,15 @@ def teach_guided(
     person = make_person(cell, int(seed) + _PERSON_SEED_OFFSET)
     ns = f"/teach_{method.replace('-', '_')}_{uuid.uuid4().hex[:8]}"
     guide = make_leaf(ns)
-    root = guided_teaching_tree(marker_of_cell(cfg_run), guide, method=method, config=config,
-                                out_dir=out_dir, metadata={"cell": cell_summary(cfg_run)},
-                                namespace=ns)
+    root = guided_teaching_tree(
+        marker_of_cell(cfg_run),
+        guide,
+        method=method,
+        config=config,
+        out_dir=out_dir,
+        metadata={"cell": cell_summary(cfg_run)},
+        namespace=ns,
+    )
     part_at_pick = cell.part_pose()
     track = {"guiding": False, "robot_contact_max": 0.0, "wrist_max": 0.0, "holder_max": 0.0}
     curve: list[tuple[float, float]] = []
@@ -216,15 +242,24 @@ def teach_guided(
     robot.zero_ft()
     cell.max_holder_force = 0.0
     try:
-        run = run_tree(root, robot, timeout_s=timeout_s, namespace=ns,
-                       setup_kwargs={"operator": person}, on_tick=tick)
+        run = run_tree(
+            root,
+            robot,
+            timeout_s=timeout_s,
+            namespace=ns,
+            setup_kwargs={"operator": person},
+            on_tick=tick,
+        )
     finally:
         _unset_namespace(ns)
         robot.close()
     skill = run.blackboard.get(keys.TAUGHT_SKILL) if run.success else None
     log = getattr(person, "log", None)
     metrics: dict[str, Any] = {
-        "method": method, "seed": int(seed), "success": run.success, "reason": run.reason,
+        "method": method,
+        "seed": int(seed),
+        "success": run.success,
+        "reason": run.reason,
         "run_time_s": run.duration_s,
         "max_wrist_reading_n": track["wrist_max"],
         "max_robot_contact_force_n": track["robot_contact_max"],
@@ -254,21 +289,41 @@ def teach_guided(
     return TeachResult(run, skill, metrics)
 
 
-def teach_pendant(cell_cfg: CellConfig, seed: int, out_dir: str | Path | None = None, *,
-                  person: PendantOperatorConfig | None = None) -> TeachResult:
+def teach_pendant(
+    cell_cfg: CellConfig,
+    seed: int,
+    out_dir: str | Path | None = None,
+    *,
+    person: PendantOperatorConfig | None = None,
+) -> TeachResult:
     """Teach-pendant teaching in the simulated cell (``person``: the operator's model)."""
     return teach_guided(
-        cell_cfg, "pendant", lambda ns: PendantTeach(namespace=ns),
-        lambda cell, s: SimPendantOperator(cell, s, person), seed=seed, out_dir=out_dir)
+        cell_cfg,
+        "pendant",
+        lambda ns: PendantTeach(namespace=ns),
+        lambda cell, s: SimPendantOperator(cell, s, person),
+        seed=seed,
+        out_dir=out_dir,
+    )
 
 
-def teach_hand_guiding(cell_cfg: CellConfig, seed: int, out_dir: str | Path | None = None, *,
-                       person: HandGuideOperatorConfig | None = None) -> TeachResult:
+def teach_hand_guiding(
+    cell_cfg: CellConfig,
+    seed: int,
+    out_dir: str | Path | None = None,
+    *,
+    person: HandGuideOperatorConfig | None = None,
+) -> TeachResult:
     """Hand-guiding (freedrive) teaching in the simulated cell (``person``: the operator's
     model, e.g. a harder ``push_force_n``)."""
     return teach_guided(
-        cell_cfg, "hand-guiding", lambda ns: HandGuideTeach(namespace=ns),
-        lambda cell, s: SimHandGuideOperator(cell, s, person), seed=seed, out_dir=out_dir)
+        cell_cfg,
+        "hand-guiding",
+        lambda ns: HandGuideTeach(namespace=ns),
+        lambda cell, s: SimHandGuideOperator(cell, s, person),
+        seed=seed,
+        out_dir=out_dir,
+    )
 
 
 def teach_ibvs(cell_cfg: CellConfig, seed: int, out_dir: str | Path | None = None) -> TeachResult:
@@ -291,8 +346,9 @@ def teach_ibvs(cell_cfg: CellConfig, seed: int, out_dir: str | Path | None = Non
 
 
 class TeachFn(Protocol):
-    def __call__(self, cell_cfg: CellConfig, seed: int,
-                 out_dir: str | Path | None = None) -> TeachResult: ...
+    def __call__(
+        self, cell_cfg: CellConfig, seed: int, out_dir: str | Path | None = None
+    ) -> TeachResult: ...
 
 
 #: Teaching methods by name: ``TEACHING_METHODS[name](cell_cfg, seed, out_dir=None)``.
@@ -303,12 +359,14 @@ TEACHING_METHODS: dict[str, TeachFn] = {
 }
 
 
-def teach(name: str, cell_cfg: CellConfig, seed: int,
-          out_dir: str | Path | None = None) -> TeachResult:
+def teach(
+    name: str, cell_cfg: CellConfig, seed: int, out_dir: str | Path | None = None
+) -> TeachResult:
     """Teach with the method ``name``; a ConfigError names the valid ones."""
     try:
         fn = TEACHING_METHODS[name]
     except KeyError:
-        raise ConfigError(f"unknown teaching method {name!r}; valid: "
-                          f"{', '.join(TEACHING_METHODS)}") from None
+        raise ConfigError(
+            f"unknown teaching method {name!r}; valid: {', '.join(TEACHING_METHODS)}"
+        ) from None
     return fn(cell_cfg, seed, out_dir)
