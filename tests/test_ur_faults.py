@@ -37,6 +37,15 @@ def _threads() -> set[str]:
     return {t.name for t in threading.enumerate()}
 
 
+def _threads_gone(before: set[str], within_s: float = 15.0) -> set[str]:
+    """Threads still alive beyond ``before`` after waiting up to ``within_s`` (closing ur_rtde
+    interfaces after a stall can take several seconds, but must end)."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline and not _threads() <= before:
+        time.sleep(0.1)
+    return _threads() - before
+
+
 @pytest.fixture
 def robot(cell_and_sim):
     cfg, sim = cell_and_sim
@@ -45,8 +54,8 @@ def robot(cell_and_sim):
     r.connect()
     yield r
     r.disconnect()
-    time.sleep(0.1)
-    assert _threads() <= before, f"threads left behind: {_threads() - before}"
+    left = _threads_gone(before)
+    assert not left, f"threads left behind: {left}"
 
 
 def _until_fault(robot, step, max_time: float = 0.5) -> tuple[float, float]:

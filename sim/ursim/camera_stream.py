@@ -20,6 +20,8 @@ import cv2
 import mujoco
 import numpy as np
 
+from tendtree.sim.ursim.tcp_server import TcpServer
+
 log = logging.getLogger(__name__)
 
 BOUNDARY = b"tendtreeframe"
@@ -77,7 +79,7 @@ class SnapshotRenderer:
             self._renderer = None
 
 
-class CameraStream:
+class CameraStream(TcpServer):
     """Renders frames at ``rate_hz`` from the latest snapshot and serves them over HTTP.
 
     Args:
@@ -95,8 +97,8 @@ class CameraStream:
         rate_hz: float = 30.0,
         jpeg_quality: int = 95,
     ) -> None:
+        super().__init__(host, port, "camera", backlog=4)
         self.make_renderer = make_renderer
-        self.host, self.port = host, port
         self.rate_hz = rate_hz
         self.quality = jpeg_quality
         self._snap: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -104,10 +106,6 @@ class CameraStream:
         self._frame = threading.Condition()
         self._jpeg: bytes | None = None
         self._seq = 0
-        self._running = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._clients: list[socket.socket] = []
-        self._sock: socket.socket | None = None
         self.frames_rendered = 0
 
     def url(self) -> str:
@@ -119,20 +117,8 @@ class CameraStream:
             self._snap = (qpos.copy(), mocap_pos.copy(), mocap_quat.copy())
 
     def start(self) -> None:
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind((self.host, self.port))
-        s.listen(4)
-        s.settimeout(0.1)
-        self._sock = s
-        self._running.set()
-        for target, name in (
-            (self._render_loop, "camera-render"),
-            (self._accept_loop, "camera-http"),
-        ):
-            t = threading.Thread(target=target, name=name, daemon=True)
-            t.start()
-            self._threads.append(t)
+        super().start()
+        self._spawn(self._render_loop, "camera-render")
 
     def _render_loop(self) -> None:
         renderer = self.make_renderer()
@@ -164,19 +150,6 @@ class CameraStream:
         finally:
             renderer.close()
 
-    def _accept_loop(self) -> None:
-        assert self._sock is not None
-        while self._running.is_set():
-            try:
-                c, _ = self._sock.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                break
-            t = threading.Thread(target=self._serve, args=(c,), name="camera-client", daemon=True)
-            t.start()
-            self._threads.append(t)
-
     def _wait_frame(self, last: int, timeout: float = 1.0) -> tuple[int, bytes | None]:
         with self._frame:
             if self._seq <= last:
@@ -184,73 +157,53 @@ class CameraStream:
             return self._seq, self._jpeg
 
     def _serve(self, c: socket.socket) -> None:
-        with self._frame:
-            self._clients.append(c)
-        try:
-            c.settimeout(5.0)
-            req = b""
-            while b"\r\n\r\n" not in req:
-                chunk = c.recv(4096)
-                if not chunk:
-                    return
-                req += chunk
-            path = req.split(b" ", 2)[1] if req.count(b" ") >= 2 else b"/"
-            if path.startswith(b"/frame.jpg"):
-                _, jpeg = self._wait_frame(0)
-                if jpeg is None:
-                    c.sendall(b"HTTP/1.0 503 Service Unavailable\r\n\r\n")
-                    return
-                c.sendall(
-                    b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                    + str(len(jpeg)).encode()
-                    + b"\r\n\r\n"
-                    + jpeg
-                )
+        c.settimeout(5.0)
+        req = b""
+        while b"\r\n\r\n" not in req:
+            chunk = c.recv(4096)
+            if not chunk:
                 return
-            if not path.startswith(b"/stream"):
-                c.sendall(b"HTTP/1.0 404 Not Found\r\n\r\n")
+            req += chunk
+        path = req.split(b" ", 2)[1] if req.count(b" ") >= 2 else b"/"
+        if path.startswith(b"/frame.jpg"):
+            _, jpeg = self._wait_frame(0)
+            if jpeg is None:
+                c.sendall(b"HTTP/1.0 503 Service Unavailable\r\n\r\n")
                 return
             c.sendall(
-                b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
-                b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n"
+                b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                + str(len(jpeg)).encode()
+                + b"\r\n\r\n"
+                + jpeg
             )
-            last = 0
-            while self._running.is_set():
-                last, jpeg = self._wait_frame(last)
-                if jpeg is None:
-                    continue
-                c.sendall(
-                    b"--"
-                    + BOUNDARY
-                    + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                    + str(len(jpeg)).encode()
-                    + b"\r\n\r\n"
-                    + jpeg
-                    + b"\r\n"
-                )
-        except OSError:
-            pass
-        finally:
-            with self._frame:
-                if c in self._clients:
-                    self._clients.remove(c)
-            c.close()
+            return
+        if not path.startswith(b"/stream"):
+            c.sendall(b"HTTP/1.0 404 Not Found\r\n\r\n")
+            return
+        c.sendall(
+            b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
+            b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n"
+        )
+        last = 0
+        while self._running.is_set():
+            last, jpeg = self._wait_frame(last)
+            if jpeg is None:
+                continue
+            c.sendall(
+                b"--"
+                + BOUNDARY
+                + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                + str(len(jpeg)).encode()
+                + b"\r\n\r\n"
+                + jpeg
+                + b"\r\n"
+            )
 
     def stop(self, join_timeout: float = 2.0) -> None:
         self._running.clear()
-        if self._sock is not None:
-            self._sock.close()
         with self._frame:
-            clients = list(self._clients)
-            self._frame.notify_all()
-        for c in clients:
-            try:
-                c.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-        for t in self._threads:
-            if t.is_alive():
-                t.join(join_timeout)
+            self._frame.notify_all()  # wake the streaming clients so they see the stop
+        super().stop(join_timeout)
 
 
 def _camera_main(

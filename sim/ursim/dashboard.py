@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import logging
 import socket
-import threading
 from typing import Protocol
+
+from tendtree.sim.ursim.tcp_server import TcpServer
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +56,7 @@ class DashboardBackend(Protocol):
         """Handle a ``sim ...`` request; return the reply line."""
 
 
-class DashboardServer:
+class DashboardServer(TcpServer):
     """Threaded line server answering dashboard requests from a :class:`DashboardBackend`."""
 
     def __init__(
@@ -66,71 +67,27 @@ class DashboardServer:
         polyscope_version: str = "5.15.0.1234",
         serial: str = "20235500042",
     ) -> None:
+        super().__init__(host, port, "dashboard")
         self.backend = backend
-        self.host = host
-        self.port = port
         self.polyscope_version = polyscope_version
         self.serial = serial
-        self._sock: socket.socket | None = None
-        self._running = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._clients: list[socket.socket] = []
-        self._lock = threading.Lock()
         self.popups: list[str] = []
 
-    def start(self) -> None:
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind((self.host, self.port))
-        s.listen(8)
-        s.settimeout(0.1)
-        self._sock = s
-        self._running.set()
-        t = threading.Thread(target=self._accept_loop, name="dashboard-accept", daemon=True)
-        t.start()
-        self._threads.append(t)
-
-    def _accept_loop(self) -> None:
-        assert self._sock is not None
-        while self._running.is_set():
-            try:
-                c, _ = self._sock.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                break
-            c.settimeout(None)
-            with self._lock:
-                self._clients.append(c)
-            t = threading.Thread(
-                target=self._serve, args=(c,), name="dashboard-client", daemon=True
-            )
-            t.start()
-            self._threads.append(t)
-
     def _serve(self, c: socket.socket) -> None:
-        try:
-            c.sendall((WELCOME + "\n").encode())
-            buf = b""
-            while self._running.is_set():
-                chunk = c.recv(4096)
-                if not chunk:
-                    break
-                buf += chunk
-                while b"\n" in buf:
-                    line, buf = buf.split(b"\n", 1)
-                    req = line.decode(errors="replace").strip()
-                    reply = self.answer(req)
-                    c.sendall((reply + "\n").encode())
-                    if req == "quit":
-                        return
-        except OSError:
-            pass
-        finally:
-            with self._lock:
-                if c in self._clients:
-                    self._clients.remove(c)
-            c.close()
+        c.sendall((WELCOME + "\n").encode())
+        buf = b""
+        while self._running.is_set():
+            chunk = c.recv(4096)
+            if not chunk:
+                break
+            buf += chunk
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                req = line.decode(errors="replace").strip()
+                reply = self.answer(req)
+                c.sendall((reply + "\n").encode())
+                if req == "quit":
+                    return
 
     def answer(self, req: str) -> str:
         """The reply line to one request line."""
@@ -203,20 +160,3 @@ class DashboardServer:
             return b.inject(req.split()[1:])
         return f"could not understand: '{req}'"
 
-    def drop_connections(self) -> None:
-        with self._lock:
-            clients = list(self._clients)
-        for c in clients:
-            try:
-                c.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-
-    def stop(self, join_timeout: float = 1.0) -> None:
-        self._running.clear()
-        if self._sock is not None:
-            self._sock.close()
-        self.drop_connections()
-        for t in self._threads:
-            if t.is_alive():
-                t.join(join_timeout)

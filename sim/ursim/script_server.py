@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import logging
 import socket
-import threading
 from collections.abc import Callable
+
+from tendtree.sim.ursim.tcp_server import TcpServer
 
 log = logging.getLogger(__name__)
 
@@ -49,80 +50,20 @@ class ProgramSplitter:
         return done
 
 
-class ScriptServer:
+class ScriptServer(TcpServer):
     """Accepts script connections and forwards every complete program to ``on_program``."""
 
     def __init__(
         self, on_program: Callable[[str], None], host: str = "127.0.0.1", port: int = 30003
     ) -> None:
+        super().__init__(host, port, "script")
         self.on_program = on_program
-        self.host = host
-        self.port = port
-        self._sock: socket.socket | None = None
-        self._running = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._clients: list[socket.socket] = []
-        self._lock = threading.Lock()
-
-    def start(self) -> None:
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind((self.host, self.port))
-        s.listen(8)
-        s.settimeout(0.1)
-        self._sock = s
-        self._running.set()
-        t = threading.Thread(target=self._accept_loop, name="script-accept", daemon=True)
-        t.start()
-        self._threads.append(t)
-
-    def _accept_loop(self) -> None:
-        assert self._sock is not None
-        while self._running.is_set():
-            try:
-                c, _ = self._sock.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                break
-            c.settimeout(None)
-            with self._lock:
-                self._clients.append(c)
-            t = threading.Thread(target=self._serve, args=(c,), name="script-client", daemon=True)
-            t.start()
-            self._threads.append(t)
 
     def _serve(self, c: socket.socket) -> None:
         splitter = ProgramSplitter()
-        try:
-            while self._running.is_set():
-                chunk = c.recv(65536)
-                if not chunk:
-                    break
-                for program in splitter.feed(chunk.decode(errors="replace")):
-                    self.on_program(program)
-        except OSError:
-            pass
-        finally:
-            with self._lock:
-                if c in self._clients:
-                    self._clients.remove(c)
-            c.close()
-
-    def drop_connections(self) -> None:
-        with self._lock:
-            clients = list(self._clients)
-        for c in clients:
-            try:
-                c.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-
-    def stop(self, join_timeout: float = 1.0) -> None:
-        self._running.clear()
-        if self._sock is not None:
-            self._sock.close()
-        self.drop_connections()
-        for t in self._threads:
-            if t.is_alive():
-                t.join(join_timeout)
+        while self._running.is_set():
+            chunk = c.recv(65536)
+            if not chunk:
+                break
+            for program in splitter.feed(chunk.decode(errors="replace")):
+                self.on_program(program)
