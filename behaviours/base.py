@@ -91,7 +91,11 @@ class RobotLeaf(py_trees.behaviour.Behaviour):
             return self.fail(str(e))
 
     def terminate(self, new_status: Status) -> None:
-        if self.moves and new_status in (Status.FAILURE, Status.INVALID) and self._robot is not None:
+        if (
+            self.moves
+            and new_status in (Status.FAILURE, Status.INVALID)
+            and self._robot is not None
+        ):
             self._robot.stop()
         self.finish(new_status)
 

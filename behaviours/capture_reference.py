@@ -20,12 +20,25 @@ class CaptureReference(RobotLeaf):
 
     moves = False
 
-    def __init__(self, which: str, *, marker_id: int, marker_side_m: float, timeout_s: float = 1.0,
-                 name: str | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        which: str,
+        *,
+        marker_id: int,
+        marker_side_m: float,
+        timeout_s: float = 1.0,
+        name: str | None = None,
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         if which not in ("rf1", "rf2"):
             raise ValueError(f"which must be 'rf1' or 'rf2', got {which!r}")
         super().__init__(name or f"Capture {which.upper()}", namespace)
-        self.which, self.marker_id, self.side, self.timeout_s = which, marker_id, marker_side_m, timeout_s
+        self.which, self.marker_id, self.side, self.timeout_s = (
+            which,
+            marker_id,
+            marker_side_m,
+            timeout_s,
+        )
         self.writes(keys.RF1 if which == "rf1" else keys.RF2)
         if which == "rf1":
             self.reads(keys.BASE_T_DGP)
@@ -40,7 +53,9 @@ class CaptureReference(RobotLeaf):
         if self.which == "rf1":
             self.bb.set(keys.RF1, photo)
             dgp = self.bb.get(keys.BASE_T_DGP)
-            self.bb.set(keys.CAM_T_OBJ, relative_pose(self.robot.tcp_T_cam(), photo.base_T_tcp, dgp))
+            self.bb.set(
+                keys.CAM_T_OBJ, relative_pose(self.robot.tcp_T_cam(), photo.base_T_tcp, dgp)
+            )
         else:
             self.bb.set(keys.RF2, photo)
         return Status.SUCCESS

@@ -1,4 +1,4 @@
-"""Compute the desired final pose (DFP) from RF2, eq. (3): ``DFP = base_T_tcp · tcp_T_cam · cam_T_obj``.
+"""Compute the desired final pose (DFP) from RF2, eq. (3): ``base_T_tcp · tcp_T_cam · cam_T_obj``.
 
 With ``correct_residual`` the leaf also removes IBVS's residual misalignment at RF2, using the
 marker poses estimated in RF1 and RF2: ``DFP = base_T_tcp · tcp_T_cam · cam_T_m2 · (cam_T_m1)^-1 ·
@@ -19,8 +19,13 @@ from tendtree.skills.transforms import inv_T
 class ComputeDFP(RobotLeaf):
     moves = False
 
-    def __init__(self, *, correct_residual: bool = False, name: str = "Compute DFP (eq. 3)",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        *,
+        correct_residual: bool = False,
+        name: str = "Compute DFP (eq. 3)",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         self.correct_residual = correct_residual
         self.reads(keys.RF1, keys.RF2, keys.CAM_T_OBJ)

@@ -22,14 +22,21 @@ from py_trees.common import Status
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
 from tendtree.skills import operator as op
-from tendtree.skills.ibvs import IbvsConfig, IbvsController, camera_to_tcp_twist, constrained_joint_step, point_depths
+from tendtree.skills.ibvs import (
+    IbvsConfig,
+    IbvsController,
+    camera_to_tcp_twist,
+    constrained_joint_step,
+    point_depths,
+)
 from tendtree.skills.markers import detect_marker, marker_object_points, marker_pose
 
 
 def _following_gains() -> IbvsConfig:
     # following a moving part needs a higher gain than ViSP's static-target defaults (lag ∝ 1/λ)
-    return IbvsConfig(gain_zero=6.0, gain_inf=2.5, gain_slope=60.0, max_linear_speed=0.25,
-                      max_angular_speed=1.0)
+    return IbvsConfig(
+        gain_zero=6.0, gain_inf=2.5, gain_slope=60.0, max_linear_speed=0.25, max_angular_speed=1.0
+    )
 
 
 @dataclass(frozen=True)
@@ -58,8 +65,15 @@ class IbvsFollowConfig:
 
 
 class IbvsFollow(RobotLeaf):
-    def __init__(self, *, marker_id: int, marker_side_m: float, config: IbvsFollowConfig | None = None,
-                 name: str = "IBVS follow", namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        *,
+        marker_id: int,
+        marker_side_m: float,
+        config: IbvsFollowConfig | None = None,
+        name: str = "IBVS follow",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         self.marker_id, self.side = marker_id, marker_side_m
         self.cfg = config or IbvsFollowConfig()
@@ -93,8 +107,10 @@ class IbvsFollow(RobotLeaf):
             if self._lost_since is None:
                 self._lost_since = t
             if t - self._lost_since > self.cfg.lost_grace_s:
-                return (f"features lost: marker {self.marker_id} not seen for "
-                        f"{t - self._lost_since:.2f} s (occluded or out of view)")
+                return (
+                    f"features lost: marker {self.marker_id} not seen for "
+                    f"{t - self._lost_since:.2f} s (occluded or out of view)"
+                )
             return None
         self._lost_since = None
         K = r.camera_intrinsics().K
@@ -102,7 +118,9 @@ class IbvsFollow(RobotLeaf):
         res = self._ctrl.compute(det.corners, self._s_star, Z, K, t, Z_star=self._Z_star)
         twist = camera_to_tcp_twist(r.tcp_T_cam(), r.kinematics.fk(self._q_cmd), res.twist)
         dt_frame = 1.0 / self.cfg.camera_rate_hz
-        _, qd, info = constrained_joint_step(r.kinematics, self._q_cmd, twist, dt_frame, self.cfg.qd_scale)
+        _, qd, info = constrained_joint_step(
+            r.kinematics, self._q_cmd, twist, dt_frame, self.cfg.qd_scale
+        )
         self.bounds.update(info.bounds)
         self._qd = qd
         self._rms = res.rms_px
@@ -124,14 +142,22 @@ class IbvsFollow(RobotLeaf):
                 return self.fail(reason)
         self._q_cmd = self._q_cmd + self._qd * r.period
         r.servo_joints(self._q_cmd)
-        if self._settled_since is not None and r.time - self._settled_since >= self.cfg.settle_time_s:
-            if not self.cfg.wait_for_operator or self._operator is None or \
-                    self.operator.done(op.DEMONSTRATE):
+        if (
+            self._settled_since is not None
+            and r.time - self._settled_since >= self.cfg.settle_time_s
+        ):
+            if (
+                not self.cfg.wait_for_operator
+                or self._operator is None
+                or self.operator.done(op.DEMONSTRATE)
+            ):
                 self._qd = np.zeros(6)
                 return Status.SUCCESS
         if self.elapsed > self.cfg.timeout_s:
-            return self.fail(f"did not converge within {self.cfg.timeout_s:.0f} s "
-                             f"(last error {self._rms:.2f} px)")
+            return self.fail(
+                f"did not converge within {self.cfg.timeout_s:.0f} s "
+                f"(last error {self._rms:.2f} px)"
+            )
         return Status.RUNNING
 
     def finish(self, new_status: Status) -> None:

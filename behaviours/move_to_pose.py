@@ -26,10 +26,18 @@ class MoveToPose(RobotLeaf):
         tolerance: success when the TCP is this close to the goal and the robot is still [m].
     """
 
-    def __init__(self, pose_key: str, *, tool_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 write_key: str | None = None, speed_scale: float = 0.3, tolerance: float = 2e-4,
-                 timeout_s: float = 30.0, name: str | None = None,
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        pose_key: str,
+        *,
+        tool_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        write_key: str | None = None,
+        speed_scale: float = 0.3,
+        tolerance: float = 2e-4,
+        timeout_s: float = 30.0,
+        name: str | None = None,
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name or f"Move to {pose_key}", namespace)
         self.pose_key, self.tool_offset, self.write_key = pose_key, tool_offset, write_key
         self.speed_scale, self.tolerance, self.timeout_s = speed_scale, tolerance, timeout_s
@@ -41,7 +49,9 @@ class MoveToPose(RobotLeaf):
 
     def start(self) -> None:
         kin = self.robot.kinematics
-        self._goal = np.asarray(self.bb.get(self.pose_key), float) @ make_T(p=list(self.tool_offset))
+        self._goal = np.asarray(self.bb.get(self.pose_key), float) @ make_T(
+            p=list(self.tool_offset)
+        )
         q0 = self.robot.joint_positions()
         try:
             q_goal = kin.ik(self._goal, q0)
@@ -61,8 +71,10 @@ class MoveToPose(RobotLeaf):
             return Status.RUNNING
         self.robot.servo_joints(self._replay.waypoints[-1])
         T = self.robot.tcp_pose()
-        if np.linalg.norm(T[:3, 3] - self._goal[:3, 3]) < self.tolerance and \
-                np.max(np.abs(self.robot.joint_velocities())) < 1e-3:
+        if (
+            np.linalg.norm(T[:3, 3] - self._goal[:3, 3]) < self.tolerance
+            and np.max(np.abs(self.robot.joint_velocities())) < 1e-3
+        ):
             if self.write_key:
                 self.bb.set(self.write_key, T)
             return Status.SUCCESS

@@ -16,8 +16,15 @@ class OperatorRequest(RobotLeaf):
 
     moves = False
 
-    def __init__(self, task: str, *, wait: bool = False, timeout_s: float = 300.0,
-                 name: str | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        task: str,
+        *,
+        wait: bool = False,
+        timeout_s: float = 300.0,
+        name: str | None = None,
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name or f"Operator: {task}", namespace)
         self.task, self.wait, self.timeout_s = task, wait, timeout_s
 
@@ -28,7 +35,9 @@ class OperatorRequest(RobotLeaf):
         if not self.wait or self.operator.done(self.task):
             return Status.SUCCESS
         if self.elapsed > self.timeout_s:
-            return self.fail(f"operator did not complete '{self.task}' within {self.timeout_s:.0f} s")
+            return self.fail(
+                f"operator did not complete '{self.task}' within {self.timeout_s:.0f} s"
+            )
         return Status.RUNNING
 
 
@@ -37,8 +46,13 @@ class DefineGrasp(RobotLeaf):
 
     moves = False
 
-    def __init__(self, *, timeout_s: float = 300.0, name: str = "Define grasp pose (DGP)",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        *,
+        timeout_s: float = 300.0,
+        name: str = "Define grasp pose (DGP)",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         self.timeout_s = timeout_s
         self.writes(keys.BASE_T_DGP)

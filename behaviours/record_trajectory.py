@@ -17,7 +17,9 @@ from tendtree.skills.taught_skill import Trajectory
 class RecordTrajectory(RobotLeaf):
     moves = False
 
-    def __init__(self, *, name: str = "Record trajectory", namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self, *, name: str = "Record trajectory", namespace: str = DEFAULT_NAMESPACE
+    ) -> None:
         super().__init__(name, namespace)
         self.writes(keys.TRAJECTORY)
         self._t: list[float] = []
@@ -35,4 +37,6 @@ class RecordTrajectory(RobotLeaf):
 
     def finish(self, new_status: Status) -> None:
         if len(self._t) >= 2:
-            self.bb.set(keys.TRAJECTORY, Trajectory(np.array(self._t), np.array(self._q), np.array(self._T)))
+            self.bb.set(
+                keys.TRAJECTORY, Trajectory(np.array(self._t), np.array(self._q), np.array(self._T))
+            )

@@ -13,7 +13,7 @@ import numpy as np
 
 from tendtree.sim.config import CellConfig
 from tendtree.sim.demonstrator import Demonstrator
-from tendtree.sim.scene import CellGeometry, build
+from tendtree.sim.scene import build
 from tendtree.skills import ur5e
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.transforms import inv_T, make_T, rot_x
@@ -88,8 +88,8 @@ class SimCell:
         pick = self.geometry.base_T_part_pick
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, pick[:3, :3].reshape(-1))
-        d.qpos[self._part_qpos:self._part_qpos + 3] = pick[:3, 3] + np.array([0, 0, 1e-4])
-        d.qpos[self._part_qpos + 3:self._part_qpos + 7] = quat
+        d.qpos[self._part_qpos : self._part_qpos + 3] = pick[:3, 3] + np.array([0, 0, 1e-4])
+        d.qpos[self._part_qpos + 3 : self._part_qpos + 7] = quat
         d.mocap_pos[self._hand_mocap] = pick[:3, 3]
         self._show_hand(False)
         d.eq_active[self._eq_suction] = 0
@@ -132,12 +132,12 @@ class SimCell:
 
     def _holder_raw(self) -> np.ndarray:
         a, b = self._s_holder
-        return np.concatenate([self.data.sensordata[a:a + 3], self.data.sensordata[b:b + 3]])
+        return np.concatenate([self.data.sensordata[a : a + 3], self.data.sensordata[b : b + 3]])
 
     def wrist_raw(self) -> np.ndarray:
         """Raw wrist sensor reading (6,) in the flange frame (MuJoCo's sign: child on parent)."""
         a, b = self._s_wrist
-        return np.concatenate([self.data.sensordata[a:a + 3], self.data.sensordata[b:b + 3]])
+        return np.concatenate([self.data.sensordata[a : a + 3], self.data.sensordata[b : b + 3]])
 
     # --- suction --------------------------------------------------------------------------
     def set_suction(self, on: bool) -> None:
@@ -179,7 +179,11 @@ class SimCell:
             return
         gap, lateral, tilt = self._lip_vs_top()
         if not self.sealed:
-            if abs(gap) < _SEAL_GAP and lateral < _SEAL_LATERAL and tilt < np.radians(self.cfg.cup.seal_tilt_deg):
+            if (
+                abs(gap) < _SEAL_GAP
+                and lateral < _SEAL_LATERAL
+                and tilt < np.radians(self.cfg.cup.seal_tilt_deg)
+            ):
                 self._engage(gap)
             return
         if tilt > np.radians(self.cfg.cup.seal_tilt_deg):
@@ -214,7 +218,9 @@ class SimCell:
     def _suction_pull(self) -> float:
         """Force of the suction weld pulling the part along the cup axis [N] (0 when pushing)."""
         d = self.data
-        rows = np.nonzero((d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == self._eq_suction))[0]
+        rows = np.nonzero(
+            (d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == self._eq_suction)
+        )[0]
         if rows.size < 3:
             return 0.0
         f_cup = d.efc_force[rows[:3]]  # weld translational force, world frame, on body1
@@ -231,11 +237,15 @@ class SimCell:
         d = self.data
         T_part = self.part_pose()
         seated = self.seated_part_pose() if goal_part is None else goal_part
-        over = seated[:3, 3] + np.array([0.0, 0.0, self.cfg.holder.box_height_mm / 1e3 + 0.06 - g.holder_top_z])
+        over = seated[:3, 3] + np.array(
+            [0.0, 0.0, self.cfg.holder.box_height_mm / 1e3 + 0.06 - g.holder_top_z]
+        )
         above = seated[:3, 3] + np.array([0.0, 0.0, g.bore_depth + 0.012])
         lift = T_part[:3, 3] + np.array([0.0, 0.0, 0.12])
         lift_hi = np.array([lift[0], lift[1], max(lift[2], over[2])])
-        via = np.array([T_part[:3, 3], lift_hi, over, above, seated[:3, 3] + np.array([0, 0, 2e-4])])
+        via = np.array(
+            [T_part[:3, 3], lift_hi, over, above, seated[:3, 3] + np.array([0, 0, 2e-4])]
+        )
         yaw0 = float(np.arctan2(T_part[1, 0], T_part[0, 0]))
         yaw1 = float(np.arctan2(seated[1, 0], seated[0, 0]))
         yaws = np.array([yaw0, yaw0, yaw1, yaw1, yaw1])
@@ -289,7 +299,9 @@ class SimCell:
     def grasp_pose_taught(self) -> np.ndarray:
         """The user's grasp-pose definition (DGP): the true grasp plus the human error
         (``pick.grasp_error_mm``, drawn once per cell from its seed)."""
-        err = np.random.default_rng(self.cfg.seed + 7919).normal(0.0, self.cfg.pick.grasp_error_mm * 1e-3, 2)
+        err = np.random.default_rng(self.cfg.seed + 7919).normal(
+            0.0, self.cfg.pick.grasp_error_mm * 1e-3, 2
+        )
         return self.grasp_pose_true() @ make_T(p=[err[0], err[1], 0.0])
 
     def seated_depth(self) -> float:
@@ -326,8 +338,11 @@ class SimCell:
         robot_bit = 2
         for i in range(d.ncon):
             c = d.contact[i]
-            if (m.geom_contype[c.geom1] & robot_bit) or (m.geom_contype[c.geom2] & robot_bit) or \
-                    self._cup_body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]):
+            if (
+                (m.geom_contype[c.geom1] & robot_bit)
+                or (m.geom_contype[c.geom2] & robot_bit)
+                or self._cup_body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
+            ):
                 mujoco.mj_contactForce(m, d, i, f)
                 total += abs(f[0])
         return total

@@ -32,7 +32,9 @@ class HoleConfig:
 class PartConfig:
     diameter_mm: float = field(20.0, "part diameter [mm]")
     height_mm: float = field(40.0, "part height [mm]")
-    chamfer_mm: float = field(1.0, "lead-in chamfer (45°) on the part's bottom edge [mm] (0 for none)")
+    chamfer_mm: float = field(
+        1.0, "lead-in chamfer (45°) on the part's bottom edge [mm] (0 for none)"
+    )
     mass_kg: float = field(0.05, "part mass [kg]")
     marker_mm: float = field(13.0, "side of the ArUco marker's black square on the part's top [mm]")
     marker_id: int = field(7, "ArUco id (dictionary 4X4_50)")
@@ -75,7 +77,9 @@ class PickConfig:
         (0.45, -0.15, 0.0), "table point under the part at the pick place, robot base frame [m]"
     )
     yaw_deg: float = field(0.0, "part rotation at the pick place [deg]")
-    grasp_error_mm: float = field(0.5, "human error of the taught grasp pose, per axis, 1 sigma [mm]")
+    grasp_error_mm: float = field(
+        0.5, "human error of the taught grasp pose, per axis, 1 sigma [mm]"
+    )
 
     def __post_init__(self) -> None:
         x, y, _ = self.position_m
@@ -86,7 +90,9 @@ class PickConfig:
 
 @dataclass(frozen=True)
 class BaseErrorConfig:
-    offset_mm: tuple[float, float] = field((0.0, 0.0), "holder offset from its believed position (x, y) [mm]")
+    offset_mm: tuple[float, float] = field(
+        (0.0, 0.0), "holder offset from its believed position (x, y) [mm]"
+    )
 
     def __post_init__(self) -> None:
         for i, v in enumerate(self.offset_mm):
@@ -111,7 +117,9 @@ class CameraConfig:
 
 @dataclass(frozen=True)
 class FTConfig:
-    noise_n: float = field(0.3, "std of wrist force noise per sample [N] (torque: 1/100 of it [N·m])")
+    noise_n: float = field(
+        0.3, "std of wrist force noise per sample [N] (torque: 1/100 of it [N·m])"
+    )
     bias_n: float = field(1.0, "std of the wrist sensor's constant bias per axis [N]")
     holder_noise_n: float = field(0.02, "std of the holder-side sensor's noise [N]")
 
@@ -171,8 +179,12 @@ class CellConfig:
     def __post_init__(self) -> None:
         check_range("seed", self.seed, 0, 2**31 - 1)
         if self.cup.diameter_mm > self.part.diameter_mm + 2.0:
-            check_range("cup.diameter_mm (must fit on the part)", self.cup.diameter_mm, 5.0,
-                        self.part.diameter_mm + 2.0)
+            check_range(
+                "cup.diameter_mm (must fit on the part)",
+                self.cup.diameter_mm,
+                5.0,
+                self.part.diameter_mm + 2.0,
+            )
 
     @classmethod
     def load(cls, path: str | Path) -> CellConfig:

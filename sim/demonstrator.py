@@ -45,8 +45,15 @@ class Demonstrator:
         careful_last: number of final segments without tremor (inside the bore).
     """
 
-    def __init__(self, cfg: DemonstratorConfig, via: np.ndarray, yaws: np.ndarray, t0: float,
-                 rng: np.random.Generator, careful_last: int = 1) -> None:
+    def __init__(
+        self,
+        cfg: DemonstratorConfig,
+        via: np.ndarray,
+        yaws: np.ndarray,
+        t0: float,
+        rng: np.random.Generator,
+        careful_last: int = 1,
+    ) -> None:
         self.cfg = cfg
         self.segments: list[_Segment] = []
         t = t0
@@ -56,9 +63,17 @@ class Demonstrator:
             # slow down near the holder: the last segments at a third of the speed
             speed = cfg.speed_m_s * (0.33 if k >= n - careful_last else 1.0)
             dur = max(0.6, 1.875 * dist / speed)  # min-jerk peak speed is 1.875 × the mean
-            self.segments.append(_Segment(t, t + dur, via[k].copy(), via[k + 1].copy(),
-                                          float(yaws[k]), float(yaws[k + 1]),
-                                          0.0 if k >= n - careful_last else 1.0))
+            self.segments.append(
+                _Segment(
+                    t,
+                    t + dur,
+                    via[k].copy(),
+                    via[k + 1].copy(),
+                    float(yaws[k]),
+                    float(yaws[k + 1]),
+                    0.0 if k >= n - careful_last else 1.0,
+                )
+            )
             t += dur
         self.t_end_motion = t
         self.t_end = t + cfg.pause_s

@@ -38,8 +38,12 @@ def true_dfp(robot: SimRobot, part_T_tcp: np.ndarray) -> np.ndarray:
     return robot.cell.seated_part_pose() @ part_T_tcp
 
 
-def carry_above_holder(robot: SimRobot, part_T_tcp: np.ndarray, offset_xy: tuple[float, float] = (0.0, 0.0),
-                       clearance: float = 0.003) -> np.ndarray:
+def carry_above_holder(
+    robot: SimRobot,
+    part_T_tcp: np.ndarray,
+    offset_xy: tuple[float, float] = (0.0, 0.0),
+    clearance: float = 0.003,
+) -> np.ndarray:
     """Bring the held part above the bore (true pose), displaced by ``offset_xy`` [m] in the
     holder's plane, with ``clearance`` [m] between the part's bottom and the holder's top.
     Returns the TCP pose reached."""
@@ -47,7 +51,9 @@ def carry_above_holder(robot: SimRobot, part_T_tcp: np.ndarray, offset_xy: tuple
     g = cell.geometry
     dfp = true_dfp(robot, part_T_tcp)
     above = dfp.copy()
-    above[:3, 3] += g.base_T_holder_true[:3, :3] @ np.array([offset_xy[0], offset_xy[1], g.bore_depth + clearance])
+    above[:3, 3] += g.base_T_holder_true[:3, :3] @ np.array(
+        [offset_xy[0], offset_xy[1], g.bore_depth + clearance]
+    )
     high = above.copy()
     high[2, 3] = max(above[2, 3], g.holder_top_z + cell.cfg.holder.box_height_mm / 1e3 + 0.12)
     start = robot.tcp_pose()
@@ -59,12 +65,15 @@ def carry_above_holder(robot: SimRobot, part_T_tcp: np.ndarray, offset_xy: tuple
     return above
 
 
-def press(robot: SimRobot, force: float, seconds: float, speed_limit: float = 0.02) -> dict[str, float]:
+def press(
+    robot: SimRobot, force: float, seconds: float, speed_limit: float = 0.02
+) -> dict[str, float]:
     """Force mode along the tool axis (task frame = current TCP) pushing with ``force`` [N] for
     ``seconds``; returns the wrist Fz and holder force statistics over the last half second."""
     robot.zero_ft()
     cmd = ForceModeCommand(
-        task_frame=robot.tcp_pose(), selection=np.array([0, 0, 1, 0, 0, 0.0]),
+        task_frame=robot.tcp_pose(),
+        selection=np.array([0, 0, 1, 0, 0, 0.0]),
         wrench=np.array([0, 0, force, 0, 0, 0.0]),
         limits=np.array([0.01, 0.01, speed_limit, 0.05, 0.05, 0.05]),
     )
@@ -80,6 +89,10 @@ def press(robot: SimRobot, force: float, seconds: float, speed_limit: float = 0.
             pen.append(robot.cell.penetration())
     robot.force_mode_stop()
     hold(robot, 0.05)
-    return {"wrist_fz_mean": float(np.mean(fz)), "wrist_fz_std": float(np.std(fz)),
-            "holder_mean": float(np.mean(fh)), "holder_max": float(np.max(fh)),
-            "penetration_max": float(np.max(pen))}
+    return {
+        "wrist_fz_mean": float(np.mean(fz)),
+        "wrist_fz_std": float(np.std(fz)),
+        "holder_mean": float(np.mean(fh)),
+        "holder_max": float(np.max(fh)),
+        "penetration_max": float(np.max(pen)),
+    }

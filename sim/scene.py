@@ -14,6 +14,7 @@ import numpy as np
 
 from tendtree.sim.config import CellConfig
 from tendtree.skills import ur5e
+from tendtree.skills.errors import ConfigError
 from tendtree.skills.kinematics import BoxObstacle, Capsule
 from tendtree.skills.markers import marker_texture
 from tendtree.skills.transforms import make_T, rot_z
@@ -61,7 +62,7 @@ class CellGeometry:
     obstacles: tuple[BoxObstacle, ...]  # where the robot believes them (holder's believed pose)
 
 
-def _f(v) -> str:  # noqa: ANN001
+def _f(v: object) -> str:
     return " ".join(f"{float(x):.9g}" for x in np.atleast_1d(v))
 
 
@@ -95,8 +96,16 @@ def _camera_frames(cfg: CellConfig, tcp_len: float) -> tuple[np.ndarray, np.ndar
     return T_cv, T_mj
 
 
-def _ring(name: str, n: int, r_in: float, thick: float, z0: float, z1: float, extra_r: float = 0.0,
-          rgba: str = "0.55 0.55 0.6 1") -> list[str]:
+def _ring(
+    name: str,
+    n: int,
+    r_in: float,
+    thick: float,
+    z0: float,
+    z1: float,
+    extra_r: float = 0.0,
+    rgba: str = "0.55 0.55 0.6 1",
+) -> list[str]:
     """n boxes whose inner faces are tangent to a circle of radius r_in, from z0 to z1."""
     out = []
     half_w = (r_in + thick + extra_r) * np.tan(np.pi / n) * 1.02
@@ -157,10 +166,10 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     H = cfg.holder.height_mm / 1e3
     chamfer = min(cfg.hole.chamfer_mm / 1e3, depth / 2)
     if depth > H - 0.005:
-        from tendtree.skills.errors import ConfigError
-
-        raise ConfigError(f"hole.depth_mm = {cfg.hole.depth_mm} must be at least 5 mm less than "
-                          f"holder.height_mm = {cfg.holder.height_mm}")
+        raise ConfigError(
+            f"hole.depth_mm = {cfg.hole.depth_mm} must be at least 5 mm less than "
+            f"holder.height_mm = {cfg.holder.height_mm}"
+        )
     cup_len = cfg.cup.length_mm / 1e3
     r_cup = cfg.cup.diameter_mm / 2e3
     tcp_len = ADAPTER_LEN + cup_len
@@ -178,7 +187,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
   <site name="ft_site" pos="0 0 0" size="0.004" group="4"/>
   <geom class="robot" name="adapter" type="cylinder" size="0.032 {ADAPTER_LEN / 2}" pos="0 0 {ADAPTER_LEN / 2}"
         rgba="0.2 0.2 0.22 1" mass="0"/>
-  <geom class="robot" name="cam_housing" type="box" size="0.045 0.0125 0.0125" pos="{_f(cam_pos - T_mj[:3, 2] * -0.0)}"
+  <geom class="robot" name="cam_housing" type="box" size="0.045 0.0125 0.0125" pos="{_f(cam_pos)}"
         quat="{_f(_quat(T_mj[:3, :3]))}" rgba="0.15 0.15 0.15 1" mass="0"/>
   <camera name="wrist_cam" pos="{_f(cam_pos)}" xyaxes="{_f(cam_xy)}" fovy="{fovy}"/>
   <site name="tcp" pos="0 0 {tcp_len}" size="0.003" rgba="0 1 0 1" group="4"/>
@@ -197,16 +206,20 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     arm = ur5e.arm_bodies_xml(flange_children=tool)
     arm = arm.replace('rgba="0.6 0.65 0.7 1" group="1"/>', 'rgba="0.6 0.65 0.7 1" class="robot"/>')
     arm = arm.replace('rgba="0.3 0.3 0.35 1" group="1"/>', 'rgba="0.3 0.3 0.35 1" class="robot"/>')
-    arm = arm.replace("<body name=\"link", "<body gravcomp=\"1\" name=\"link")
+    arm = arm.replace('<body name="link', '<body gravcomp="1" name="link')
 
     # --- holder (true pose) in its box ---------------------------------------------------
     floor_z = H - depth
-    holder_geoms = [f'<geom name="bore_floor" type="cylinder" size="{R_bore + 0.012} {floor_z / 2}" '
-                    f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>']
+    holder_geoms = [
+        f'<geom name="bore_floor" type="cylinder" size="{R_bore + 0.012} {floor_z / 2}" '
+        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>'
+    ]
     holder_geoms += _ring("bore", cfg.hole.segments, R_bore, 0.010, floor_z, H - chamfer)
     if chamfer > 0:
         # the top face: a full-height ring widened by the chamfer (thin boxes collide badly)
-        holder_geoms += _ring("mouth", cfg.hole.segments, R_bore + chamfer, 0.010 - chamfer, floor_z, H)
+        holder_geoms += _ring(
+            "mouth", cfg.hole.segments, R_bore + chamfer, 0.010 - chamfer, floor_z, H
+        )
         holder_geoms += _chamfer(cfg.hole.segments, R_bore, chamfer, H)
     box_geoms = []
     obstacles: list[BoxObstacle] = []
@@ -215,8 +228,12 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
         bh = cfg.holder.box_height_mm / 1e3
         t = 0.01
         for k, (dx, dy, sx, sy) in enumerate(
-            [(1, 0, t / 2, inner / 2 + t), (-1, 0, t / 2, inner / 2 + t),
-             (0, 1, inner / 2 + t, t / 2), (0, -1, inner / 2 + t, t / 2)]
+            [
+                (1, 0, t / 2, inner / 2 + t),
+                (-1, 0, t / 2, inner / 2 + t),
+                (0, 1, inner / 2 + t, t / 2),
+                (0, -1, inner / 2 + t, t / 2),
+            ]
         ):
             c = np.array([dx * (inner / 2 + t / 2), dy * (inner / 2 + t / 2), bh / 2])
             box_geoms.append(
@@ -224,8 +241,11 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
                 'rgba="0.85 0.75 0.55 1"/>'
             )
             obstacles.append(BoxObstacle(f"box_wall{k}", believed @ make_T(p=c), (sx, sy, bh / 2)))
-    obstacles.append(BoxObstacle("holder", believed @ make_T(p=[0, 0, H / 2]),
-                                 (R_bore + 0.012, R_bore + 0.012, H / 2)))
+    obstacles.append(
+        BoxObstacle(
+            "holder", believed @ make_T(p=[0, 0, H / 2]), (R_bore + 0.012, R_bore + 0.012, H / 2)
+        )
+    )
     hpos, hquat = true[:3, 3], _quat(true[:3, :3])
 
     # --- part at the pick place -----------------------------------------------------------
@@ -261,8 +281,8 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     <body name="world_mount">{arm}</body>
     <body name="holder" pos="{_f(hpos)}" quat="{_f(hquat)}">
       <site name="holder_ft" pos="0 0 0" size="0.004" group="4"/>
-      {''.join(holder_geoms)}
-      {''.join(box_geoms)}
+      {"".join(holder_geoms)}
+      {"".join(box_geoms)}
     </body>
     <body name="part" pos="{_f(ppos)}" quat="{_f(pquat)}">
       <freejoint name="part_free"/>
@@ -283,7 +303,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     <weld name="hand_grip" body1="hand" body2="part" active="false" solref="0.03 1" solimp="0.9 0.95 0.001"/>
   </equality>
   <actuator>
-    {''.join(f'<general name="servo_{n}" joint="{n}" gaintype="fixed" biastype="affine" gainprm="{kp}" biasprm="0 {-kp} {-kv}" forcerange="{-t} {t}"/>' for n, kp, kv, t in zip(ur5e.JOINT_NAMES, SERVO_KP, SERVO_KV, ur5e.TAU_MAX, strict=True))}
+    {"".join(f'<general name="servo_{n}" joint="{n}" gaintype="fixed" biastype="affine" gainprm="{kp}" biasprm="0 {-kp} {-kv}" forcerange="{-t} {t}"/>' for n, kp, kv, t in zip(ur5e.JOINT_NAMES, SERVO_KP, SERVO_KV, ur5e.TAU_MAX, strict=True))}
   </actuator>
   <sensor>
     <force name="wrist_force" site="ft_site"/>
@@ -293,22 +313,43 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
   </sensor>
 </mujoco>"""
     spec = mujoco.MjSpec.from_string(xml)
-    spec.add_mesh(name="part", uservert=part_mesh_vertices(rp, hp, cfg.part.chamfer_mm / 1e3).reshape(-1))
+    spec.add_mesh(
+        name="part", uservert=part_mesh_vertices(rp, hp, cfg.part.chamfer_mm / 1e3).reshape(-1)
+    )
     tex_img = marker_texture(cfg.part.marker_id, size_px=240, quiet_px=24)
-    tex = spec.add_texture(name="marker", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                           width=tex_img.shape[1], height=tex_img.shape[0], nchannel=3)
+    tex = spec.add_texture(
+        name="marker",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        width=tex_img.shape[1],
+        height=tex_img.shape[0],
+        nchannel=3,
+    )
     tex.data = np.ascontiguousarray(tex_img).tobytes()
     model = spec.compile()
 
     tool_caps = (
         Capsule("adapter", (0, 0, 0), (0, 0, ADAPTER_LEN), 0.032),
-        Capsule("cam_housing", tuple(cam_pos - 0.035 * T_mj[:3, 0]), tuple(cam_pos + 0.035 * T_mj[:3, 0]), 0.0125),
+        Capsule(
+            "cam_housing",
+            tuple(cam_pos - 0.035 * T_mj[:3, 0]),
+            tuple(cam_pos + 0.035 * T_mj[:3, 0]),
+            0.0125,
+        ),
         Capsule("cup", (0, 0, ADAPTER_LEN), (0, 0, tcp_len - r_cup), r_cup),
     )
     geom = CellGeometry(
-        part_radius=rp, part_height=hp, bore_radius=R_bore, bore_depth=depth, holder_top_z=H,
-        flange_T_tcp=flange_T_tcp, flange_T_cam_mj=T_mj, tcp_T_cam=np.linalg.inv(flange_T_tcp) @ T_cv,
-        base_T_holder_believed=believed, base_T_holder_true=true, base_T_part_pick=pick,
-        tool_capsules=tool_caps, obstacles=tuple(obstacles),
+        part_radius=rp,
+        part_height=hp,
+        bore_radius=R_bore,
+        bore_depth=depth,
+        holder_top_z=H,
+        flange_T_tcp=flange_T_tcp,
+        flange_T_cam_mj=T_mj,
+        tcp_T_cam=np.linalg.inv(flange_T_tcp) @ T_cv,
+        base_T_holder_believed=believed,
+        base_T_holder_true=true,
+        base_T_part_pick=pick,
+        tool_capsules=tool_caps,
+        obstacles=tuple(obstacles),
     )
     return model, geom

@@ -20,7 +20,6 @@ import numpy as np
 
 from tendtree.sim.cell import SimCell
 from tendtree.sim.scene import SERVO_KP, SERVO_KV
-from tendtree.skills import ur5e
 from tendtree.skills.errors import SensorError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.kinematics import Kinematics
@@ -47,16 +46,19 @@ class SimRobot:
         m = self.cell.model
         cfg = self.cell.cfg
         self._rng = np.random.default_rng(cfg.seed + 1)  # F/T noise
-        self._cam_rng = np.random.default_rng(cfg.seed + 2)  # pixel noise: reading the camera must not change the physics
-        self._bias = np.concatenate([self._rng.normal(0, cfg.ft.bias_n, 3),
-                                     self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)])
+        self._cam_rng = np.random.default_rng(
+            cfg.seed + 2
+        )  # pixel noise: reading the camera must not change the physics
+        self._bias = np.concatenate(
+            [self._rng.normal(0, cfg.ft.bias_n, 3), self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)]
+        )
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
         self._tare = np.zeros(6)
         self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
         self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
         tool = m.body("tool").id
         self._payload_mass = float(m.body_subtreemass[tool])
-        # payload centre of mass in the flange frame at rest (cup undeflected), like UR's CoG setting
+        # payload centre of mass in the flange frame at rest (cup undeflected): UR's CoG setting
         d0 = mujoco.MjData(m)
         mujoco.mj_forward(m, d0)
         R_f = d0.xmat[tool].reshape(3, 3)
@@ -156,7 +158,9 @@ class SimRobot:
     def _update_wrench(self) -> None:
         raw = self.cell.wrist_raw()
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
-        g_f = R_f.T @ (self.cell.model.opt.gravity * self._payload_mass)  # payload weight, flange frame
+        g_f = R_f.T @ (
+            self.cell.model.opt.gravity * self._payload_mass
+        )  # payload weight, flange frame
         # sensor: force of the flange on the tool; the tool on the world: that plus its weight
         f = raw[:3] + g_f
         mom = raw[3:] + cross3(self._payload_com, g_f)
@@ -220,8 +224,12 @@ class SimRobot:
         elif not np.array_equal(sel, self._fm.selection):
             self._fm_offset *= sel  # axes that stop being compliant drop their offset
         self._fm = ForceModeCommand(
-            np.array(command.task_frame, float), sel, np.array(command.wrench, float),
-            np.array(command.limits, float), float(command.damping), float(command.gain_scaling),
+            np.array(command.task_frame, float),
+            sel,
+            np.array(command.wrench, float),
+            np.array(command.limits, float),
+            float(command.damping),
+            float(command.gain_scaling),
         )
 
     def force_mode_stop(self) -> None:
@@ -252,16 +260,22 @@ class SimRobot:
         if self._fm_steps % 10 == 0:
             # held axes: protective stop beyond the deviation limits (checked every 20 ms)
             actual = self.tcp_pose()
-            dev = np.concatenate([R_task.T @ (actual[:3, 3] - ref[:3, 3]),
-                                  R_task.T @ R_to_rotvec(ref[:3, :3] @ actual[:3, :3].T)])
+            dev = np.concatenate(
+                [
+                    R_task.T @ (actual[:3, 3] - ref[:3, 3]),
+                    R_task.T @ R_to_rotvec(ref[:3, :3] @ actual[:3, :3].T),
+                ]
+            )
             held = fm.selection < 0.5
             over = held & (np.abs(dev) > fm.limits)
             if np.any(over):
                 ax = int(np.argmax(over))
-                self.inject_fault(Fault.PROTECTIVE_STOP,
-                                  f"force mode: deviation {abs(dev[ax]):.4f} on held axis "
-                                  f"{'xyz'[ax % 3]}{'' if ax < 3 else ' (rot)'} exceeds the limit "
-                                  f"{fm.limits[ax]:.4f}")
+                self.inject_fault(
+                    Fault.PROTECTIVE_STOP,
+                    f"force mode: deviation {abs(dev[ax]):.4f} on held axis "
+                    f"{'xyz'[ax % 3]}{'' if ax < 3 else ' (rot)'} exceeds the limit "
+                    f"{fm.limits[ax]:.4f}",
+                )
                 return
         err = self._kin._pose_error_world(T_tcp, ref)
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3)

@@ -51,7 +51,9 @@ def _coerce(key: str, typ: Any, value: Any) -> Any:
         args = typ.__args__
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
             raise ConfigError(f"{key} must be a list of {len(args)} numbers, got {value!r}")
-        return tuple(_coerce(f"{key}[{i}]", a, v) for i, (a, v) in enumerate(zip(args, value, strict=True)))
+        return tuple(
+            _coerce(f"{key}[{i}]", a, v) for i, (a, v) in enumerate(zip(args, value, strict=True))
+        )
     return value
 
 
@@ -115,7 +117,11 @@ def to_toml(obj: Any, docs: bool = True) -> str:
         lines.append(f"[{name}]")
         for f in dataclasses.fields(sec):
             doc = f.metadata.get("doc", "")
-            val = _toml_value(list(getattr(sec, f.name)) if isinstance(getattr(sec, f.name), tuple) else getattr(sec, f.name))
+            val = _toml_value(
+                list(getattr(sec, f.name))
+                if isinstance(getattr(sec, f.name), tuple)
+                else getattr(sec, f.name)
+            )
             lines.append(f"{f.name} = {val}" + (f"  # {doc}" if docs and doc else ""))
     return "\n".join(lines) + "\n"
 

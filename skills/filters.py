@@ -1,4 +1,4 @@
-"""Second-order Butterworth low-pass filter for multichannel signals (the paper's 9.37 Hz F/T filter)."""
+"""Second-order Butterworth low-pass for multichannel signals (the paper's 9.37 Hz F/T filter)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,9 @@ class LowPass:
 
     def __init__(self, cutoff_hz: float, dt: float, channels: int = 6) -> None:
         if not (dt > 0 and 0 < cutoff_hz < 0.5 / dt):
-            raise ConfigError(f"low-pass cutoff {cutoff_hz} Hz must be in (0, {0.5 / dt}) Hz for dt={dt} s")
+            raise ConfigError(
+                f"low-pass cutoff {cutoff_hz} Hz must be in (0, {0.5 / dt}) Hz for dt={dt} s"
+            )
         wc = np.tan(np.pi * cutoff_hz * dt)
         k1 = np.sqrt(2.0) * wc
         k2 = wc * wc

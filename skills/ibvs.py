@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from tendtree.skills.config_io import check_range, field
 from tendtree.skills.errors import ConfigError, SensorError
 from tendtree.skills.kinematics import Kinematics

@@ -73,7 +73,9 @@ class Kinematics:
         obstacles: Sequence[BoxObstacle] = (),
         safety_margin: float = 0.005,
     ) -> None:
-        self.flange_T_tcp = np.eye(4) if flange_T_tcp is None else np.array(flange_T_tcp, dtype=float)
+        self.flange_T_tcp = (
+            np.eye(4) if flange_T_tcp is None else np.array(flange_T_tcp, dtype=float)
+        )
         self.q_min = ur5e.Q_MIN.copy()
         self.q_max = ur5e.Q_MAX.copy()
         self.qd_max = ur5e.QD_MAX.copy()
@@ -92,7 +94,9 @@ class Kinematics:
         self._joint6 = fl.parentJoint
         self._flange_placement = fl.placement
         tcp_frame = pin.Frame(
-            "tcp", fl.parentJoint, flange,
+            "tcp",
+            fl.parentJoint,
+            flange,
             fl.placement * pin.SE3(self.flange_T_tcp[:3, :3], self.flange_T_tcp[:3, 3]),
             pin.FrameType.OP_FRAME,
         )
@@ -103,7 +107,9 @@ class Kinematics:
         for cap in tool_capsules:
             M, half = _capsule_placement(np.asarray(cap.a, float), np.asarray(cap.b, float))
             placement = fl.placement * pin.SE3(M[:3, :3], M[:3, 3])
-            obj = pin.GeometryObject(cap.name, self._joint6, placement, coal.Capsule(cap.radius, 2 * half))
+            obj = pin.GeometryObject(
+                cap.name, self._joint6, placement, coal.Capsule(cap.radius, 2 * half)
+            )
             self._robot_geoms.append(self._geom.addGeometryObject(obj))
         self._obstacle_geoms: list[int] = []
         self.obstacles: tuple[BoxObstacle, ...] = tuple(obstacles)
@@ -147,7 +153,7 @@ class Kinematics:
 
     # --- differential and inverse kinematics ---------------------------------------------------
     def dls(self, q: np.ndarray, twist: np.ndarray, damping: float = 1e-3) -> np.ndarray:
-        """Joint velocities (6,) realising a TCP twist [v; w] (base frame) by damped least squares."""
+        """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares."""
         J = self.jacobian(q)
         JJt = J @ J.T + (damping**2) * np.eye(6)
         return J.T @ np.linalg.solve(JJt, np.asarray(twist, float))
@@ -180,15 +186,19 @@ class Kinematics:
                 if not self.within_limits(q):
                     raise KinematicsError(f"IK solution {np.round(q, 3)} violates the joint limits")
                 return q
-            scale = max(1.0, np.linalg.norm(err[:3]) / max_step, np.linalg.norm(err[3:]) / (6 * max_step))
+            scale = max(
+                1.0, np.linalg.norm(err[:3]) / max_step, np.linalg.norm(err[3:]) / (6 * max_step)
+            )
             q = q + self.dls(q, err / scale, damping)
         raise KinematicsError(
-            f"IK did not converge in {max_iter} iterations (residual {np.linalg.norm(err[:3]) * 1e3:.3f} mm, "
+            f"IK did not converge in {max_iter} iterations "
+            f"(residual {np.linalg.norm(err[:3]) * 1e3:.3f} mm, "
             f"{np.degrees(np.linalg.norm(err[3:])):.3f} deg)"
         )
 
-    def track(self, base_T_tcp: np.ndarray, q_seed: np.ndarray, iterations: int = 2,
-              damping: float = 1e-3) -> np.ndarray:
+    def track(
+        self, base_T_tcp: np.ndarray, q_seed: np.ndarray, iterations: int = 2, damping: float = 1e-3
+    ) -> np.ndarray:
         """A few damped-least-squares steps from ``q_seed`` toward a nearby target (for streaming
         servo targets at the control rate; never raises, the caller checks the limits)."""
         q = np.array(q_seed, dtype=float)
@@ -219,7 +229,9 @@ class Kinematics:
         """Smallest distance [m] between the arm/tool and any obstacle, and the pair's name."""
         if not self._obstacle_geoms:
             return float("inf"), ""
-        pin.updateGeometryPlacements(self.model, self.data, self._geom, self._gdata, np.asarray(q, float))
+        pin.updateGeometryPlacements(
+            self.model, self.data, self._geom, self._gdata, np.asarray(q, float)
+        )
         pin.computeDistances(self._geom, self._gdata)
         dists = [r.min_distance for r in self._gdata.distanceResults]
         k = int(np.argmin(dists))

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
 from tendtree.skills.errors import SensorError
 from tendtree.skills.transforms import make_T, rotvec_to_R
 

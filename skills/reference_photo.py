@@ -36,5 +36,6 @@ def take_reference_photo(robot: Robot, marker_id: int, side_m: float) -> Referen
     if det is None:
         return None
     K = robot.camera_intrinsics().K
-    return ReferencePhoto(image, det.corners.copy(), robot.tcp_pose(),
-                          marker_pose(det.corners, side_m, K), robot.time)
+    return ReferencePhoto(
+        image, det.corners.copy(), robot.tcp_pose(), marker_pose(det.corners, side_m, K), robot.time
+    )

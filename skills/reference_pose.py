@@ -18,6 +18,7 @@ places the object at its final place.
 from __future__ import annotations
 
 import numpy as np
+
 from tendtree.skills.errors import KinematicsError
 from tendtree.skills.transforms import inv_T, is_rigid
 

@@ -43,6 +43,7 @@ from numbers import Real
 import numpy as np
 import ruckig
 from ruckig import InputParameter, OutputParameter, Result, Ruckig, Synchronization, Trajectory
+
 from tendtree.skills import ur5e
 from tendtree.skills.errors import ConfigError, KinematicsError, TendtreeError
 from tendtree.skills.kinematics import Kinematics

@@ -49,8 +49,14 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     def to_dict(self) -> dict[str, float]:
-        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy,
-                "cx": self.cx, "cy": self.cy}
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+        }
 
 
 @dataclass(frozen=True)
@@ -162,7 +168,7 @@ class ConformanceError(AssertionError):
 
 
 def check_robot(robot: Robot, *, move: bool = True) -> list[str]:
-    """Run a backend through the protocol's promises; raise ConformanceError on the first broken one.
+    """Run a backend through the protocol's promises; raise ConformanceError at the first broken.
 
     Checks types and shapes, copies (mutating a returned array changes nothing), the clock
     advancing by exactly one period per ``sync``, finite readings, the camera contract and,
@@ -177,35 +183,53 @@ def check_robot(robot: Robot, *, move: bool = True) -> list[str]:
         passed.append(name)
 
     ok(isinstance(robot, Robot), "implements Robot protocol")
-    ok(robot.fault() is Fault.NONE, "no fault at start", f"(fault={robot.fault()}: {robot.fault_reason()})")
+    ok(
+        robot.fault() is Fault.NONE,
+        "no fault at start",
+        f"(fault={robot.fault()}: {robot.fault_reason()})",
+    )
     dt = robot.period
     ok(isinstance(dt, float) and 0 < dt <= 0.01, "period in (0, 10 ms]", f"(period={dt})")
     t0 = robot.time
     robot.sync()
-    ok(abs(robot.time - t0 - dt) < 0.25 * dt, "sync advances the clock by one period",
-       f"({robot.time - t0} s vs {dt} s)")
+    ok(
+        abs(robot.time - t0 - dt) < 0.25 * dt,
+        "sync advances the clock by one period",
+        f"({robot.time - t0} s vs {dt} s)",
+    )
     q = robot.joint_positions()
     ok(q.shape == (6,) and bool(np.all(np.isfinite(q))), "joint_positions (6,) finite")
     q[:] = 1e3
     ok(not np.allclose(robot.joint_positions(), 1e3), "joint_positions returns a copy")
     ok(robot.joint_velocities().shape == (6,), "joint_velocities (6,)")
     T = robot.tcp_pose()
-    ok(T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6),
-       "tcp_pose is a rigid transform")
+    ok(
+        T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6),
+        "tcp_pose is a rigid transform",
+    )
     T_fk = robot.kinematics.fk(robot.joint_positions())
-    ok(np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) < 2e-3, "tcp_pose agrees with kinematics.fk",
-       f"({np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) * 1e3:.2f} mm)")
+    ok(
+        np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) < 2e-3,
+        "tcp_pose agrees with kinematics.fk",
+        f"({np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) * 1e3:.2f} mm)",
+    )
     T[:] = 0
     ok(np.allclose(robot.tcp_pose()[3], [0, 0, 0, 1]), "tcp_pose returns a copy")
     w = robot.wrench()
     ok(w.shape == (6,) and bool(np.all(np.isfinite(w))), "wrench (6,) finite")
     K = robot.camera_intrinsics()
     img = robot.camera_image()
-    ok(img.dtype == np.uint8 and img.shape == (K.height, K.width, 3), "camera image matches intrinsics",
-       f"({img.shape} vs {K.height}x{K.width})")
+    ok(
+        img.dtype == np.uint8 and img.shape == (K.height, K.width, 3),
+        "camera image matches intrinsics",
+        f"({img.shape} vs {K.height}x{K.width})",
+    )
     tTc = robot.tcp_T_cam()
     ok(tTc.shape == (4, 4), "tcp_T_cam (4, 4)")
-    ok(isinstance(robot.suction_on(), bool) and isinstance(robot.suction_sealed(), bool), "suction state bools")
+    ok(
+        isinstance(robot.suction_on(), bool) and isinstance(robot.suction_sealed(), bool),
+        "suction state bools",
+    )
     if move:
         q0 = robot.joint_positions()
         target = q0.copy()
@@ -220,11 +244,17 @@ def check_robot(robot: Robot, *, move: bool = True) -> list[str]:
         huge = robot.joint_positions()
         huge[0] += 1.0
         sent = robot.servo_joints(huge)
-        ok(abs(sent[0] - robot.joint_positions()[0]) <= np.pi * dt * 1.01 + 1e-9,
-           "servo_joints clips the step to the joint speed limit")
+        ok(
+            abs(sent[0] - robot.joint_positions()[0]) <= np.pi * dt * 1.01 + 1e-9,
+            "servo_joints clips the step to the joint speed limit",
+        )
         robot.stop()
         for _ in range(int(0.2 / dt)):
             robot.sync()
         qd = robot.joint_velocities()
-        ok(float(np.max(np.abs(qd))) < 0.05, "stop leaves the robot still", f"(|qd|max={np.max(np.abs(qd)):.3f})")
+        ok(
+            float(np.max(np.abs(qd))) < 0.05,
+            "stop leaves the robot still",
+            f"(|qd|max={np.max(np.abs(qd)):.3f})",
+        )
     return passed

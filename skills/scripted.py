@@ -16,7 +16,9 @@ def _smoothstep(s: float) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
-def move_tcp_linear(robot: Robot, base_T_goal: np.ndarray, duration: float, settle: float = 0.2) -> None:
+def move_tcp_linear(
+    robot: Robot, base_T_goal: np.ndarray, duration: float, settle: float = 0.2
+) -> None:
     """Move the TCP along a straight line (and a geodesic in rotation) with a smooth time law,
     then hold the goal for ``settle`` seconds.
 
@@ -44,4 +46,6 @@ def hold(robot: Robot, seconds: float, base_T_tcp: np.ndarray | None = None) -> 
 
 def _check(robot: Robot) -> None:
     if robot.fault() is not Fault.NONE:
-        raise RobotFaultError(f"robot fault during scripted motion: {robot.fault().value}: {robot.fault_reason()}")
+        raise RobotFaultError(
+            f"robot fault during scripted motion: {robot.fault().value}: {robot.fault_reason()}"
+        )

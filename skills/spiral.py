@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from numbers import Real
 
 import numpy as np
+
 from tendtree.skills.errors import ConfigError
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+
 from tendtree.skills.errors import ArtefactError
 from tendtree.skills.robot import CameraIntrinsics
 from tendtree.skills.transforms import is_rigid

@@ -107,7 +107,9 @@ def wrench_transform(T: Array, wrench_b: Array) -> Array:
 
 def cross3(a: Array, b: Array) -> Array:
     """Cross product of two 3-vectors (several times faster than np.cross for single vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def skew(v: Array) -> Array:

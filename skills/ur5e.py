@@ -111,7 +111,9 @@ def _inertial(i: int) -> str:
     r = 0.05
     ixx = m * (3 * r * r + length * length) / 12.0
     izz = m * r * r / 2.0
-    return f'<inertial pos="{_fmt(com_body)}" mass="{m}" diaginertia="{ixx:.6g} {ixx:.6g} {izz:.6g}"/>'
+    return (
+        f'<inertial pos="{_fmt(com_body)}" mass="{m}" diaginertia="{ixx:.6g} {ixx:.6g} {izz:.6g}"/>'
+    )
 
 
 def arm_bodies_xml(flange_children: str = "") -> str:

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from tendtree.skills.errors import ConfigError, KinematicsError
 from tendtree.skills.kinematics import Kinematics
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tendtree.skills import ur5e
 from tendtree.skills.config_io import from_dict
 from tendtree.skills.errors import ConfigError, SensorError

@@ -31,7 +31,9 @@ def random_q(n: int, seed: int = 0) -> np.ndarray:
 
 def test_dh_golden_values():
     # UR's published DH table: q = 0 and the home pose (flange frame, controller base frame)
-    np.testing.assert_allclose(ur5e.dh_fk(np.zeros(6))[:3, 3], [-0.8172, -0.2329, 0.0628], atol=1e-9)
+    np.testing.assert_allclose(
+        ur5e.dh_fk(np.zeros(6))[:3, 3], [-0.8172, -0.2329, 0.0628], atol=1e-9
+    )
     T = ur5e.dh_fk(ur5e.HOME_Q)
     np.testing.assert_allclose(T[:3, 3], [-0.1333, 0.4919, 0.4879], atol=1e-9)
     np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-9)  # flange z points straight down

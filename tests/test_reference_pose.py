@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tendtree.skills.errors import KinematicsError
 from tendtree.skills.reference_pose import desired_final_pose, relative_pose
 from tendtree.skills.transforms import exp6, inv_T, make_T, rot_x

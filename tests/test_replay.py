@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import ruckig
+
 from tendtree.skills import ur5e
 from tendtree.skills.errors import ConfigError, KinematicsError, TendtreeError
 from tendtree.skills.kinematics import BoxObstacle, Capsule, Kinematics

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+
 from tendtree.skills.errors import ArtefactError, SensorError
 from tendtree.skills.rrrl.actions import (
     OPERATIONAL_SPACE_6D,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+
 from tendtree.skills.config_io import from_dict
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import (

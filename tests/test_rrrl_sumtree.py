@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
 from tendtree.skills.rrrl.sumtree import SumTree

@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import PAPER_4, WrenchNormaliser, reward
 from tendtree.skills.rrrl.checkpoint import Policy, save_checkpoint

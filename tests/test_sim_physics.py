@@ -115,7 +115,9 @@ def test_moment_points_toward_the_bore():
         to_bore_tcp = robot.tcp_pose()[:3, :3].T @ np.r_[-off, 0.0]  # holder yaw 0
         m_rot = np.array([w[4], -w[3]])  # (Mx, My) rotated by −90°
         assert np.linalg.norm(m_rot) > 0.01  # a measurable moment [N·m]
-        cos.append(m_rot @ to_bore_tcp[:2] / (np.linalg.norm(m_rot) * np.linalg.norm(to_bore_tcp[:2])))
+        cos.append(
+            m_rot @ to_bore_tcp[:2] / (np.linalg.norm(m_rot) * np.linalg.norm(to_bore_tcp[:2]))
+        )
     cos = np.array(cos)
     assert np.all(cos > 0.0), cos  # never pointing away from the bore
     assert np.sum(cos > 0.5) >= 7, cos  # within 60° in at least 7 of 8 directions

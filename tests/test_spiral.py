@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.spiral import Spiral, SpiralConfig, max_pitch
 

@@ -11,6 +11,7 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
+
 from tendtree.skills.errors import ArtefactError
 from tendtree.skills.reference_pose import desired_final_pose, relative_pose
 from tendtree.skills.robot import CameraIntrinsics

@@ -19,7 +19,9 @@ def small(**kw) -> CellConfig:
 
 def check_quality(m: dict) -> None:
     assert m["dfp_error_mm"] <= 1.0 and m["dfp_error_deg"] <= 0.5
-    assert m["max_contact_force_n"] < 1.0  # the robot touches nothing; the holder feels the part set down
+    assert (
+        m["max_contact_force_n"] < 1.0
+    )  # the robot touches nothing; the holder feels the part set down
     assert m["max_robot_contact_force_n"] < 1e-6
     assert m["collision_free"] and m["within_limits"]
     assert m["ibvs_final_error_px"] < 1.0
@@ -51,8 +53,10 @@ def test_teach_default_cell_end_to_end(tmp_path):
 
 def test_teach_other_cell():
     # a wider part, its holder elsewhere and turned by 25° (the robot must rotate to follow)
-    cfg = small(part=PartConfig(diameter_mm=30.0, marker_mm=18.0),
-                holder=HolderConfig(position_m=(0.40, 0.32, 0.0), yaw_deg=25.0))
+    cfg = small(
+        part=PartConfig(diameter_mm=30.0, marker_mm=18.0),
+        holder=HolderConfig(position_m=(0.40, 0.32, 0.0), yaw_deg=25.0),
+    )
     res = teach_in_sim(cfg)
     assert res.success, res.run.reason
     check_quality(res.metrics)
@@ -62,8 +66,10 @@ def test_teach_other_cell():
 def test_teach_small_part_full_resolution():
     # a 10 mm marker is ~26 px wide at 320×240: its corners limit the angle to ~1°; at 640×480
     # the default accuracy holds
-    cfg = CellConfig(part=PartConfig(diameter_mm=16.0, marker_mm=10.0),
-                     holder=HolderConfig(position_m=(0.40, 0.32, 0.0), yaw_deg=25.0))
+    cfg = CellConfig(
+        part=PartConfig(diameter_mm=16.0, marker_mm=10.0),
+        holder=HolderConfig(position_m=(0.40, 0.32, 0.0), yaw_deg=25.0),
+    )
     res = teach_in_sim(cfg)
     assert res.success, res.run.reason
     check_quality(res.metrics)

@@ -10,9 +10,9 @@ from _ursim_helpers import small_cell, ur_config
 
 from tendtree.sim.scene import build
 from tendtree.sim.ursim.process import UrsimProcess
+from tendtree.skills.errors import ForceLimitError
 from tendtree.skills.robot import ForceModeCommand, check_robot
 from tendtree.skills.transforms import make_T, pose_error
-from tendtree.skills.errors import ForceLimitError
 from tendtree.skills.ur.robot import URRobot
 
 pytest.importorskip("rtde_control")

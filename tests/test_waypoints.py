@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tendtree.skills import ur5e
 from tendtree.skills.errors import ConfigError, KinematicsError
 from tendtree.skills.kinematics import BoxObstacle, Capsule, Kinematics

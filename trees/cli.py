@@ -11,8 +11,19 @@ import sys
 from tendtree.skills.errors import TendtreeError
 
 #: Command modules, in the order ``tendtree --help`` lists them.
-COMMANDS = ("demo", "teach", "tend", "bench", "train", "show", "log", "cell", "doctor",
-            "ursim", "calibrate")
+COMMANDS = (
+    "demo",
+    "teach",
+    "tend",
+    "bench",
+    "train",
+    "show",
+    "log",
+    "cell",
+    "doctor",
+    "ursim",
+    "calibrate",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

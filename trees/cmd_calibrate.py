@@ -6,11 +6,14 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="hand-eye calibration with cv2.calibrateHandEye (Tsai)",
-                       description="Move the robot through safe viewing poses of a marker, solve the "
-                                   "hand-eye transform and write the calibration file. All further "
-                                   "arguments go to the calibration; see 'tendtree calibrate -- --help'.",
-                       add_help=False)
+    p = sub.add_parser(
+        "calibrate",
+        help="hand-eye calibration with cv2.calibrateHandEye (Tsai)",
+        description="Move the robot through safe viewing poses of a marker, solve the "
+        "hand-eye transform and write the calibration file. All further "
+        "arguments go to the calibration; see 'tendtree calibrate -- --help'.",
+        add_help=False,
+    )
     p.add_argument("args", nargs=argparse.REMAINDER)
     p.set_defaults(func=run)
 

@@ -8,9 +8,12 @@ from tendtree.trees.common import add_cell_args, load_cell
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("cell", help="print the effective cell configuration as TOML",
-                       description="Print the cell configuration (the default, or --cell F) as "
-                                   "TOML: a starting point for your own cell.")
+    p = sub.add_parser(
+        "cell",
+        help="print the effective cell configuration as TOML",
+        description="Print the cell configuration (the default, or --cell F) as "
+        "TOML: a starting point for your own cell.",
+    )
     add_cell_args(p)
     p.set_defaults(func=run)
 

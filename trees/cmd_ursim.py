@@ -6,12 +6,18 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("ursim", help="simulated UR controller (RTDE, dashboard, script port) on loopback",
-                       description="Start a controller that the unmodified ur_rtde client connects to "
-                                   "(RTDE 30004, dashboard 29999, script 30003), backed by the MuJoCo "
-                                   "cell. All further arguments go to the controller; see "
-                                   "'tendtree ursim -- --help'.", add_help=False)
-    p.add_argument("args", nargs=argparse.REMAINDER, help="controller arguments (--cell F, --host ...)")
+    p = sub.add_parser(
+        "ursim",
+        help="simulated UR controller (RTDE, dashboard, script port) on loopback",
+        description="Start a controller that the unmodified ur_rtde client connects to "
+        "(RTDE 30004, dashboard 29999, script 30003), backed by the MuJoCo "
+        "cell. All further arguments go to the controller; see "
+        "'tendtree ursim -- --help'.",
+        add_help=False,
+    )
+    p.add_argument(
+        "args", nargs=argparse.REMAINDER, help="controller arguments (--cell F, --host ...)"
+    )
     p.set_defaults(func=run)
 
 

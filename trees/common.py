@@ -14,7 +14,9 @@ from tendtree.sim.config import CellConfig
 
 def add_cell_args(p: Any) -> None:
     """``--cell F`` and ``--seed N`` for commands that run the simulated cell."""
-    p.add_argument("--cell", metavar="F", help="cell configuration TOML (default: the default cell)")
+    p.add_argument(
+        "--cell", metavar="F", help="cell configuration TOML (default: the default cell)"
+    )
     p.add_argument("--seed", type=int, default=None, help="seed (overrides the cell's seed)")
 
 
@@ -55,7 +57,7 @@ def write_json(path: str | None, data: dict[str, Any]) -> None:
 
 
 class Progress:
-    """A one-line progress display on stderr (quiet when stderr is not a terminal, except at the end)."""
+    """A one-line progress display on stderr (when stderr is a terminal; the last line always)."""
 
     def __init__(self, label: str, total: float, unit: str = "") -> None:
         self.label, self.total, self.unit = label, total, unit

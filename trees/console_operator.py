@@ -19,9 +19,9 @@ from tendtree.skills.robot import Robot
 
 PROMPTS = {
     op.DEFINE_GRASP: "Guide the robot so that the cup sits centred on the part (freedrive), "
-                     "then press Enter.",
+    "then press Enter.",
     op.DEMONSTRATE: "Take the part and carry it slowly into its holder; the robot follows. "
-                    "Hold it still at the end and press Enter.",
+    "Hold it still at the end and press Enter.",
     op.RELEASE: "Let go of the part, keep your hands clear, then press Enter.",
 }
 
@@ -29,7 +29,9 @@ PROMPTS = {
 class ConsoleOperator:
     """Implements :class:`tendtree.skills.operator.Operator` with terminal prompts."""
 
-    def __init__(self, robot: Robot, stream_in: TextIO = sys.stdin, stream_out: TextIO = sys.stdout) -> None:
+    def __init__(
+        self, robot: Robot, stream_in: TextIO = sys.stdin, stream_out: TextIO = sys.stdout
+    ) -> None:
         self.robot = robot
         self._in, self._out = stream_in, stream_out
         self._pending: str | None = None

@@ -38,7 +38,7 @@ def blackboard_snapshot(namespace: str) -> dict[str, Any]:
     """The keys under ``namespace`` (relative names) and their values."""
     storage = py_trees.blackboard.Blackboard.storage
     prefix = namespace.rstrip("/") + "/"
-    return {k[len(prefix):]: v for k, v in storage.items() if k.startswith(prefix)}
+    return {k[len(prefix) :]: v for k, v in storage.items() if k.startswith(prefix)}
 
 
 def run_tree(
@@ -89,5 +89,7 @@ def run_tree(
     reason = str(bb.get(keys.FAILURE_REASON, "") or "")
     if timed_out:
         status = Status.FAILURE
-        reason = reason or f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
+        reason = (
+            reason or f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
+        )
     return RunResult(status, ticks, robot.time - t0, reason, bb)

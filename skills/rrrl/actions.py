@@ -16,6 +16,7 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+
 from tendtree.skills.config_io import check_range
 from tendtree.skills.errors import ConfigError
 

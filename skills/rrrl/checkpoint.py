@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import torch
+
 from tendtree.skills.errors import ArtefactError, ConfigError, SensorError
 from tendtree.skills.rrrl.actions import (
     ACTION_SETS,

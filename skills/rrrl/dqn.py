@@ -25,6 +25,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
 from tendtree.skills.config_io import check_range, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.replay import Batch

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
 from tendtree.skills.config_io import check_range
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.sumtree import SumTree

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
+
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import WrenchNormaliser
