@@ -68,8 +68,13 @@ def teach_in_sim(
     robot = robot or SimRobot(SimCell(cell_cfg))
     cell = robot.cell
     operator = SimOperator(cell)
-    root = tree or teaching_tree(marker_of_cell(cell_cfg), config=config, out_dir=out_dir,
-                                 metadata={"cell": cell_summary(cell_cfg)}, namespace=namespace)
+    root = tree or teaching_tree(
+        marker_of_cell(cell_cfg),
+        config=config,
+        out_dir=out_dir,
+        metadata={"cell": cell_summary(cell_cfg)},
+        namespace=namespace,
+    )
     part_at_pick = cell.part_pose()
     track = {"wrist_max": 0.0, "robot_contact_max": 0.0, "demo_t0": None}
 
@@ -87,15 +92,24 @@ def teach_in_sim(
 
     robot.zero_ft()
     cell.max_holder_force = 0.0
-    run = run_tree(root, robot, timeout_s=timeout_s, namespace=namespace,
-                   setup_kwargs={"operator": operator}, on_tick=tick)
+    run = run_tree(
+        root,
+        robot,
+        timeout_s=timeout_s,
+        namespace=namespace,
+        setup_kwargs={"operator": operator},
+        on_tick=tick,
+    )
     cell.set_marker_visible(True)
     skill = run.blackboard.get(keys.TAUGHT_SKILL) if run.success else None
-    metrics: dict[str, Any] = {"success": run.success, "reason": run.reason,
-                               "run_time_s": run.duration_s,
-                               "max_wrist_reading_n": track["wrist_max"],
-                               "max_robot_contact_force_n": track["robot_contact_max"],
-                               "max_holder_force_n": cell.max_holder_force}
+    metrics: dict[str, Any] = {
+        "success": run.success,
+        "reason": run.reason,
+        "run_time_s": run.duration_s,
+        "max_wrist_reading_n": track["wrist_max"],
+        "max_robot_contact_force_n": track["robot_contact_max"],
+        "max_holder_force_n": cell.max_holder_force,
+    }
     # contact force: what the robot's links/tool touch (ground truth) and what the holder feels;
     # the wrist reading also holds the tool's inertial forces while it accelerates
     metrics["max_contact_force_n"] = max(track["robot_contact_max"], cell.max_holder_force)
@@ -103,7 +117,7 @@ def teach_in_sim(
     if hist:
         metrics["ibvs_final_error_px"] = float(hist[-1][1])
     if skill is not None:
-        # ground truth: where the TCP must be to hold the part, as grasped at the DGP, where it lies now
+        # ground truth: the TCP pose that holds the part (grasped at the DGP) where it lies now
         part_T_dgp = inv_T(part_at_pick) @ skill.base_T_dgp
         true_dfp = cell.part_pose() @ part_T_dgp
         dp, da = pose_error(skill.base_T_dfp, true_dfp)
@@ -115,7 +129,9 @@ def teach_in_sim(
             "dfp_error_mm": dp * 1e3,
             "dfp_error_deg": float(np.degrees(da)),
             "dfp_error_xyz_mm": ((skill.base_T_dfp[:3, 3] - true_dfp[:3, 3]) * 1e3).tolist(),
-            "ibvs_final_error_px": float(np.sqrt(np.mean(np.sum((skill.rf2_corners - skill.rf1_corners) ** 2, axis=1)))),
+            "ibvs_final_error_px": float(
+                np.sqrt(np.mean(np.sum((skill.rf2_corners - skill.rf1_corners) ** 2, axis=1)))
+            ),
             "samples": int(len(traj.t)),
             "collision_free": bool(all(not kin.in_collision(q) for q in traj.q[::10])),
             "within_limits": bool(all(kin.within_limits(q) for q in traj.q)),

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import py_trees
 from py_trees.common import ParallelPolicy
 
@@ -79,10 +78,15 @@ def teaching_tree(
     following leaf (teaching baselines plug in here)."""
     cfg = config or TeachingConfig()
     ns = namespace
-    meta = {"robot": "UR5e", "tool": "suction cup + eye-in-hand camera", "cell": {},
-            "teaching_method": "ibvs"} | dict(metadata or {})
-    follower = follow or IbvsFollow(marker_id=marker.marker_id, marker_side_m=marker.side_m,
-                                    config=cfg.follow, namespace=ns)
+    meta = {
+        "robot": "UR5e",
+        "tool": "suction cup + eye-in-hand camera",
+        "cell": {},
+        "teaching_method": "ibvs",
+    } | dict(metadata or {})
+    follower = follow or IbvsFollow(
+        marker_id=marker.marker_id, marker_side_m=marker.side_m, config=cfg.follow, namespace=ns
+    )
     follow_and_record = py_trees.composites.Parallel(
         name="Follow and record",
         policy=ParallelPolicy.SuccessOnSelected(children=[follower], synchronise=False),
@@ -93,18 +97,36 @@ def teaching_tree(
         memory=True,
         children=[
             define_grasp or DefineGrasp(namespace=ns),
-            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.dgp_standoff_m), name="Move to DGP",
-                       namespace=ns),
-            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m), write_key=keys.BASE_T_DVSP,
-                       name="Move up to DVSP", namespace=ns),
-            CaptureReference("rf1", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns),
+            MoveToPose(
+                keys.BASE_T_DGP,
+                tool_offset=(0.0, 0.0, -cfg.dgp_standoff_m),
+                name="Move to DGP",
+                namespace=ns,
+            ),
+            MoveToPose(
+                keys.BASE_T_DGP,
+                tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
+                write_key=keys.BASE_T_DVSP,
+                name="Move up to DVSP",
+                namespace=ns,
+            ),
+            CaptureReference(
+                "rf1", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns
+            ),
             OperatorRequest(op.DEMONSTRATE, name="Operator: demonstrate", namespace=ns),
             follow_and_record,
-            CaptureReference("rf2", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns),
+            CaptureReference(
+                "rf2", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns
+            ),
             ComputeDFP(correct_residual=cfg.correct_residual, namespace=ns),
             OperatorRequest(op.RELEASE, name="Operator: release", namespace=ns),
-            SaveTaughtSkill(marker_id=marker.marker_id, marker_side_m=marker.side_m, metadata=meta,
-                            out_dir=out_dir, namespace=ns),
+            SaveTaughtSkill(
+                marker_id=marker.marker_id,
+                marker_side_m=marker.side_m,
+                metadata=meta,
+                out_dir=out_dir,
+                namespace=ns,
+            ),
         ],
     )
 
