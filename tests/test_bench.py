@@ -48,8 +48,9 @@ def test_short_bench_cli_outputs_and_same_results_with_one_and_two_workers(
         assert (out / name).stat().st_size > 0
     assert (out / "forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads(js.read_text())
-    assert [set(r) for r in doc["rows"]] == [{"insertion", "group", "successes", "trials",
-                                             "max_force_n", "mean_insert_time_s"}] * 2
+    assert [set(r) for r in doc["rows"]] == [{"teaching", "insertion", "group", "successes",
+                                             "trials", "max_force_n", "mean_insert_time_s"}] * 2
+    assert {r["teaching"] for r in doc["rows"]} == {"skill"}
     rows = {(r["insertion"], r["group"]): r for r in doc["rows"]}
     assert rows["none", "perfect"]["successes"] == 1
     assert rows["none", "uncertainty"]["successes"] == 0

@@ -12,11 +12,18 @@ Trial ``i`` of a seed has the same cell seed and the same displacement for every
 trials), drawn from ``numpy.random.default_rng([seed, i])``. Results do not depend on
 ``workers``: trials are independent and collected in task order.
 
+The skill may come from several teaching methods (``skills={"ibvs": dir, "pendant": dir}``,
+see :func:`teach_skills`): every leaf and group then runs with every taught skill, on the same
+paired cells. A skill given as a directory is loaded in each worker (nothing is pickled); with
+``log_dir`` every trial writes an episode log (``NNNN-spiral-uncertainty-007``, prefixed by the
+teaching method when there are several) that ``tendtree log replay`` re-runs.
+
 Outputs (:func:`write_outputs`): ``table.md`` (Table II layout: successes per group and the
-maximum holder-side contact force), ``trials.csv`` (one row per trial), ``forces.png``
-(holder-side contact force during the insertion, like the paper's Figs. 7-8) and ``bench.json``
-(``{"rows": [{"insertion", "group", "successes", "trials", "max_force_n",
-"mean_insert_time_s"}, ...], ...}``; the mean insertion time is over successful trials).
+maximum holder-side contact force, the paper's figures beside its rows), ``trials.csv`` (one row
+per trial), ``forces.png`` (holder-side contact force during the insertion, like the paper's
+Figs. 7-8) and ``bench.json`` (``{"rows": [{"teaching", "insertion", "group", "successes",
+"trials", "max_force_n", "mean_insert_time_s"}, ...], ...}``; the mean insertion time is over
+successful trials; ``teaching`` is ``"skill"`` for a skill given as is).
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from __future__ import annotations
 import csv
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,11 +39,15 @@ from typing import Any
 import numpy as np
 
 from tendtree.sim.config import BaseErrorConfig, CellConfig
+from tendtree.skills import taught_skill
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
-from tendtree.trees.baselines import ROW_LABELS
+from tendtree.trees.baselines import LOADED_SKILL, PAPER_TABLE2, row_label
 from tendtree.trees.common import write_json
 from tendtree.trees.tending import INSERTIONS, TrialResult, tend_in_sim
+
+#: A skill as is, or the directory it was saved to (loaded where it is used).
+SkillSource = TaughtSkill | str | Path
 
 GROUPS = ("perfect", "uncertainty")
 #: Displacement range of the uncertainty group [mm] (the paper's δP).
@@ -45,13 +56,21 @@ OFFSET_RANGE_MM = (2.0, 4.0)
 
 @dataclass(frozen=True)
 class Task:
-    """One trial to run: which leaf, which group, which index, in which cell."""
+    """One trial to run: which leaf, which group, which index, in which cell, with the skill
+    of which teaching method; ``log_dir``/``label``: where its episode log goes (or None)."""
 
     insertion: str
     group: str
     index: int
     cell: CellConfig
     timeout_s: float
+    teaching: str = LOADED_SKILL
+    log_dir: str | None = None
+    label: str = ""
+
+    @property
+    def namespace(self) -> str:
+        return f"/bench/{self.teaching}/{self.insertion}/{self.group}/{self.index}"
 
 
 def trial_cell(cell_cfg: CellConfig, group: str, seed: int, index: int) -> CellConfig:
@@ -71,23 +90,62 @@ def trial_cell(cell_cfg: CellConfig, group: str, seed: int, index: int) -> CellC
     return cell_cfg.replace(seed=cell_seed, base_error=BaseErrorConfig(offset_mm=off))
 
 
-_SKILL: TaughtSkill | None = None
+#: Per process: the skill of each teaching method (loaded on first use) and its directory
+#: (named by the episode logs, for their replay).
+_SKILLS: dict[str, SkillSource] = {}
+_SKILL_DIRS: dict[str, str] = {}
 
 
-def _init_worker(skill: TaughtSkill) -> None:
-    global _SKILL
+def _init_worker(skills: Mapping[str, SkillSource]) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    _SKILL = skill
+    _SKILLS.clear()
+    _SKILLS.update(skills)
+    _SKILL_DIRS.clear()
+    _SKILL_DIRS.update({k: str(Path(v).resolve()) for k, v in skills.items()
+                        if not isinstance(v, TaughtSkill)})
+
+
+def _skill(teaching: str) -> TaughtSkill:
+    src = _SKILLS.get(teaching)
+    assert src is not None, f"worker not initialised with a {teaching!r} skill"
+    if not isinstance(src, TaughtSkill):
+        src = taught_skill.load(src)[0]
+        _SKILLS[teaching] = src  # loaded once per process
+    return src
 
 
 def _run(task: Task) -> TrialResult:
-    assert _SKILL is not None, "worker not initialised"
-    ns = f"/bench/{task.insertion}/{task.group}/{task.index}"
-    return tend_in_sim(_SKILL, task.cell, task.insertion, namespace=ns, timeout_s=task.timeout_s)
+    if task.log_dir is None:
+        return tend_in_sim(_skill(task.teaching), task.cell, task.insertion,
+                           namespace=task.namespace, timeout_s=task.timeout_s)
+    from tendtree.trees.episode_log import EpisodeLogger, new_episode_dir
+    from tendtree.trees.episode_replay import tend_run_spec
+
+    skill_dir = _SKILL_DIRS[task.teaching]
+    spec = tend_run_spec(task.cell, skill_dir, insertion=task.insertion,
+                         timeout_s=task.timeout_s, namespace=task.namespace)
+    log = EpisodeLogger(new_episode_dir(task.log_dir, task.label),
+                        {"run": spec, "bench": {"teaching": task.teaching, "group": task.group,
+                                                "index": task.index}},
+                        namespace=task.namespace)
+    with log:
+        res = tend_in_sim(_skill(task.teaching), task.cell, task.insertion,
+                          namespace=task.namespace, timeout_s=task.timeout_s,
+                          on_tick=log.on_tick)
+        log.close(res, res.summary())
+    return res
+
+
+def _skill_sources(skill: SkillSource | Mapping[str, SkillSource]) -> dict[str, SkillSource]:
+    if isinstance(skill, Mapping):
+        if not skill:
+            raise ConfigError("no skill to tend with: the skills mapping is empty")
+        return dict(skill)
+    return {LOADED_SKILL: skill}
 
 
 def run_bench(
-    skill: TaughtSkill,
+    skill: SkillSource | Mapping[str, SkillSource],
     cell_cfg: CellConfig,
     *,
     insertions: Sequence[str] = INSERTIONS,
@@ -97,11 +155,13 @@ def run_bench(
     workers: int = 1,
     timeout_s: float = 120.0,
     on_result: Callable[[int, int], None] | None = None,
+    log_dir: str | Path | None = None,
 ) -> list[tuple[Task, TrialResult]]:
-    """Run every (insertion, group, trial) and return the results in task order.
+    """Run every (teaching, insertion, group, trial) and return the results in task order.
 
     Args:
-        skill: the taught skill (taught once, in the cell as configured).
+        skill: the taught skill (taught once, in the cell as configured) or its directory;
+            or teaching method → skill or directory, to compare teaching methods.
         cell_cfg: the base cell; each trial gets its own seed and displacement.
         insertions: insertion leaf names.
         groups: groups to run ("perfect", "uncertainty").
@@ -110,20 +170,38 @@ def run_bench(
         workers: parallel processes (1: in this process). Uses the "spawn" context.
         timeout_s: robot-clock budget of one episode [s].
         on_result: called with (done, total) after each trial (progress display).
+        log_dir: write one episode log per trial into this folder (skills must be given as
+            directories, which the logs name for their replay).
 
     Raises:
-        ConfigError: bad counts, unknown group or insertion name.
+        ConfigError: bad counts, unknown group or insertion name, a skill given as is with
+            ``log_dir``.
     """
     if trials < 1 or workers < 1:
         raise ConfigError(f"trials and workers must be >= 1, got {trials}, {workers}")
     for name in insertions:
         if name not in INSERTIONS:
             raise ConfigError(f"unknown insertion {name!r}; choose from {', '.join(INSERTIONS)}")
-    tasks = [Task(ins, grp, i, trial_cell(cell_cfg, grp, seed, i), timeout_s)
-             for ins in insertions for grp in groups for i in range(trials)]
+    skills = _skill_sources(skill)
+    if log_dir is not None:
+        in_memory = [k for k, v in skills.items() if isinstance(v, TaughtSkill)]
+        if in_memory:
+            raise ConfigError(f"log_dir needs the skill(s) {', '.join(in_memory)} as saved "
+                              "directories (a log names its skill for the replay); save them "
+                              "with tendtree.skills.taught_skill.save and pass the paths")
+    log = None if log_dir is None else str(Path(log_dir).resolve())
+    several = len(skills) > 1
+
+    def label(teaching: str, ins: str, grp: str, i: int) -> str:
+        return (f"{teaching}-" if several else "") + f"{ins}-{grp}-{i:03d}"
+
+    tasks = [Task(ins, grp, i, trial_cell(cell_cfg, grp, seed, i), timeout_s, teaching, log,
+                  label(teaching, ins, grp, i))
+             for teaching in skills for ins in insertions for grp in groups
+             for i in range(trials)]
     out: list[TrialResult] = []
     if workers == 1:
-        _init_worker(skill)
+        _init_worker(skills)
         for k, task in enumerate(tasks):
             out.append(_run(task))
             if on_result:
@@ -131,7 +209,7 @@ def run_bench(
     else:
         os.environ.setdefault("MUJOCO_GL", "egl")
         ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(skill,)) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(skills,)) as pool:
             for k, res in enumerate(pool.imap(_run, tasks, chunksize=1)):
                 out.append(res)
                 if on_result:
@@ -139,16 +217,61 @@ def run_bench(
     return list(zip(tasks, out, strict=True))
 
 
+def teach_skills(
+    cell_cfg: CellConfig,
+    methods: Sequence[str],
+    seed: int,
+    out_dir: str | Path,
+    on_taught: Callable[[str, Any], None] | None = None,
+) -> tuple[dict[str, Path], list[dict[str, Any]]]:
+    """Teach once with each method (seeded) and save each skill to ``out_dir/<method>``.
+
+    Args:
+        cell_cfg: the cell to teach in (its seed is replaced by ``seed``).
+        methods: names in :data:`tendtree.trees.teaching_methods.TEACHING_METHODS`.
+        seed: the teaching seed of every method.
+        out_dir: parent folder of the skill directories.
+        on_taught: called with (method, TeachResult) after each teaching.
+
+    Returns:
+        (method → skill directory, for the methods that succeeded; every method's metrics,
+        in the shape :func:`tendtree.trees.table1.row` reads).
+
+    Raises:
+        ConfigError: an unknown method name.
+    """
+    from tendtree.trees.teaching_methods import TEACHING_METHODS, teach
+
+    unknown = [m for m in methods if m not in TEACHING_METHODS]
+    if unknown:
+        raise ConfigError(f"unknown teaching method(s) {', '.join(unknown)}; valid: "
+                          f"{', '.join(TEACHING_METHODS)}")
+    dirs: dict[str, Path] = {}
+    runs: list[dict[str, Any]] = []
+    for method in dict.fromkeys(methods):
+        target = Path(out_dir) / method
+        res = teach(method, cell_cfg, int(seed), target)
+        m = {k: v for k, v in res.metrics.items() if k != "holder_force_curve"}
+        m |= {"method": method, "seed": int(seed), "success": bool(res.success)}
+        runs.append(m)
+        if res.success:
+            dirs[method] = Path(m.get("skill_dir", target))
+        if on_taught is not None:
+            on_taught(method, res)
+    return dirs, runs
+
+
 def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any]]:
-    """One row per (insertion, group) in first-seen order: successes, trials, the maximum
-    holder-side contact force [N] and the mean insertion time of successful trials [s]."""
-    rows: dict[tuple[str, str], list[TrialResult]] = {}
+    """One row per (teaching, insertion, group) in first-seen order: successes, trials, the
+    maximum holder-side contact force [N] and the mean insertion time of successful trials [s]."""
+    rows: dict[tuple[str, str, str], list[TrialResult]] = {}
     for task, res in results:
-        rows.setdefault((task.insertion, task.group), []).append(res)
+        rows.setdefault((task.teaching, task.insertion, task.group), []).append(res)
     table = []
-    for (ins, grp), rs in rows.items():
+    for (teaching, ins, grp), rs in rows.items():
         times = [r.insert_time_s for r in rs if r.success]
         table.append({
+            "teaching": teaching,
             "insertion": ins,
             "group": grp,
             "successes": int(sum(r.success for r in rs)),
@@ -160,33 +283,43 @@ def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any
 
 
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Table II: success per group and the maximum contact force, one line per leaf."""
+    """Table II: success per group and the maximum contact force, one line per (teaching,
+    leaf), labelled as in the paper; the paper's figures beside the rows it has."""
     groups = [g for g in GROUPS if any(r["group"] == g for r in rows)]
-    leaves = list(dict.fromkeys(r["insertion"] for r in rows))
+    lines_of = list(dict.fromkeys((r.get("teaching", LOADED_SKILL), r["insertion"])
+                                  for r in rows))
+    with_paper = any(k in PAPER_TABLE2 for k in lines_of)
     head = "| Execution phase | " + " | ".join(f"Success {g}" for g in groups) + \
-        " | Max contact force | Mean insertion time |"
-    lines = [head, "|" + "---|" * (len(groups) + 3)]
-    for leaf in leaves:
-        mine = {r["group"]: r for r in rows if r["insertion"] == leaf}
+        " | Max contact force | Mean insertion time |" + \
+        (" Paper (perfect / uncertainty, max force) |" if with_paper else "")
+    lines = [head, "|" + "---|" * (len(groups) + 3 + with_paper)]
+    for teaching, leaf in lines_of:
+        mine = {r["group"]: r for r in rows
+                if r.get("teaching", LOADED_SKILL) == teaching and r["insertion"] == leaf}
         cells = [f"{mine[g]['successes']}/{mine[g]['trials']}" if g in mine else "–"
                  for g in groups]
         force = max(r["max_force_n"] for r in mine.values())
         times = [r["mean_insert_time_s"] for r in mine.values() if r["mean_insert_time_s"]]
         t = f"{np.mean(times):.1f} s" if times else "–"
-        lines.append(f"| {ROW_LABELS.get(leaf, leaf)} | " + " | ".join(cells) +
-                     f" | {force:.1f} N | {t} |")
+        line = f"| {row_label(teaching, leaf)} | " + " | ".join(cells) + f" | {force:.1f} N | {t} |"
+        if with_paper:
+            paper = PAPER_TABLE2.get((teaching, leaf))
+            line += (f" {paper[0][0]} % / {paper[0][1]} %, {paper[1]:.0f} N |" if paper
+                     else " – |")
+        lines.append(line)
     return "\n".join(lines) + "\n"
 
 
-_CSV_FIELDS = ("insertion", "group", "index", "seed", "offset_x_mm", "offset_y_mm", "success",
-               "seated_depth_mm", "released", "tree_success", "max_holder_force_n",
+_CSV_FIELDS = ("teaching", "insertion", "group", "index", "seed", "offset_x_mm", "offset_y_mm",
+               "success", "seated_depth_mm", "released", "tree_success", "max_holder_force_n",
                "max_wrist_force_n", "insert_time_s", "episode_time_s", "replay_ratio",
                "guard_tripped", "reason")
 
 
 def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
     return {
-        "insertion": task.insertion, "group": task.group, "index": task.index, "seed": r.seed,
+        "teaching": task.teaching, "insertion": task.insertion, "group": task.group,
+        "index": task.index, "seed": r.seed,
         "offset_x_mm": f"{r.offset_mm[0]:.3f}", "offset_y_mm": f"{r.offset_mm[1]:.3f}",
         "success": int(r.success), "seated_depth_mm": f"{r.seated_depth_m * 1e3:.3f}",
         "released": int(r.released), "tree_success": int(r.tree_success),
@@ -200,13 +333,14 @@ def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
 
 def plot_forces(results: Sequence[tuple[Task, TrialResult]], path: Path,
                 max_curves: int = 10) -> None:
-    """Holder-side contact force during the insertion, one panel per (leaf, group)."""
+    """Holder-side contact force during the insertion, one panel per (teaching, leaf) and
+    group."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = list(dict.fromkeys((t.insertion, t.group) for t, _ in results))
+    keys = list(dict.fromkeys(((t.teaching, t.insertion), t.group) for t, _ in results))
     leaves = list(dict.fromkeys(k[0] for k in keys))
     groups = [g for g in GROUPS if any(k[1] == g for k in keys)]
     fig, axes = plt.subplots(len(groups), len(leaves), squeeze=False, sharey=True,
@@ -214,11 +348,12 @@ def plot_forces(results: Sequence[tuple[Task, TrialResult]], path: Path,
     for i, g in enumerate(groups):
         for j, leaf in enumerate(leaves):
             ax = axes[i][j]
-            curves = [r for t, r in results if t.insertion == leaf and t.group == g][:max_curves]
+            curves = [r for t, r in results
+                      if (t.teaching, t.insertion) == leaf and t.group == g][:max_curves]
             for r in curves:
                 ax.plot(r.force_t * 1e3, r.force_n, lw=0.8,
                         color="tab:green" if r.success else "tab:red", alpha=0.8)
-            ax.set_title(f"{ROW_LABELS.get(leaf, leaf)}\n{g}", fontsize=9)
+            ax.set_title(f"{row_label(*leaf)}\n{g}", fontsize=9)
             ax.set_xlabel("time since insertion start [ms]")
             if j == 0:
                 ax.set_ylabel("holder contact force [N]")

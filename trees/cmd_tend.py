@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tendtree.trees.common import add_cell_args, add_json_arg, load_cell, write_json
+from tendtree.trees.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
+from tendtree.trees.observe import add_observe_args, observe
 
 #: Robot-clock budget of a tending episode [s].
 TIMEOUT_S = 120.0
+#: Blackboard namespace of the episode (recorded in the log, used again by its replay).
+NAMESPACE = "/tend"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,19 +27,34 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="displace the holder from where the robot believes it [mm]")
     add_cell_args(p)
     add_json_arg(p)
+    add_observe_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from tendtree.sim.config import BaseErrorConfig
     from tendtree.skills.taught_skill import load
+    from tendtree.trees.episode_replay import tend_run_spec
     from tendtree.trees.tending import tend_in_sim
 
     cfg = load_cell(args)
     if args.offset_mm:
         cfg = cfg.replace(base_error=BaseErrorConfig(offset_mm=tuple(args.offset_mm)))
     skill, _, _ = load(args.skill)
-    res = tend_in_sim(skill, cfg, args.insertion, timeout_s=TIMEOUT_S)
+    spec = tend_run_spec(cfg, args.skill, insertion=args.insertion, timeout_s=TIMEOUT_S,
+                         namespace=NAMESPACE)
+    bar = Progress("tend", 1.0)
+
+    def tick(tree, robot) -> None:  # noqa: ANN001
+        tip = tree.tip()
+        text = f"t={robot.time:5.1f}s {tip.name if tip else ''}"
+        bar.update(min(0.99, robot.time / 30.0), text[:60])
+
+    with observe(args, spec, f"tend-{args.insertion}", namespace=NAMESPACE) as obs:
+        res = tend_in_sim(skill, cfg, args.insertion, namespace=NAMESPACE, timeout_s=TIMEOUT_S,
+                          on_tick=obs.wrap(tick))
+        bar.close("ok" if res.success else "FAILED")
+        obs.close(res, res.summary())
     rows = [("result", "seated and released" if res.success else f"FAILED: {res.reason}"),
             ("seated depth", f"{res.seated_depth_m * 1e3:.2f} mm"),
             ("max holder force", f"{res.max_holder_force_n:.2f} N"),
@@ -48,5 +66,6 @@ def run(args: argparse.Namespace) -> int:
     w = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"  {k:<{w}}  {v}", file=sys.stdout if res.success or k != "result" else sys.stderr)
-    write_json(args.json, res.summary() | {"cell": cfg.to_dict()})
+    write_json(args.json, res.summary() | {"cell": cfg.to_dict()}
+               | ({"episode_log": str(obs.episode_dir)} if obs.episode_dir else {}))
     return 0 if res.success else 1

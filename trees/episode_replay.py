@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import py_trees
 
-from tendtree.skills.errors import ArtefactError, ConfigError
+from tendtree.skills.errors import ArtefactError
 from tendtree.trees.episode_log import EpisodeLog, EpisodeLogger, TickHook
 
 #: ``replayer(run, on_tick) -> result`` with ``status``, ``ticks``, ``duration_s``, ``reason``.
@@ -99,39 +99,9 @@ def _replay_tend(run: dict[str, Any], on_tick: TickHook) -> Any:
         raise ArtefactError("the log's run has no skill_dir: cannot rebuild the tending episode")
     skill, _, _ = taught_skill.load(skill_dir)
     insertion = opts.pop("insertion", "rrrl")
-    try:
-        res = tending.tend_in_sim(skill, cfg, insertion, namespace=run.get("namespace", "/tend"),
-                                  on_tick=on_tick, **opts)
-    except (TypeError, ConfigError) as e:
-        if "on_tick" in str(e):
-            raise ConfigError("tend_in_sim takes no on_tick= hook in this installation: "
-                              "tending episodes cannot be replayed yet") from e
-        raise
-    return getattr(res, "run", None) or _TrialRun(res)
-
-
-@dataclass
-class _TrialRun:
-    """A RunResult view of a tending TrialResult (status from the tree's own verdict)."""
-
-    trial: Any
-
-    @property
-    def status(self) -> py_trees.common.Status:
-        return py_trees.common.Status.SUCCESS if self.trial.tree_success else \
-            py_trees.common.Status.FAILURE
-
-    @property
-    def reason(self) -> str:
-        return str(self.trial.reason)
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.trial.episode_time_s)
-
-    @property
-    def ticks(self) -> int:
-        return -1
+    # a TrialResult reads as a run result: status, ticks, duration_s, reason
+    return tending.tend_in_sim(skill, cfg, insertion, namespace=run.get("namespace", "/tend"),
+                               on_tick=on_tick, **opts)
 
 
 register_replayer("teach", _replay_teach)

@@ -40,6 +40,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -250,6 +251,10 @@ class TrialResult:
         replay: the replay statistics (see :mod:`tendtree.behaviours.replay_trajectory`).
         force_t: time since the insertion started of the force samples (K,) [s].
         force_n: holder-side force samples (K,) [N] from the insertion's start to the end.
+        ticks: ticks the tree ran (-1: not counted).
+
+    A TrialResult also reads as a run result (``status``, ``ticks``, ``duration_s``,
+    ``reason``), so an episode log can be closed with it.
     """
 
     success: bool
@@ -268,6 +273,18 @@ class TrialResult:
     replay: dict[str, float] = field(default_factory=dict)
     force_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     force_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ticks: int = -1
+
+    @property
+    def status(self) -> py_trees.common.Status:
+        """The tree's verdict (a timeout counts as FAILURE)."""
+        return py_trees.common.Status.SUCCESS if self.tree_success else \
+            py_trees.common.Status.FAILURE
+
+    @property
+    def duration_s(self) -> float:
+        """Robot-clock duration of the episode [s]."""
+        return self.episode_time_s
 
     def summary(self) -> dict[str, Any]:
         """JSON-native fields (no force curve)."""
@@ -285,6 +302,7 @@ def tend_in_sim(
     namespace: str = "/tend",
     timeout_s: float = 120.0,
     force_every: int = 5,
+    on_tick: Callable[[py_trees.trees.BehaviourTree, SimRobot], None] | None = None,
     **cfgs: Any,
 ) -> TrialResult:
     """Tend once in a fresh simulated cell built from ``cell_cfg``.
@@ -299,6 +317,8 @@ def tend_in_sim(
         namespace: blackboard namespace of this episode.
         timeout_s: robot-clock budget of the episode [s].
         force_every: keep one holder-force sample per this many control periods.
+        on_tick: extra per-tick hook (episode log, video, viewer), called after the force
+            sampling of the same tick.
         **cfgs: options of :func:`tending_tree`.
     """
     cell = SimCell(cell_cfg)
@@ -311,13 +331,15 @@ def tend_in_sim(
     samples: list[tuple[float, float]] = []
     ticks = [0]
 
-    def on_tick(_tree: py_trees.trees.BehaviourTree, r: SimRobot) -> None:
+    def tick(tree: py_trees.trees.BehaviourTree, r: SimRobot) -> None:
         ticks[0] += 1
         if ticks[0] % force_every == 0:
             samples.append((r.time, cell.holder_force()))
+        if on_tick is not None:
+            on_tick(tree, r)
 
     try:
-        run = run_tree(root, robot, timeout_s=timeout_s, namespace=namespace, on_tick=on_tick)
+        run = run_tree(root, robot, timeout_s=timeout_s, namespace=namespace, on_tick=tick)
     finally:
         _unset_namespace(namespace)
         robot.close()
@@ -353,6 +375,7 @@ def tend_in_sim(
         replay=dict(bb.get(keys.REPLAY) or {}),
         force_t=force_t,
         force_n=force_n,
+        ticks=run.ticks,
     )
 
 
