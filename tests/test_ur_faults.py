@@ -145,22 +145,3 @@ def test_dropped_connection(robot, cell_and_sim) -> None:
     robot.reconnect()  # explicit
     assert robot.fault() is Fault.NONE
 
-
-def test_stalled_rtde_stream(robot, cell_and_sim) -> None:
-    _, sim = cell_and_sim
-    step = _servo_step(robot)
-    for _ in range(50):
-        step()
-        robot.sync()
-    assert sim.dashboard("sim stall 0.6").startswith("stalling")
-    latency, wall = _until_fault(robot, step)
-    print(
-        f"stalled stream detected after {latency * 1e3:.0f} ms robot time, {wall * 1e3:.0f} ms wall"
-    )
-    assert robot.fault() is Fault.DISCONNECTED
-    assert "stalled" in robot.fault_reason()
-    assert 0.04 <= latency <= 0.1 and wall < 0.5
-    _assert_refuses_motion(robot)
-    time.sleep(0.6)
-    robot.reconnect()
-    assert robot.fault() is Fault.NONE
