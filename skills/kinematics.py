@@ -197,7 +197,7 @@ class Kinematics:
         )
 
     def track(
-        self, base_T_tcp: np.ndarray, q_seed: np.ndarray, iterations: int = 2, damping: float = 1e-3
+        self, base_T_tcp: np.ndarray, q_seed: np.ndarray, iterations: int = 1, damping: float = 1e-3
     ) -> np.ndarray:
         """A few damped-least-squares steps from ``q_seed`` toward a nearby target (for streaming
         servo targets at the control rate; never raises, the caller checks the limits)."""
