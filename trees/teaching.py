@@ -64,6 +64,23 @@ class TeachingConfig:
     correct_residual: bool = False
 
 
+def skill_metadata(method: str, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The metadata a taught skill records: robot, tool, cell summary and teaching method."""
+    base = {"robot": "UR5e", "tool": "suction cup + eye-in-hand camera", "cell": {}}
+    return base | dict(metadata or {}) | {"teaching_method": method}
+
+
+def move_and_record(
+    name: str, mover: py_trees.behaviour.Behaviour, namespace: str
+) -> py_trees.composites.Parallel:
+    """``mover`` beside a trajectory recorder; succeeds (or fails) with ``mover``."""
+    return py_trees.composites.Parallel(
+        name=name,
+        policy=ParallelPolicy.SuccessOnSelected(children=[mover], synchronise=False),
+        children=[mover, RecordTrajectory(namespace=namespace)],
+    )
+
+
 def teaching_tree(
     marker: MarkerSpec,
     *,
@@ -78,20 +95,11 @@ def teaching_tree(
     following leaf (teaching baselines plug in here)."""
     cfg = config or TeachingConfig()
     ns = namespace
-    meta = {
-        "robot": "UR5e",
-        "tool": "suction cup + eye-in-hand camera",
-        "cell": {},
-        "teaching_method": "ibvs",
-    } | dict(metadata or {})
+    meta = skill_metadata("ibvs", metadata)
     follower = follow or IbvsFollow(
         marker_id=marker.marker_id, marker_side_m=marker.side_m, config=cfg.follow, namespace=ns
     )
-    follow_and_record = py_trees.composites.Parallel(
-        name="Follow and record",
-        policy=ParallelPolicy.SuccessOnSelected(children=[follower], synchronise=False),
-        children=[follower, RecordTrajectory(namespace=ns)],
-    )
+    follow_and_record = move_and_record("Follow and record", follower, ns)
     return py_trees.composites.Sequence(
         name="Teach",
         memory=True,

@@ -45,7 +45,6 @@ from typing import Any, Protocol
 
 import numpy as np
 import py_trees
-from py_trees.common import ParallelPolicy
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
@@ -55,7 +54,6 @@ from tendtree.behaviours.move_to_pose import MoveToPose
 from tendtree.behaviours.operator_request import DefineGrasp
 from tendtree.behaviours.pendant_teach import PendantTeach
 from tendtree.behaviours.pick import Pick, PickConfig
-from tendtree.behaviours.record_trajectory import RecordTrajectory
 from tendtree.behaviours.release import Release
 from tendtree.behaviours.save_skill import SaveTaughtSkill
 from tendtree.sim.cell import SimCell
@@ -67,7 +65,7 @@ from tendtree.skills.operator_models import HandGuideOperatorConfig, PendantOper
 from tendtree.skills.transforms import inv_T, pose_error
 from tendtree.trees.runner import run_tree
 from tendtree.trees.teach_sim import TeachResult, cell_summary, teach_in_sim
-from tendtree.trees.teaching import MarkerSpec, marker_of_cell
+from tendtree.trees.teaching import MarkerSpec, marker_of_cell, move_and_record, skill_metadata
 
 #: The person's seed is derived from the run's seed (the cell uses ``seed`` itself).
 _PERSON_SEED_OFFSET = 104729
@@ -115,17 +113,9 @@ def guided_teaching_tree(
     """
     cfg = config or GuidedTeachingConfig()
     ns = namespace
-    meta = (
-        {"robot": "UR5e", "tool": "suction cup + eye-in-hand camera", "cell": {}}
-        | dict(metadata or {})
-        | {"teaching_method": method}
-    )
+    meta = skill_metadata(method, metadata)
     side, mid = marker.side_m, marker.marker_id
-    guide_and_record = py_trees.composites.Parallel(
-        name="Guide and record",
-        policy=ParallelPolicy.SuccessOnSelected(children=[guide], synchronise=False),
-        children=[guide, RecordTrajectory(namespace=ns)],
-    )
+    guide_and_record = move_and_record("Guide and record", guide, ns)
     return py_trees.composites.Sequence(
         name="Teach",
         memory=True,
