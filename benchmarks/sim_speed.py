@@ -4,6 +4,8 @@ Scenarios, each without the camera and with the wrist camera read every period (
 most once per frame period, 30 Hz) at 320×240 and 640×480:
 
 - ``hold``: no command, the servo holds the arm still (the floor of the cost of one period);
+- ``joints``: ``servo_joints`` streaming a 0.5 Hz joint-space sine (how the trees move: MoveToPose,
+  the ruckig replay and IBVS stream joint targets; no contact);
 - ``free``: ``servo_tcp`` streaming a 5 cm circle at 0.5 Hz above the pick place (one IK per
   period, no contact);
 - ``contact``: force mode pushing the seated part on the bore floor with 10 N (contacts of the
@@ -62,7 +64,8 @@ class Row:
     """One measurement.
 
     Attributes:
-        scenario: hold, free or contact.
+        scenario: hold, joints (streaming joint targets), free (streaming TCP targets) or
+            contact.
         camera: camera setting (none or WxH@30Hz).
         rtf: real-time factor (simulated [s] per wall-clock [s]).
         periods_per_s: control periods per wall-clock second.
@@ -97,6 +100,19 @@ def _free_step(robot: SimRobot) -> Callable[[int], None]:
     def step(i: int) -> None:
         t = i * robot.period
         robot.servo_tcp(T0 @ make_T(p=[0.05 * np.sin(w * t), 0.05 * (np.cos(w * t) - 1), 0.0]))
+        robot.sync()
+
+    return step
+
+
+def _joints_step(robot: SimRobot) -> Callable[[int], None]:
+    """Streaming joint targets (how the trees move: MoveToPose, the replay, IBVS)."""
+    q0 = robot.joint_positions()
+    w = 2 * np.pi * 0.5  # [rad/s]
+    amp = np.array([0.3, 0.15, 0.15, 0.3, 0.3, 0.3])  # [rad]
+
+    def step(i: int) -> None:
+        robot.servo_joints(q0 + amp * np.sin(w * i * robot.period))
         robot.sync()
 
     return step
@@ -158,9 +174,11 @@ def run(seconds: float, do_profile: bool) -> tuple[list[Row], str]:
         robot = SimRobot(SimCell(_cell(size)))
         if camera:
             robot.camera_image()  # create the renderer outside the timing
-        for scenario in ("hold", "free", "contact"):
+        for scenario in ("hold", "joints", "free", "contact"):
             if scenario == "hold":
                 step = _hold_step(robot)
+            elif scenario == "joints":
+                step = _joints_step(robot)
             elif scenario == "free":
                 step = _free_step(robot)
             else:
