@@ -348,7 +348,7 @@ class SimCell:
         return total
 
     def penetration(self) -> float:
-        """Deepest contact penetration between the part and the holder [m] (0 when none)."""
+        """Deepest penetration of any contact of the part (holder, table, cup) [m] (0 when none)."""
         d = self.data
         worst = 0.0
         part_geom = self.model.geom("part").id

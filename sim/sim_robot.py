@@ -147,7 +147,7 @@ class SimRobot:
         """Put the robot into a fault state (as a safety system would): motion stops at once."""
         self._fault = fault
         self._fault_reason = reason
-        self._hold_here()
+        self.stop()
 
     def clear_fault(self) -> None:
         """Clear a fault (the user's explicit unlock; never called automatically)."""
@@ -235,7 +235,7 @@ class SimRobot:
     def force_mode_stop(self) -> None:
         if self._fm is not None:
             self._fm = None
-            self._hold_here()
+            self.stop()
 
     def _force_mode_step(self) -> None:
         fm = self._fm
@@ -281,12 +281,8 @@ class SimRobot:
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3)
         self._q_cmd = self._clip_step(q_new)
 
-    def _hold_here(self) -> None:
-        self._fm = None
-        self._q_cmd = self.cell.joint_positions()
-        self._q_cmd_prev = self._q_cmd.copy()
-
     def stop(self) -> None:
+        """Leave force mode and hold the measured joint positions."""
         self._fm = None
         self._q_cmd = self.cell.joint_positions()
         self._q_cmd_prev = self._q_cmd.copy()
