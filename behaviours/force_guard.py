@@ -37,8 +37,14 @@ class ForceGuard(py_trees.decorators.Decorator):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, child: py_trees.behaviour.Behaviour, *, limit_n: float = 50.0,
-                 name: str = "Force guard", namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        child: py_trees.behaviour.Behaviour,
+        *,
+        limit_n: float = 50.0,
+        name: str = "Force guard",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name=name, child=child)
         if not limit_n > 0.0:
             raise ConfigError(f"ForceGuard.limit_n must be > 0 [N], got {limit_n!r}")

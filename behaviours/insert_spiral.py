@@ -42,9 +42,15 @@ class InsertSpiral(InsertionLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, config: InsertionConfig | None = None, *, spiral: SpiralConfig | None = None,
-                 contact_fraction: float = 0.5, name: str = "Insert with spiral search",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        config: InsertionConfig | None = None,
+        *,
+        spiral: SpiralConfig | None = None,
+        contact_fraction: float = 0.5,
+        name: str = "Insert with spiral search",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(config, name=name, namespace=namespace)
         self.spiral_cfg = spiral or SpiralConfig()
         if self.spiral_cfg.press_force <= 0.0:
@@ -78,8 +84,10 @@ class InsertSpiral(InsertionLeaf):
             c = self.spiral_cfg
             if self.spiral.duration < self.spiral.time_to_max_radius:
                 return f"spiral search used its {c.max_time:.0f} s budget without finding the bore"
-            return (f"spiral search reached its maximum radius {c.max_radius * 1e3:.1f} mm "
-                    "without finding the bore")
+            return (
+                f"spiral search reached its maximum radius {c.max_radius * 1e3:.1f} mm "
+                "without finding the bore"
+            )
         dx, dy = self.spiral.offset(t)
         r.servo_tcp(self.pre @ make_T(p=[dx, dy, 0.0]))
         return None

@@ -29,8 +29,14 @@ class InsertTaughtPose(InsertionLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, config: InsertionConfig | None = None, *, press_force_n: float = 10.0,
-                 name: str = "Insert at taught pose", namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        config: InsertionConfig | None = None,
+        *,
+        press_force_n: float = 10.0,
+        name: str = "Insert at taught pose",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(config, name=name, namespace=namespace)
         if not press_force_n > 0.0:
             raise ConfigError(f"press_force_n must be > 0 [N], got {press_force_n!r}")

@@ -66,8 +66,14 @@ class InsertionConfig:
     gain_scaling: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("bore_depth_m", "time_budget_s", "start_tolerance_m", "approach_speed",
-                     "lateral_limit_m", "rotation_limit_rad"):
+        for name in (
+            "bore_depth_m",
+            "time_budget_s",
+            "start_tolerance_m",
+            "approach_speed",
+            "lateral_limit_m",
+            "rotation_limit_rad",
+        ):
             if not getattr(self, name) > 0.0:
                 raise ConfigError(
                     f"InsertionConfig.{name} must be > 0, got {getattr(self, name)!r}"
@@ -101,8 +107,13 @@ class InsertionLeaf(RobotLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, config: InsertionConfig | None = None, *, name: str,
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        config: InsertionConfig | None = None,
+        *,
+        name: str,
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or InsertionConfig()
         self.reads(keys.PRE_INSERT, keys.BASE_T_DFP)
@@ -123,8 +134,9 @@ class InsertionLeaf(RobotLeaf):
         """One control step; return a failure reason to give up, None to go on."""
         return None
 
-    def force_command(self, force_n: float,
-                      task_frame: np.ndarray | None = None) -> ForceModeCommand:
+    def force_command(
+        self, force_n: float, task_frame: np.ndarray | None = None
+    ) -> ForceModeCommand:
         """Force mode pressing ``force_n`` [N] along the tool axis of ``task_frame`` (default
         the pre-insertion pose), all other axes position-held."""
         c = self.cfg
@@ -157,8 +169,11 @@ class InsertionLeaf(RobotLeaf):
         off = float(np.linalg.norm(r.tcp_pose()[:3, 3] - self.pre[:3, 3]))
         if off > self.cfg.start_tolerance_m:
             tol = self.cfg.start_tolerance_m
-            self._result = self._record(False, f"not at the pre-insertion pose ({off * 1e3:.1f} "
-                                               f"mm away, tolerance {tol * 1e3:.1f} mm)")
+            self._result = self._record(
+                False,
+                f"not at the pre-insertion pose ({off * 1e3:.1f} "
+                f"mm away, tolerance {tol * 1e3:.1f} mm)",
+            )
             raise TendtreeError(self._result["reason"])
         r.zero_ft()
         self.begin()
@@ -182,8 +197,10 @@ class InsertionLeaf(RobotLeaf):
             self._deep_since = None
         reason = self.control()
         if reason is None and self.elapsed > self.budget_s():
-            reason = (f"not inserted within {self.budget_s():.1f} s (depth "
-                      f"{self._depth * 1e3:.1f} mm of {self.cfg.bore_depth_m * 1e3:.1f} mm)")
+            reason = (
+                f"not inserted within {self.budget_s():.1f} s (depth "
+                f"{self._depth * 1e3:.1f} mm of {self.cfg.bore_depth_m * 1e3:.1f} mm)"
+            )
         if reason is not None:
             self._result = self._record(False, reason)
             return self.fail(reason)
@@ -197,8 +214,9 @@ class InsertionLeaf(RobotLeaf):
         if self._robot is not None:
             self._robot.force_mode_stop()
         if self._result is None:
-            self._result = self._record(False, "pre-empted" if new_status is Status.INVALID
-                                        else f"ended {new_status.value}")
+            self._result = self._record(
+                False, "pre-empted" if new_status is Status.INVALID else f"ended {new_status.value}"
+            )
         self.bb.set(keys.INSERTION, self._result)
 
     def _record(self, success: bool, reason: str) -> dict[str, Any]:

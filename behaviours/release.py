@@ -23,12 +23,19 @@ class Release(RobotLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, *, timeout_s: float = 0.5, dwell_s: float = 0.05, name: str = "Release",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        *,
+        timeout_s: float = 0.5,
+        dwell_s: float = 0.05,
+        name: str = "Release",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
         if not timeout_s > 0.0 or dwell_s < 0.0:
-            raise ConfigError(f"Release needs timeout_s > 0 and dwell_s >= 0 [s], got "
-                              f"{timeout_s!r}, {dwell_s!r}")
+            raise ConfigError(
+                f"Release needs timeout_s > 0 and dwell_s >= 0 [s], got {timeout_s!r}, {dwell_s!r}"
+            )
         self.timeout_s, self.dwell_s = float(timeout_s), float(dwell_s)
         self._dropped_at: float | None = None
 
@@ -42,8 +49,10 @@ class Release(RobotLeaf):
         r.servo_joints(self._q_hold)
         if r.suction_sealed():
             if self.elapsed > self.timeout_s:
-                return self.fail(f"the seal did not drop within {self.timeout_s:.2f} s of "
-                                 "switching the suction off")
+                return self.fail(
+                    f"the seal did not drop within {self.timeout_s:.2f} s of "
+                    "switching the suction off"
+                )
             return Status.RUNNING
         if self._dropped_at is None:
             self._dropped_at = r.time

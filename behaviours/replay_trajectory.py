@@ -73,8 +73,14 @@ class ReplayConfig:
     settle_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("pre_insert_m", "sample_dt", "tol_m", "tol_rad", "end_tolerance_m",
-                     "settle_timeout_s"):
+        for name in (
+            "pre_insert_m",
+            "sample_dt",
+            "tol_m",
+            "tol_rad",
+            "end_tolerance_m",
+            "settle_timeout_s",
+        ):
             if not getattr(self, name) > 0.0:
                 raise ConfigError(f"ReplayConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if self.cut_margin_m < 0.0 or self.blend_radius < 0.0:
@@ -180,8 +186,9 @@ class ReplayTrajectory(RobotLeaf):
         poses, self._pre = grasp_path(skill, dfp, r.tcp_pose(), self.cfg)
         q_path = joint_path(kin, q_now, np.concatenate([poses, self._pre[None]]))
         simple = simplify(q_path, kin, self.cfg.tol_m, self.cfg.tol_rad, stride=1)
-        self._replay = JointReplay(simple.waypoints, r.period, self.cfg.limits,
-                                   blend_radius=self.cfg.blend_radius, kin=kin)
+        self._replay = JointReplay(
+            simple.waypoints, r.period, self.cfg.limits, blend_radius=self.cfg.blend_radius, kin=kin
+        )
         self._replay.start(q_now)
         self._t_done = None
         t = skill.trajectory.t

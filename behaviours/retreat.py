@@ -29,12 +29,23 @@ class Retreat(RobotLeaf):
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, *, distance_m: float = 0.05, speed: float = 0.05, tolerance_m: float = 1e-3,
-                 timeout_s: float = 1.0, name: str = "Retreat",
-                 namespace: str = DEFAULT_NAMESPACE) -> None:
+    def __init__(
+        self,
+        *,
+        distance_m: float = 0.05,
+        speed: float = 0.05,
+        tolerance_m: float = 1e-3,
+        timeout_s: float = 1.0,
+        name: str = "Retreat",
+        namespace: str = DEFAULT_NAMESPACE,
+    ) -> None:
         super().__init__(name, namespace)
-        for what, v in (("distance_m", distance_m), ("speed", speed), ("tolerance_m", tolerance_m),
-                        ("timeout_s", timeout_s)):
+        for what, v in (
+            ("distance_m", distance_m),
+            ("speed", speed),
+            ("tolerance_m", tolerance_m),
+            ("timeout_s", timeout_s),
+        ):
             if not v > 0.0:
                 raise ConfigError(f"Retreat.{what} must be > 0, got {v!r}")
         self.distance_m, self.speed = float(distance_m), float(speed)

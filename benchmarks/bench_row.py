@@ -30,15 +30,26 @@ def main() -> None:
     cfg = CellConfig()
     skill = oracle_skill(SimCell(cfg))
     t0 = time.perf_counter()
-    res = run_bench(skill, cfg, insertions=[a.insertion], groups=[a.group], trials=a.trials,
-                    seed=a.seed, workers=a.workers)
+    res = run_bench(
+        skill,
+        cfg,
+        insertions=[a.insertion],
+        groups=[a.group],
+        trials=a.trials,
+        seed=a.seed,
+        workers=a.workers,
+    )
     wall = time.perf_counter() - t0
     row = summarize(res)[0]
     robot_s = sum(r.episode_time_s for _, r in res)
-    print(f"{a.insertion}/{a.group}: {row['successes']}/{row['trials']} successes, max force "
-          f"{row['max_force_n']:.1f} N")
-    print(f"wall time {wall:.1f} s with {a.workers} worker(s), {os.cpu_count()} cores: "
-          f"{wall / a.trials:.2f} s per trial, {robot_s / wall:.1f}x real time overall")
+    print(
+        f"{a.insertion}/{a.group}: {row['successes']}/{row['trials']} successes, max force "
+        f"{row['max_force_n']:.1f} N"
+    )
+    print(
+        f"wall time {wall:.1f} s with {a.workers} worker(s), {os.cpu_count()} cores: "
+        f"{wall / a.trials:.2f} s per trial, {robot_s / wall:.1f}x real time overall"
+    )
 
 
 if __name__ == "__main__":

@@ -25,9 +25,20 @@ from tendtree.trees.teach_sim import teach_in_sim  # noqa: E402
 from tendtree.trees.tending import tend_in_sim  # noqa: E402
 from tendtree.trees.ur_e2e import teach_via_ursim, tend_via_ursim  # noqa: E402
 
-TEACH_KEYS = ("success", "dfp_error_mm", "dfp_error_deg", "teach_time_s", "run_time_s",
-              "ibvs_max_error_px", "max_holder_force_n", "wall_time_s", "cell_time_s",
-              "client_overruns", "controller_overruns", "reason")
+TEACH_KEYS = (
+    "success",
+    "dfp_error_mm",
+    "dfp_error_deg",
+    "teach_time_s",
+    "run_time_s",
+    "ibvs_max_error_px",
+    "max_holder_force_n",
+    "wall_time_s",
+    "cell_time_s",
+    "client_overruns",
+    "controller_overruns",
+    "reason",
+)
 
 
 def _teach(backend: str, cfg: CellConfig) -> dict[str, Any]:
@@ -44,9 +55,15 @@ def _tend(backend: str, skill: Any, cfg: CellConfig, insertion: str) -> dict[str
         t = tend_in_sim(skill, cfg, insertion, namespace="/b_tend")
     else:
         t = tend_via_ursim(skill, cfg, insertion)
-    return {"backend": backend, "insertion": insertion, "success": t.success,
-            "max_holder_force_n": t.max_holder_force_n, "episode_time_s": t.episode_time_s,
-            "wall_time_s": time.monotonic() - w0, "reason": t.reason}
+    return {
+        "backend": backend,
+        "insertion": insertion,
+        "success": t.success,
+        "max_holder_force_n": t.max_holder_force_n,
+        "episode_time_s": t.episode_time_s,
+        "wall_time_s": time.monotonic() - w0,
+        "reason": t.reason,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,8 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     print("teaching       " + "  ".join(f"{k:>12.12s}" for k in TEACH_KEYS[:-1]))
     for row in teach:
         vals = [row[k] for k in TEACH_KEYS[:-1]]
-        print(f"{row['backend']:<14s} " + "  ".join(
-            f"{v:12.3f}" if isinstance(v, float) else f"{v!s:>12.12s}" for v in vals))
+        print(
+            f"{row['backend']:<14s} "
+            + "  ".join(f"{v:12.3f}" if isinstance(v, float) else f"{v!s:>12.12s}" for v in vals)
+        )
         if not row["success"]:
             print(f"    reason: {row['reason']}")
     tend: list[dict[str, Any]] = []
@@ -75,18 +94,19 @@ def main(argv: list[str] | None = None) -> int:
                 runs = [_tend(b, skill, cfg.replace(seed=i), ins) for i in range(a.trials)]
                 tend += runs
                 ok = sum(r["success"] for r in runs)
-                print(f"tending {ins:<7s} {b:<4s} success {ok}/{len(runs)}  max force "
-                      f"{max(r['max_holder_force_n'] for r in runs):6.2f} N  episode "
-                      f"{max(r['episode_time_s'] for r in runs):6.1f} s  wall "
-                      f"{sum(r['wall_time_s'] for r in runs) / len(runs):6.1f} s")
+                print(
+                    f"tending {ins:<7s} {b:<4s} success {ok}/{len(runs)}  max force "
+                    f"{max(r['max_holder_force_n'] for r in runs):6.2f} N  episode "
+                    f"{max(r['episode_time_s'] for r in runs):6.1f} s  wall "
+                    f"{sum(r['wall_time_s'] for r in runs) / len(runs):6.1f} s"
+                )
                 for r in runs:
                     if r["reason"]:
                         print(f"    reason: {r['reason']}")
     if a.json:
         for row in teach:
             row.pop("result")
-        a.json.write_text(json.dumps({"teaching": teach, "tending": tend}, indent=2,
-                                     default=str))
+        a.json.write_text(json.dumps({"teaching": teach, "tending": tend}, indent=2, default=str))
     return 0
 
 

@@ -65,8 +65,14 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
         qs.append(kin.ik(T, qs[-1]))
     K = robot.camera_intrinsics()
     s = cell.cfg.part.marker_mm / 2e3
-    corners_part = np.array([[-s, -s, g.part_height], [s, -s, g.part_height],
-                             [s, s, g.part_height], [-s, s, g.part_height]])
+    corners_part = np.array(
+        [
+            [-s, -s, g.part_height],
+            [s, -s, g.part_height],
+            [s, s, g.part_height],
+            [-s, s, g.part_height],
+        ]
+    )
     T_pick = demo.pose(t[0])
     T_end = demo.pose(t[-1])
     rf1 = _project(dvsp @ tcp_T_cam, K, (T_pick @ np.c_[corners_part, np.ones(4)].T)[:3].T)
@@ -84,8 +90,11 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
         rf1_corners=rf1,
         rf2_corners=rf2,
         trajectory=Trajectory(t - t[0], np.array(qs), T_tcp),
-        metadata={"robot": "UR5e", "tool": "suction cup + eye-in-hand camera",
-                  "cell": {"seed": cell.cfg.seed, "bore_depth_m": g.bore_depth},
-                  "teaching_method": "oracle"},
+        metadata={
+            "robot": "UR5e",
+            "tool": "suction cup + eye-in-hand camera",
+            "cell": {"seed": cell.cfg.seed, "bore_depth_m": g.bore_depth},
+            "teaching_method": "oracle",
+        },
         timestamps={"servo_start": 0.0, "servo_end": float(t[-1] - t[0])},
     )

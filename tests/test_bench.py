@@ -29,27 +29,56 @@ def skill_dir(skill, tmp_path_factory):
 
 def test_uncertainty_cells_are_displaced_2_to_4_mm_and_paired_across_leaves():
     base = CellConfig()
-    offs = [np.hypot(*trial_cell(base, "uncertainty", 5, i).base_error.offset_mm)
-            for i in range(50)]
+    offs = [
+        np.hypot(*trial_cell(base, "uncertainty", 5, i).base_error.offset_mm) for i in range(50)
+    ]
     assert 2.0 <= min(offs) and max(offs) <= 4.0
     assert trial_cell(base, "perfect", 5, 3).base_error.offset_mm == (0.0, 0.0)
     assert trial_cell(base, "perfect", 5, 3).seed == trial_cell(base, "uncertainty", 5, 3).seed
 
 
 def test_short_bench_cli_outputs_and_same_results_with_one_and_two_workers(
-        skill, skill_dir, tmp_path):
+    skill, skill_dir, tmp_path
+):
     out = tmp_path / "out"
     js = tmp_path / "bench.json"
-    rc = main(["bench", "--trials", "1", "--seed", "4", "--insertion", "none",
-               "--groups", "perfect,uncertainty", "--workers", "2", "--skill", str(skill_dir),
-               "--out", str(out), "--json", str(js)])
+    rc = main(
+        [
+            "bench",
+            "--trials",
+            "1",
+            "--seed",
+            "4",
+            "--insertion",
+            "none",
+            "--groups",
+            "perfect,uncertainty",
+            "--workers",
+            "2",
+            "--skill",
+            str(skill_dir),
+            "--out",
+            str(out),
+            "--json",
+            str(js),
+        ]
+    )
     assert rc == 0
     for name in ("table.md", "trials.csv", "forces.png", "bench.json"):
         assert (out / name).stat().st_size > 0
     assert (out / "forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads(js.read_text())
-    assert [set(r) for r in doc["rows"]] == [{"teaching", "insertion", "group", "successes",
-                                             "trials", "max_force_n", "mean_insert_time_s"}] * 2
+    assert [set(r) for r in doc["rows"]] == [
+        {
+            "teaching",
+            "insertion",
+            "group",
+            "successes",
+            "trials",
+            "max_force_n",
+            "mean_insert_time_s",
+        }
+    ] * 2
     assert {r["teaching"] for r in doc["rows"]} == {"skill"}
     rows = {(r["insertion"], r["group"]): r for r in doc["rows"]}
     assert rows["none", "perfect"]["successes"] == 1
@@ -61,8 +90,15 @@ def test_short_bench_cli_outputs_and_same_results_with_one_and_two_workers(
         trials = list(csv.DictReader(f))
     assert len(trials) == 2
     # the same seed in this process (one worker) gives the same numbers
-    res = run_bench(skill, CellConfig(), insertions=["none"], groups=["perfect", "uncertainty"],
-                    trials=1, seed=4, workers=1)
+    res = run_bench(
+        skill,
+        CellConfig(),
+        insertions=["none"],
+        groups=["perfect", "uncertainty"],
+        trials=1,
+        seed=4,
+        workers=1,
+    )
     assert summarize(res) == doc["rows"]
     for (_, r), row in zip(res, trials, strict=True):
         assert f"{r.max_holder_force_n:.3f}" == row["max_holder_force_n"]

@@ -41,11 +41,27 @@ def skill_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_logged_tend_episode_summarises_and_replays(
-        skill_dir: Path, cell_toml: Path, tmp_path: Path,
-        capsys: pytest.CaptureFixture[str]) -> None:
+    skill_dir: Path, cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     logs, js = tmp_path / "logs", tmp_path / "tend.json"
-    rc = main(["tend", "--skill", str(skill_dir), "--cell", str(cell_toml), "--insertion",
-               "spiral", "--offset-mm", "2.5", "1.0", "--log", str(logs), "--json", str(js)])
+    rc = main(
+        [
+            "tend",
+            "--skill",
+            str(skill_dir),
+            "--cell",
+            str(cell_toml),
+            "--insertion",
+            "spiral",
+            "--offset-mm",
+            "2.5",
+            "1.0",
+            "--log",
+            str(logs),
+            "--json",
+            str(js),
+        ]
+    )
     assert rc == 0
     doc = json.loads(js.read_text())
     (ep_dir,) = find_episodes(logs)
@@ -70,8 +86,16 @@ def test_logged_tend_episode_summarises_and_replays(
 
 
 def test_bench_logs_every_trial_in_worker_processes(skill_dir: Path, tmp_path: Path) -> None:
-    res = run_bench(skill_dir, SMALL, insertions=["none"], groups=["perfect", "uncertainty"],
-                    trials=1, seed=4, workers=2, log_dir=tmp_path / "logs")
+    res = run_bench(
+        skill_dir,
+        SMALL,
+        insertions=["none"],
+        groups=["perfect", "uncertainty"],
+        trials=1,
+        seed=4,
+        workers=2,
+        log_dir=tmp_path / "logs",
+    )
     eps = {p.name[5:]: p for p in find_episodes(tmp_path / "logs")}
     assert sorted(eps) == ["none-perfect-000", "none-uncertainty-000"]
     for task, r in res:
@@ -83,20 +107,49 @@ def test_bench_logs_every_trial_in_worker_processes(skill_dir: Path, tmp_path: P
     assert rep.reproduced, rep.text()
     assert rep.replayed.outcome == "FAILURE"  # 2-4 mm off and no search: the press fails
     with pytest.raises(ConfigError, match="saved directories"):
-        run_bench(oracle_skill(SimCell(SMALL)), SMALL, insertions=["none"], groups=["perfect"],
-                  trials=1, log_dir=tmp_path / "x")
+        run_bench(
+            oracle_skill(SimCell(SMALL)),
+            SMALL,
+            insertions=["none"],
+            groups=["perfect"],
+            trials=1,
+            log_dir=tmp_path / "x",
+        )
 
 
-def test_bench_compares_teaching_methods(cell_toml: Path, tmp_path: Path,
-                                         capsys: pytest.CaptureFixture[str]) -> None:
+def test_bench_compares_teaching_methods(
+    cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out, js = tmp_path / "out", tmp_path / "bench.json"
-    rc = main(["bench", "--cell", str(cell_toml), "--teaching", "ibvs,pendant", "--trials", "1",
-               "--insertion", "none", "--groups", "perfect", "--workers", "1",
-               "--out", str(out), "--json", str(js), "--log", str(tmp_path / "logs")])
+    rc = main(
+        [
+            "bench",
+            "--cell",
+            str(cell_toml),
+            "--teaching",
+            "ibvs,pendant",
+            "--trials",
+            "1",
+            "--insertion",
+            "none",
+            "--groups",
+            "perfect",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+            "--json",
+            str(js),
+            "--log",
+            str(tmp_path / "logs"),
+        ]
+    )
     assert rc == 0
     doc = json.loads(js.read_text())
-    assert [(r["teaching"], r["insertion"], r["group"], r["trials"]) for r in doc["rows"]] == \
-        [("ibvs", "none", "perfect", 1), ("pendant", "none", "perfect", 1)]
+    assert [(r["teaching"], r["insertion"], r["group"], r["trials"]) for r in doc["rows"]] == [
+        ("ibvs", "none", "perfect", 1),
+        ("pendant", "none", "perfect", 1),
+    ]
     assert doc["teaching"] == ["ibvs", "pendant"]
     assert [r["teaching"] for r in doc["table1"]] == ["ibvs", "pendant"]
     t1 = {r["teaching"]: r for r in doc["table1"]}
@@ -105,8 +158,9 @@ def test_bench_compares_teaching_methods(cell_toml: Path, tmp_path: Path,
     assert t1["pendant"]["time_s_min"] > t1["ibvs"]["time_s_min"]
     table = (out / "table.md").read_text()
     assert re.search(r"^\| Only IBVS \| [01]/1 \|", table, re.M)
-    assert re.search(r"^\| Only teach-pendant \| [01]/1 \| .* \| 55 % / 17 %, 15 N \|$", table,
-                     re.M)
+    assert re.search(
+        r"^\| Only teach-pendant \| [01]/1 \| .* \| 55 % / 17 %, 15 N \|$", table, re.M
+    )
     assert "| Our method | 1 (1) |" in (out / "table1.md").read_text()
     with open(out / "trials.csv") as f:
         assert [r["teaching"] for r in csv.DictReader(f)] == ["ibvs", "pendant"]
@@ -123,40 +177,73 @@ def test_row_labels_follow_the_paper() -> None:
     assert row_label("hand-guiding", "none") == "Only hand-guiding"
     assert row_label("ibvs", "rrrl") == "IBVS + RRRL (ours)"
     assert row_label("skill", "spiral") == "Taught pose + spiral searching"
-    rows = [{"teaching": t, "insertion": i, "group": g, "successes": 1, "trials": 2,
-             "max_force_n": 12.0, "mean_insert_time_s": 1.0}
-            for t in ("hand-guiding", "ibvs") for i in ("spiral", "rrrl")
-            for g in ("perfect", "uncertainty")]
+    rows = [
+        {
+            "teaching": t,
+            "insertion": i,
+            "group": g,
+            "successes": 1,
+            "trials": 2,
+            "max_force_n": 12.0,
+            "mean_insert_time_s": 1.0,
+        }
+        for t in ("hand-guiding", "ibvs")
+        for i in ("spiral", "rrrl")
+        for g in ("perfect", "uncertainty")
+    ]
     lines = markdown_table(rows).splitlines()
     assert [ln.split(" | ")[0] for ln in lines[2:]] == [
-        "| Hand-guiding + spiral searching", "| Hand-guiding + RRRL",
-        "| IBVS + spiral searching", "| IBVS + RRRL (ours)"]
+        "| Hand-guiding + spiral searching",
+        "| Hand-guiding + RRRL",
+        "| IBVS + spiral searching",
+        "| IBVS + RRRL (ours)",
+    ]
     assert lines[2].endswith("| 1/2 | 1/2 | 12.0 N | 1.0 s | 51 % / 33 %, 35 N |")
     assert lines[3].endswith("| – |")  # no paper figure for hand-guiding + RRRL
 
 
 def test_bench_actions_prints_the_three_sets_beside_the_paper(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     js = tmp_path / "actions.json"
     assert main(["bench", "--actions", "--trials", "3", "--json", str(js)]) == 0
     out = capsys.readouterr().out
-    rows = [ln for ln in out.splitlines()
-            if re.match(r"^(operational_space_6d|fz_plus_one_axis|paper_4) ", ln)]
+    rows = [
+        ln
+        for ln in out.splitlines()
+        if re.match(r"^(operational_space_6d|fz_plus_one_axis|paper_4) ", ln)
+    ]
     assert len(rows) == 3
-    assert [ln.split()[0] for ln in rows] == ["operational_space_6d", "fz_plus_one_axis",
-                                             "paper_4"]
+    assert [ln.split()[0] for ln in rows] == ["operational_space_6d", "fz_plus_one_axis", "paper_4"]
     assert [re.search(r"(\d+) %", ln).group(1) for ln in rows] == ["32", "60", "69"]
     doc = json.loads(js.read_text())
-    assert [(r["trials"], r["paper_rate"]) for r in doc["action_sets"]] == \
-        [(3, 0.32), (3, 0.60), (3, 0.69)]
+    assert [(r["trials"], r["paper_rate"]) for r in doc["action_sets"]] == [
+        (3, 0.32),
+        (3, 0.60),
+        (3, 0.69),
+    ]
     assert (doc["steps"], doc["amplitude_n"], doc["seed"]) == (20, 10.0, 2021)
 
 
-def test_demo_runs_end_to_end(cell_toml: Path, tmp_path: Path,
-                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_demo_runs_end_to_end(
+    cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out, js = tmp_path / "demo", tmp_path / "demo.json"
-    rc = main(["demo", "--trials", "1", "--cell", str(cell_toml), "--workers", "1",
-               "--out", str(out), "--json", str(js)])
+    rc = main(
+        [
+            "demo",
+            "--trials",
+            "1",
+            "--cell",
+            str(cell_toml),
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+            "--json",
+            str(js),
+        ]
+    )
     assert rc == 0
     printed = capsys.readouterr().out
     assert "camera 320x240" in printed and "teaching time" in printed
@@ -164,7 +251,8 @@ def test_demo_runs_end_to_end(cell_toml: Path, tmp_path: Path,
     assert doc["teach_metrics"]["success"] and doc["teach_metrics"]["max_contact_force_n"] < 3.0
     assert doc["teaching"] == ["ibvs"]
     assert [(r["teaching"], r["insertion"], r["group"]) for r in doc["rows"]] == [
-        ("ibvs", i, g) for i in ("none", "spiral", "rrrl") for g in ("perfect", "uncertainty")]
+        ("ibvs", i, g) for i in ("none", "spiral", "rrrl") for g in ("perfect", "uncertainty")
+    ]
     rrrl = {r["group"]: r for r in doc["rows"] if r["insertion"] == "rrrl"}
     assert rrrl["perfect"]["successes"] == 1
     for name in ("table.md", "trials.csv", "forces.png", "bench.json"):

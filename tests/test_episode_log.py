@@ -75,8 +75,9 @@ class Writer(py_trees.behaviour.Behaviour):
         self.bb.set(keys.IBVS_ERROR_PX, 10.0 / self.count)
         if self.count % 10 == 0:
             steps = self.bb.get(keys.STEP_LOG)
-            steps.append({"t": 0.0, "state": np.arange(6.0), "action": self.count // 10 % 4,
-                          "alpha": 1.0})
+            steps.append(
+                {"t": 0.0, "state": np.arange(6.0), "action": self.count // 10 % 4, "alpha": 1.0}
+            )
         if self.count == self.n:
             T = np.eye(4)
             T[:3, 3] = [0.45, 0.25, 0.06]
@@ -105,8 +106,7 @@ def make_tree(fail: bool = True) -> py_trees.behaviour.Behaviour:
 
 def record(tmp_path: Path, fail: bool = True, close: bool = True) -> tuple[Path, object]:
     path = tmp_path / "ep"
-    log = EpisodeLogger(path, {"run": {"command": "unit", "seed": 3}}, namespace=NS,
-                        chunk_s=0.2)
+    log = EpisodeLogger(path, {"run": {"command": "unit", "seed": 3}}, namespace=NS, chunk_s=0.2)
     res = run_tree(make_tree(fail), FakeRobot(), timeout_s=5.0, namespace=NS, on_tick=log.on_tick)
     if close:
         log.close(res, metrics={"max_force_n": 3.5, "nan": float("nan")})
@@ -120,13 +120,26 @@ def test_round_trip(tmp_path: Path) -> None:
     assert [n["name"] for n in ep.nodes] == ["Root", "Work", "Fails"]
     assert ep.nodes[1]["parent"] == 0 and ep.nodes[0]["memory"] is True
     # statuses: Root and Work start at tick 0, Work succeeds at tick 299 where Fails fails
-    assert ep.transitions() == [(0, 0, "RUNNING"), (0, 1, "RUNNING"),
-                                (299, 0, "FAILURE"), (299, 1, "SUCCESS"), (299, 2, "FAILURE")]
+    assert ep.transitions() == [
+        (0, 0, "RUNNING"),
+        (0, 1, "RUNNING"),
+        (299, 0, "FAILURE"),
+        (299, 1, "SUCCESS"),
+        (299, 2, "FAILURE"),
+    ]
     assert ep.outcome == "FAILURE" and ep.reason == "Fails: nothing to grip" == res.reason
     assert ep.ticks == 300 == res.ticks
     assert ep.duration_s == pytest.approx(299 * PERIOD)
-    assert ep.failures == [{"type": "failure", "i": 299, "t": pytest.approx(299 * PERIOD),
-                            "node": 2, "name": "Fails", "message": "nothing to grip"}]
+    assert ep.failures == [
+        {
+            "type": "failure",
+            "i": 299,
+            "t": pytest.approx(299 * PERIOD),
+            "node": 2,
+            "name": "Fails",
+            "message": "nothing to grip",
+        }
+    ]
     assert ep.end["metrics"] == {"max_force_n": 3.5, "nan": None}
     # blackboard: small arrays in full, big ones by shape, repeats counted
     (dfp,) = ep.bb_values(keys.BASE_T_DFP)
@@ -152,9 +165,10 @@ def test_round_trip(tmp_path: Path) -> None:
 
 def test_phases(tmp_path: Path) -> None:
     ep = EpisodeLog.open(record(tmp_path)[0])
-    assert ep.intervals(0) == [("Work", 0.0, pytest.approx(299 * PERIOD), "SUCCESS"),
-                               ("Fails", pytest.approx(299 * PERIOD), pytest.approx(299 * PERIOD),
-                                "FAILURE")]
+    assert ep.intervals(0) == [
+        ("Work", 0.0, pytest.approx(299 * PERIOD), "SUCCESS"),
+        ("Fails", pytest.approx(299 * PERIOD), pytest.approx(299 * PERIOD), "FAILURE"),
+    ]
     assert ep.node_path(2) == "Root > Fails"
 
 
@@ -202,8 +216,11 @@ def _with_header(path: Path, **changes: object) -> None:
 def test_other_major_version_is_refused(tmp_path: Path) -> None:
     path, _ = record(tmp_path)
     _with_header(path, version="2.0")
-    with pytest.raises(ArtefactError, match=r"version '2.0' is not supported; this tendtree "
-                                            r"reads version 1.x"):
+    with pytest.raises(
+        ArtefactError,
+        match=r"version '2.0' is not supported; this tendtree "
+        r"reads version 1.x",
+    ):
         EpisodeLog.open(path)
 
 
@@ -254,8 +271,12 @@ def test_summarise() -> None:
     assert summarise(np.float32(1.5)) == 1.5 and summarise(float("inf")) is None
     assert summarise(np.array([1, 2, 3])) == [1, 2, 3]
     assert summarise(Photo(np.zeros((4, 5, 3), np.uint8), 2.0)) == {
-        "type": "Photo", "fields": {"image": {"array": [4, 5, 3], "dtype": "uint8", "min": 0.0,
-                                              "max": 0.0}, "time": 2.0}}
+        "type": "Photo",
+        "fields": {
+            "image": {"array": [4, 5, 3], "dtype": "uint8", "min": 0.0, "max": 0.0},
+            "time": 2.0,
+        },
+    }
     assert summarise(list(range(100))) == {"list": 100, "last": 99}
     assert summarise("x" * 1000).endswith("…") and len(summarise("x" * 1000)) == 301
     assert summarise(Status.SUCCESS) == "SUCCESS"

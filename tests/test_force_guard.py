@@ -78,8 +78,7 @@ def test_forced_collision_trips_the_guard_and_the_robot_backs_off():
     skill = oracle_skill(SimCell(cfg))
     cell = SimCell(cfg.replace(base_error=BaseErrorConfig(offset_mm=(0.0, 8.0))))
     robot = SimRobot(cell)
-    leaf = InsertTaughtPose(InsertionConfig(time_budget_s=20.0), press_force_n=150.0,
-                            namespace=NS)
+    leaf = InsertTaughtPose(InsertionConfig(time_budget_s=20.0), press_force_n=150.0, namespace=NS)
     root = tending_tree(skill, leaf, namespace=NS, guard_limit_n=50.0)
     log: list[tuple[float, float, Status, float]] = []
 

@@ -42,8 +42,9 @@ def failed_teach(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return log_teach(tmp_path_factory.mktemp("logs"), small_cell(seed=4), OCCLUDE)
 
 
-def test_failed_teaching_log_states_the_reason(failed_teach: Path,
-                                               capsys: pytest.CaptureFixture[str]) -> None:
+def test_failed_teaching_log_states_the_reason(
+    failed_teach: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     ep = EpisodeLog.open(failed_teach)
     assert ep.outcome == "FAILURE" and ep.run["seed"] == 4
     assert ep.reason.startswith("IBVS follow: features lost")
@@ -63,8 +64,7 @@ def test_failed_teaching_log_states_the_reason(failed_teach: Path,
 def test_logging_does_not_change_the_run(failed_teach: Path) -> None:
     ep = EpisodeLog.open(failed_teach)
     res = teach_in_sim(small_cell(seed=4), timeout_s=60.0, occlude=OCCLUDE)
-    assert (res.run.ticks, res.run.reason, res.run.status.name) == \
-        (ep.ticks, ep.reason, ep.outcome)
+    assert (res.run.ticks, res.run.reason, res.run.status.name) == (ep.ticks, ep.reason, ep.outcome)
 
 
 def test_replay_reproduces_exactly(failed_teach: Path, tmp_path: Path) -> None:
@@ -89,14 +89,18 @@ def _tamper(src: Path, dst: Path) -> Path:
     return dst
 
 
-def test_tampered_log_does_not_reproduce(failed_teach: Path, tmp_path: Path,
-                                         capsys: pytest.CaptureFixture[str]) -> None:
+def test_tampered_log_does_not_reproduce(
+    failed_teach: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bad = _tamper(failed_teach, tmp_path / "tampered")
     assert main(["log", "replay", str(bad), "--json", str(tmp_path / "r.json")]) == 1
     out = capsys.readouterr().out
     assert out.startswith("NOT REPRODUCED")
-    m = re.search(r"differs: status change #\d+: recorded Teach -> FAILURE at tick (\d+), "
-                  r"replayed Teach -> FAILURE at tick (\d+)", out)
+    m = re.search(
+        r"differs: status change #\d+: recorded Teach -> FAILURE at tick (\d+), "
+        r"replayed Teach -> FAILURE at tick (\d+)",
+        out,
+    )
     assert m and int(m[1]) == int(m[2]) + 1, out
     verdict = json.loads((tmp_path / "r.json").read_text())
     assert verdict["reproduced"] is False and verdict["episodes"][0]["differences"]
@@ -135,9 +139,9 @@ def test_video_shows_scene_and_wrist_camera(tmp_path: Path) -> None:
     robot.close()
 
 
-def test_viewer_says_when_there_is_no_display(monkeypatch: pytest.MonkeyPatch,
-                                              capsys: pytest.CaptureFixture[str],
-                                              tmp_path: Path) -> None:
+def test_viewer_says_when_there_is_no_display(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(ConfigError, match="--viewer needs a display.*--video F.mp4 instead"):

@@ -78,8 +78,9 @@ class Phase(py_trees.behaviour.Behaviour):
         if self.ibvs and self.k % 15 == 0:
             self.bb.set(keys.IBVS_ERROR_PX, 40.0 * np.exp(-self.k / 100))
         if self.rl and self.k % 50 == 0:
-            self.bb.get(keys.STEP_LOG).append({"action": self.k // 50 % 4,
-                                               "alpha": float(self.k < 200), "state": np.ones(6)})
+            self.bb.get(keys.STEP_LOG).append(
+                {"action": self.k // 50 % 4, "alpha": float(self.k < 200), "state": np.ones(6)}
+            )
         if self.k >= self.n:
             if self.ibvs:
                 T = np.eye(4)
@@ -91,11 +92,16 @@ class Phase(py_trees.behaviour.Behaviour):
 
 @pytest.fixture
 def episode(tmp_path: Path) -> EpisodeLog:
-    root = py_trees.composites.Sequence(name="Tend", memory=True, children=[
-        Phase("Follow", 250, ibvs=True), Phase("Insert", 300, rl=True)])
-    log = EpisodeLogger(tmp_path / "ep", {"run": {"command": "tend", "seed": 1,
-                                                  "options": {"insertion": "rrrl"}}},
-                        namespace=NS)
+    root = py_trees.composites.Sequence(
+        name="Tend",
+        memory=True,
+        children=[Phase("Follow", 250, ibvs=True), Phase("Insert", 300, rl=True)],
+    )
+    log = EpisodeLogger(
+        tmp_path / "ep",
+        {"run": {"command": "tend", "seed": 1, "options": {"insertion": "rrrl"}}},
+        namespace=NS,
+    )
     res = run_tree(root, FakeRobot(), timeout_s=5.0, namespace=NS, on_tick=log.on_tick)
     log.close(res)
     return EpisodeLog.open(tmp_path / "ep")
@@ -106,15 +112,18 @@ def _labels(fig) -> list[tuple[str, str]]:  # noqa: ANN001
 
 
 def test_figures_have_the_expected_axes(episode: EpisodeLog) -> None:
-    assert _labels(fig_wrench(episode)) == [("", "wrist force [N]"),
-                                            ("time [s]", "wrist torque [N·m]")]
+    assert _labels(fig_wrench(episode)) == [
+        ("", "wrist force [N]"),
+        ("time [s]", "wrist torque [N·m]"),
+    ]
     f = fig_contact_force(episode)
     assert _labels(f) == [("time [s]", "force [N]")]
     legend = [t.get_text() for t in f.legends[0].get_texts()]
     assert legend[:2] == ["wrist |F| (sensor, incl. inertia)", "holder contact |F| (ground truth)"]
     line = f.axes[0].lines[1]  # the holder curve is the logged ground truth
-    assert np.max(line.get_ydata()) == pytest.approx(10 * (episode.streams["holder_wrench"].t[-1]
-                                                           - 0.5))
+    assert np.max(line.get_ydata()) == pytest.approx(
+        10 * (episode.streams["holder_wrench"].t[-1] - 0.5)
+    )
     ib = fig_ibvs_error(episode)
     assert _labels(ib) == [("time [s]", "feature error [px]")]
     assert ib.axes[0].get_yscale() == "log"

@@ -75,7 +75,8 @@ def test_png_and_svg(tmp_path: Path) -> None:
 
 
 def test_user_factory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    (tmp_path / "my_trees.py").write_text(textwrap.dedent("""
+    (tmp_path / "my_trees.py").write_text(
+        textwrap.dedent("""
         import py_trees
 
         def tiny():
@@ -84,7 +85,8 @@ def test_user_factory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
 
         def not_a_tree():
             return 3
-    """))
+    """)
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     assert "[o] Tiny" in render(build_tree("my_trees:tiny"), "ascii")
     with pytest.raises(ConfigError, match="returned int, not a py_trees behaviour"):

@@ -51,20 +51,32 @@ def skill():
 
 
 def _seed(bb_values: dict) -> list[py_trees.behaviour.Behaviour]:
-    return [py_trees.behaviours.SetBlackboardVariable(name=f"set {k}", variable_name=f"{NS}/{k}",
-                                                      variable_value=v, overwrite=True)
-            for k, v in bb_values.items()]
+    return [
+        py_trees.behaviours.SetBlackboardVariable(
+            name=f"set {k}", variable_name=f"{NS}/{k}", variable_value=v, overwrite=True
+        )
+        for k, v in bb_values.items()
+    ]
 
 
 def _pick_and_replay(skill, replay: ReplayTrajectory) -> py_trees.behaviour.Behaviour:
     cfg = PickConfig()
-    return py_trees.composites.Sequence(name="pick and replay", memory=True, children=[
-        *_seed({keys.TAUGHT_SKILL: skill, keys.BASE_T_DGP: skill.base_T_dgp,
-                keys.BASE_T_DFP: skill.base_T_dfp}),
-        MoveToPose(keys.BASE_T_DGP, tool_offset=(0, 0, -cfg.standoff_m), namespace=NS),
-        Pick(cfg, namespace=NS),
-        replay,
-    ])
+    return py_trees.composites.Sequence(
+        name="pick and replay",
+        memory=True,
+        children=[
+            *_seed(
+                {
+                    keys.TAUGHT_SKILL: skill,
+                    keys.BASE_T_DGP: skill.base_T_dgp,
+                    keys.BASE_T_DFP: skill.base_T_dfp,
+                }
+            ),
+            MoveToPose(keys.BASE_T_DGP, tool_offset=(0, 0, -cfg.standoff_m), namespace=NS),
+            Pick(cfg, namespace=NS),
+            replay,
+        ],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -139,11 +151,15 @@ def test_replay_never_enters_the_obstacle_set(replayed):
 def test_pick_fails_clearly_without_a_seal(skill):
     robot = SimRobot(SimCell(CellConfig()))
     dgp = skill.base_T_dgp @ make_T(p=[0.04, 0.0, 0.0])  # 4 cm beside the part: nothing there
-    root = py_trees.composites.Sequence(name="pick nothing", memory=True, children=[
-        *_seed({keys.BASE_T_DGP: dgp}),
-        MoveToPose(keys.BASE_T_DGP, tool_offset=(0, 0, -0.01), namespace=NS),
-        Pick(PickConfig(seal_timeout_s=0.3), namespace=NS),
-    ])
+    root = py_trees.composites.Sequence(
+        name="pick nothing",
+        memory=True,
+        children=[
+            *_seed({keys.BASE_T_DGP: dgp}),
+            MoveToPose(keys.BASE_T_DGP, tool_offset=(0, 0, -0.01), namespace=NS),
+            Pick(PickConfig(seal_timeout_s=0.3), namespace=NS),
+        ],
+    )
     res = run_tree(root, robot, timeout_s=20.0, namespace=NS)
     assert not res.success
     assert "Pick: no seal within 0.30 s" in res.reason
@@ -167,12 +183,20 @@ def test_spiral_follows_the_archimedean_spiral_on_the_robot_clock():
     robot, pre, dfp = _held_above((0.0, 0.008))  # on the holder's flat top: no bore in reach
     sp = SpiralConfig(max_radius=1.5e-3, max_time=10.0)
     leaf = InsertSpiral(InsertionConfig(), spiral=sp, namespace=NS)
-    root = py_trees.composites.Sequence(name="spiral", memory=True, children=[
-        *_seed({keys.PRE_INSERT: pre, keys.BASE_T_DFP: dfp}), leaf])
+    root = py_trees.composites.Sequence(
+        name="spiral",
+        memory=True,
+        children=[*_seed({keys.PRE_INSERT: pre, keys.BASE_T_DFP: dfp}), leaf],
+    )
     robot.tcp_log.clear()
     actual: list[tuple[float, np.ndarray]] = []
-    res = run_tree(root, robot, timeout_s=30.0, namespace=NS,
-                   on_tick=lambda tree, r: actual.append((r.time, r.tcp_pose())))
+    res = run_tree(
+        root,
+        robot,
+        timeout_s=30.0,
+        namespace=NS,
+        on_tick=lambda tree, r: actual.append((r.time, r.tcp_pose())),
+    )
     assert not res.success
     assert "maximum radius 1.5 mm" in res.reason
     spiral = leaf.spiral
@@ -199,4 +223,3 @@ def test_spiral_follows_the_archimedean_spiral_on_the_robot_clock():
     for _ in range(100):
         robot.sync()
     assert np.max(np.abs(robot.joint_velocities())) < 2e-3  # force mode stopped, robot still
-

@@ -56,8 +56,16 @@ def test_a_user_leaf_swaps_in_and_the_tree_renders_offline(skill):
     leaf = InsertSpiral(name="My spiral", namespace="/mine")
     root = tending_tree(skill, leaf, namespace="/mine")
     text = py_trees.display.ascii_tree(root)
-    for name in ("Approach DGP", "Pick", "Replay trajectory", "Force guard", "My spiral",
-                 "Release", "Back off with the part", "Retreat"):
+    for name in (
+        "Approach DGP",
+        "Pick",
+        "Replay trajectory",
+        "Force guard",
+        "My spiral",
+        "Release",
+        "Back off with the part",
+        "Retreat",
+    ):
         assert name in text
     guard = next(n for n in root.iterate() if n.name == "Force guard")
     assert guard.children == [leaf]

@@ -144,4 +144,3 @@ def test_dropped_connection(robot, cell_and_sim) -> None:
     _assert_refuses_motion(robot)
     robot.reconnect()  # explicit
     assert robot.fault() is Fault.NONE
-

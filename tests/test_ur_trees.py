@@ -76,11 +76,17 @@ def test_remote_operator_drives_the_controllers_demonstrator(tmp_path) -> None:
 
 def test_protective_stop_mid_insertion_fails_the_tree_fast(sim_taught) -> None:
     before = _threads()
-    trial = tend_via_ursim(sim_taught.skill, _cell(), "spiral",
-                           fault=FaultInjection("sim protective_stop collision", 0.3))
-    print(f"protective stop: detected after {trial.fault_detected_after_s * 1e3:.0f} ms, tree "
-          f"failed after {trial.tree_failed_after_s * 1e3:.0f} ms robot time "
-          f"({trial.fault_wall_after_s * 1e3:.0f} ms wall)")
+    trial = tend_via_ursim(
+        sim_taught.skill,
+        _cell(),
+        "spiral",
+        fault=FaultInjection("sim protective_stop collision", 0.3),
+    )
+    print(
+        f"protective stop: detected after {trial.fault_detected_after_s * 1e3:.0f} ms, tree "
+        f"failed after {trial.tree_failed_after_s * 1e3:.0f} ms robot time "
+        f"({trial.fault_wall_after_s * 1e3:.0f} ms wall)"
+    )
     assert not trial.tree_success and not trial.success
     assert "Insert with spiral search" in trial.reason and "protective stop" in trial.reason
     assert not math.isnan(trial.tree_failed_after_s)
@@ -95,8 +101,20 @@ def test_protective_stop_mid_insertion_fails_the_tree_fast(sim_taught) -> None:
 def test_teaching_through_ur_rtde_matches_sim_robot(sim_taught, tmp_path) -> None:
     res = teach_via_ursim(_cell(), out_dir=tmp_path / "skill")
     m, ref = res.metrics, sim_taught.metrics
-    print({k: m.get(k) for k in ("dfp_error_mm", "dfp_error_deg", "teach_time_s", "cell_time_s",
-                                 "wall_time_s", "client_overruns", "controller_overruns")})
+    print(
+        {
+            k: m.get(k)
+            for k in (
+                "dfp_error_mm",
+                "dfp_error_deg",
+                "teach_time_s",
+                "cell_time_s",
+                "wall_time_s",
+                "client_overruns",
+                "controller_overruns",
+            )
+        }
+    )
     assert res.success, res.run.reason
     assert m["dfp_error_mm"] <= 1.0 and m["dfp_error_deg"] <= 0.5
     assert abs(m["dfp_error_mm"] - ref["dfp_error_mm"]) <= 1.0

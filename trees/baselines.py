@@ -62,13 +62,15 @@ def row_label(teaching: str, insertion: str) -> str:
     return PAPER_ROW_LABELS.get((teaching, insertion), f"{teaching} + {insertion}")
 
 
-def taught_pose_only_tree(skill: TaughtSkill, *, namespace: str = DEFAULT_NAMESPACE,
-                          **cfgs: Any) -> py_trees.behaviour.Behaviour:
+def taught_pose_only_tree(
+    skill: TaughtSkill, *, namespace: str = DEFAULT_NAMESPACE, **cfgs: Any
+) -> py_trees.behaviour.Behaviour:
     """Tending with a straight press at the taught pose (no search)."""
     return tending_tree(skill, "none", namespace=namespace, **cfgs)
 
 
-def spiral_tree(skill: TaughtSkill, *, namespace: str = DEFAULT_NAMESPACE,
-                **cfgs: Any) -> py_trees.behaviour.Behaviour:
+def spiral_tree(
+    skill: TaughtSkill, *, namespace: str = DEFAULT_NAMESPACE, **cfgs: Any
+) -> py_trees.behaviour.Behaviour:
     """Tending with a spiral search around the taught pose."""
     return tending_tree(skill, "spiral", namespace=namespace, **cfgs)

@@ -101,8 +101,9 @@ def _init_worker(skills: Mapping[str, SkillSource]) -> None:
     _SKILLS.clear()
     _SKILLS.update(skills)
     _SKILL_DIRS.clear()
-    _SKILL_DIRS.update({k: str(Path(v).resolve()) for k, v in skills.items()
-                        if not isinstance(v, TaughtSkill)})
+    _SKILL_DIRS.update(
+        {k: str(Path(v).resolve()) for k, v in skills.items() if not isinstance(v, TaughtSkill)}
+    )
 
 
 def _skill(teaching: str) -> TaughtSkill:
@@ -116,22 +117,41 @@ def _skill(teaching: str) -> TaughtSkill:
 
 def _run(task: Task) -> TrialResult:
     if task.log_dir is None:
-        return tend_in_sim(_skill(task.teaching), task.cell, task.insertion,
-                           namespace=task.namespace, timeout_s=task.timeout_s)
+        return tend_in_sim(
+            _skill(task.teaching),
+            task.cell,
+            task.insertion,
+            namespace=task.namespace,
+            timeout_s=task.timeout_s,
+        )
     from tendtree.trees.episode_log import EpisodeLogger, new_episode_dir
     from tendtree.trees.episode_replay import tend_run_spec
 
     skill_dir = _SKILL_DIRS[task.teaching]
-    spec = tend_run_spec(task.cell, skill_dir, insertion=task.insertion,
-                         timeout_s=task.timeout_s, namespace=task.namespace)
-    log = EpisodeLogger(new_episode_dir(task.log_dir, task.label),
-                        {"run": spec, "bench": {"teaching": task.teaching, "group": task.group,
-                                                "index": task.index}},
-                        namespace=task.namespace)
+    spec = tend_run_spec(
+        task.cell,
+        skill_dir,
+        insertion=task.insertion,
+        timeout_s=task.timeout_s,
+        namespace=task.namespace,
+    )
+    log = EpisodeLogger(
+        new_episode_dir(task.log_dir, task.label),
+        {
+            "run": spec,
+            "bench": {"teaching": task.teaching, "group": task.group, "index": task.index},
+        },
+        namespace=task.namespace,
+    )
     with log:
-        res = tend_in_sim(_skill(task.teaching), task.cell, task.insertion,
-                          namespace=task.namespace, timeout_s=task.timeout_s,
-                          on_tick=log.on_tick)
+        res = tend_in_sim(
+            _skill(task.teaching),
+            task.cell,
+            task.insertion,
+            namespace=task.namespace,
+            timeout_s=task.timeout_s,
+            on_tick=log.on_tick,
+        )
         log.close(res, res.summary())
     return res
 
@@ -186,19 +206,33 @@ def run_bench(
     if log_dir is not None:
         in_memory = [k for k, v in skills.items() if isinstance(v, TaughtSkill)]
         if in_memory:
-            raise ConfigError(f"log_dir needs the skill(s) {', '.join(in_memory)} as saved "
-                              "directories (a log names its skill for the replay); save them "
-                              "with tendtree.skills.taught_skill.save and pass the paths")
+            raise ConfigError(
+                f"log_dir needs the skill(s) {', '.join(in_memory)} as saved "
+                "directories (a log names its skill for the replay); save them "
+                "with tendtree.skills.taught_skill.save and pass the paths"
+            )
     log = None if log_dir is None else str(Path(log_dir).resolve())
     several = len(skills) > 1
 
     def label(teaching: str, ins: str, grp: str, i: int) -> str:
         return (f"{teaching}-" if several else "") + f"{ins}-{grp}-{i:03d}"
 
-    tasks = [Task(ins, grp, i, trial_cell(cell_cfg, grp, seed, i), timeout_s, teaching, log,
-                  label(teaching, ins, grp, i))
-             for teaching in skills for ins in insertions for grp in groups
-             for i in range(trials)]
+    tasks = [
+        Task(
+            ins,
+            grp,
+            i,
+            trial_cell(cell_cfg, grp, seed, i),
+            timeout_s,
+            teaching,
+            log,
+            label(teaching, ins, grp, i),
+        )
+        for teaching in skills
+        for ins in insertions
+        for grp in groups
+        for i in range(trials)
+    ]
     out: list[TrialResult] = []
     if workers == 1:
         _init_worker(skills)
@@ -244,8 +278,9 @@ def teach_skills(
 
     unknown = [m for m in methods if m not in TEACHING_METHODS]
     if unknown:
-        raise ConfigError(f"unknown teaching method(s) {', '.join(unknown)}; valid: "
-                          f"{', '.join(TEACHING_METHODS)}")
+        raise ConfigError(
+            f"unknown teaching method(s) {', '.join(unknown)}; valid: {', '.join(TEACHING_METHODS)}"
+        )
     dirs: dict[str, Path] = {}
     runs: list[dict[str, Any]] = []
     for method in dict.fromkeys(methods):
@@ -270,15 +305,17 @@ def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any
     table = []
     for (teaching, ins, grp), rs in rows.items():
         times = [r.insert_time_s for r in rs if r.success]
-        table.append({
-            "teaching": teaching,
-            "insertion": ins,
-            "group": grp,
-            "successes": int(sum(r.success for r in rs)),
-            "trials": len(rs),
-            "max_force_n": float(max(r.max_holder_force_n for r in rs)),
-            "mean_insert_time_s": float(np.mean(times)) if times else None,
-        })
+        table.append(
+            {
+                "teaching": teaching,
+                "insertion": ins,
+                "group": grp,
+                "successes": int(sum(r.success for r in rs)),
+                "trials": len(rs),
+                "max_force_n": float(max(r.max_holder_force_n for r in rs)),
+                "mean_insert_time_s": float(np.mean(times)) if times else None,
+            }
+        )
     return table
 
 
@@ -286,53 +323,83 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     """Table II: success per group and the maximum contact force, one line per (teaching,
     leaf), labelled as in the paper; the paper's figures beside the rows it has."""
     groups = [g for g in GROUPS if any(r["group"] == g for r in rows)]
-    lines_of = list(dict.fromkeys((r.get("teaching", LOADED_SKILL), r["insertion"])
-                                  for r in rows))
+    lines_of = list(dict.fromkeys((r.get("teaching", LOADED_SKILL), r["insertion"]) for r in rows))
     with_paper = any(k in PAPER_TABLE2 for k in lines_of)
-    head = "| Execution phase | " + " | ".join(f"Success {g}" for g in groups) + \
-        " | Max contact force | Mean insertion time |" + \
-        (" Paper (perfect / uncertainty, max force) |" if with_paper else "")
+    head = (
+        "| Execution phase | "
+        + " | ".join(f"Success {g}" for g in groups)
+        + " | Max contact force | Mean insertion time |"
+        + (" Paper (perfect / uncertainty, max force) |" if with_paper else "")
+    )
     lines = [head, "|" + "---|" * (len(groups) + 3 + with_paper)]
     for teaching, leaf in lines_of:
-        mine = {r["group"]: r for r in rows
-                if r.get("teaching", LOADED_SKILL) == teaching and r["insertion"] == leaf}
-        cells = [f"{mine[g]['successes']}/{mine[g]['trials']}" if g in mine else "–"
-                 for g in groups]
+        mine = {
+            r["group"]: r
+            for r in rows
+            if r.get("teaching", LOADED_SKILL) == teaching and r["insertion"] == leaf
+        }
+        cells = [
+            f"{mine[g]['successes']}/{mine[g]['trials']}" if g in mine else "–" for g in groups
+        ]
         force = max(r["max_force_n"] for r in mine.values())
         times = [r["mean_insert_time_s"] for r in mine.values() if r["mean_insert_time_s"]]
         t = f"{np.mean(times):.1f} s" if times else "–"
         line = f"| {row_label(teaching, leaf)} | " + " | ".join(cells) + f" | {force:.1f} N | {t} |"
         if with_paper:
             paper = PAPER_TABLE2.get((teaching, leaf))
-            line += (f" {paper[0][0]} % / {paper[0][1]} %, {paper[1]:.0f} N |" if paper
-                     else " – |")
+            line += f" {paper[0][0]} % / {paper[0][1]} %, {paper[1]:.0f} N |" if paper else " – |"
         lines.append(line)
     return "\n".join(lines) + "\n"
 
 
-_CSV_FIELDS = ("teaching", "insertion", "group", "index", "seed", "offset_x_mm", "offset_y_mm",
-               "success", "seated_depth_mm", "released", "tree_success", "max_holder_force_n",
-               "max_wrist_force_n", "insert_time_s", "episode_time_s", "replay_ratio",
-               "guard_tripped", "reason")
+_CSV_FIELDS = (
+    "teaching",
+    "insertion",
+    "group",
+    "index",
+    "seed",
+    "offset_x_mm",
+    "offset_y_mm",
+    "success",
+    "seated_depth_mm",
+    "released",
+    "tree_success",
+    "max_holder_force_n",
+    "max_wrist_force_n",
+    "insert_time_s",
+    "episode_time_s",
+    "replay_ratio",
+    "guard_tripped",
+    "reason",
+)
 
 
 def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
     return {
-        "teaching": task.teaching, "insertion": task.insertion, "group": task.group,
-        "index": task.index, "seed": r.seed,
-        "offset_x_mm": f"{r.offset_mm[0]:.3f}", "offset_y_mm": f"{r.offset_mm[1]:.3f}",
-        "success": int(r.success), "seated_depth_mm": f"{r.seated_depth_m * 1e3:.3f}",
-        "released": int(r.released), "tree_success": int(r.tree_success),
+        "teaching": task.teaching,
+        "insertion": task.insertion,
+        "group": task.group,
+        "index": task.index,
+        "seed": r.seed,
+        "offset_x_mm": f"{r.offset_mm[0]:.3f}",
+        "offset_y_mm": f"{r.offset_mm[1]:.3f}",
+        "success": int(r.success),
+        "seated_depth_mm": f"{r.seated_depth_m * 1e3:.3f}",
+        "released": int(r.released),
+        "tree_success": int(r.tree_success),
         "max_holder_force_n": f"{r.max_holder_force_n:.3f}",
         "max_wrist_force_n": f"{r.max_wrist_force_n:.3f}",
-        "insert_time_s": f"{r.insert_time_s:.3f}", "episode_time_s": f"{r.episode_time_s:.3f}",
+        "insert_time_s": f"{r.insert_time_s:.3f}",
+        "episode_time_s": f"{r.episode_time_s:.3f}",
         "replay_ratio": f"{r.replay.get('ratio', float('nan')):.4f}",
-        "guard_tripped": r.guard_tripped, "reason": r.reason,
+        "guard_tripped": r.guard_tripped,
+        "reason": r.reason,
     }
 
 
-def plot_forces(results: Sequence[tuple[Task, TrialResult]], path: Path,
-                max_curves: int = 10) -> None:
+def plot_forces(
+    results: Sequence[tuple[Task, TrialResult]], path: Path, max_curves: int = 10
+) -> None:
     """Holder-side contact force during the insertion, one panel per (teaching, leaf) and
     group."""
     import matplotlib
@@ -343,16 +410,27 @@ def plot_forces(results: Sequence[tuple[Task, TrialResult]], path: Path,
     keys = list(dict.fromkeys(((t.teaching, t.insertion), t.group) for t, _ in results))
     leaves = list(dict.fromkeys(k[0] for k in keys))
     groups = [g for g in GROUPS if any(k[1] == g for k in keys)]
-    fig, axes = plt.subplots(len(groups), len(leaves), squeeze=False, sharey=True,
-                             figsize=(4.0 * len(leaves), 2.8 * len(groups)))
+    fig, axes = plt.subplots(
+        len(groups),
+        len(leaves),
+        squeeze=False,
+        sharey=True,
+        figsize=(4.0 * len(leaves), 2.8 * len(groups)),
+    )
     for i, g in enumerate(groups):
         for j, leaf in enumerate(leaves):
             ax = axes[i][j]
-            curves = [r for t, r in results
-                      if (t.teaching, t.insertion) == leaf and t.group == g][:max_curves]
+            curves = [r for t, r in results if (t.teaching, t.insertion) == leaf and t.group == g][
+                :max_curves
+            ]
             for r in curves:
-                ax.plot(r.force_t * 1e3, r.force_n, lw=0.8,
-                        color="tab:green" if r.success else "tab:red", alpha=0.8)
+                ax.plot(
+                    r.force_t * 1e3,
+                    r.force_n,
+                    lw=0.8,
+                    color="tab:green" if r.success else "tab:red",
+                    alpha=0.8,
+                )
             ax.set_title(f"{row_label(*leaf)}\n{g}", fontsize=9)
             ax.set_xlabel("time since insertion start [ms]")
             if j == 0:
@@ -364,9 +442,12 @@ def plot_forces(results: Sequence[tuple[Task, TrialResult]], path: Path,
     plt.close(fig)
 
 
-def write_outputs(results: Sequence[tuple[Task, TrialResult]], out_dir: str | Path,
-                  json_path: str | None = None,
-                  extra: dict[str, Any] | None = None) -> dict[str, Any]:
+def write_outputs(
+    results: Sequence[tuple[Task, TrialResult]],
+    out_dir: str | Path,
+    json_path: str | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Write table.md, trials.csv, forces.png and bench.json into ``out_dir`` (and the JSON
     summary also to ``json_path``); returns the summary."""
     out = Path(out_dir)
@@ -380,9 +461,11 @@ def write_outputs(results: Sequence[tuple[Task, TrialResult]], out_dir: str | Pa
             w.writerow(_csv_row(task, r))
     plot_forces(results, out / "forces.png")
     ratios = [r.replay["ratio"] for _, r in results if "ratio" in r.replay]
-    summary: dict[str, Any] = {"rows": rows,
-                               "replay_ratio_mean": float(np.mean(ratios)) if ratios else None,
-                               **(extra or {})}
+    summary: dict[str, Any] = {
+        "rows": rows,
+        "replay_ratio_mean": float(np.mean(ratios)) if ratios else None,
+        **(extra or {}),
+    }
     write_json(str(out / "bench.json"), summary)
     write_json(json_path, summary)
     return summary

@@ -24,35 +24,62 @@ def _names(text: str) -> list[str]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "bench", help="success rate and contact force of the insertion leaves (Table II)",
+        "bench",
+        help="success rate and contact force of the insertion leaves (Table II)",
         description="Teach once per teaching method (or load --skill), then tend N seeded "
-                    "trials per teaching method, insertion leaf and group: 'perfect' (holder "
-                    "where taught) and 'uncertainty' (holder displaced 2-4 mm in a random "
-                    "direction, unknown to the robot). Writes table.md, trials.csv, forces.png "
-                    "and bench.json to --out (and table1.md with --teaching). With --actions: "
-                    "the paper's action-set comparison with a random policy instead.")
-    p.add_argument("--trials", type=int, default=None, metavar="N",
-                   help=f"trials per row ({TRIALS}; with --actions: per action set, "
-                        f"{ACTION_TRIALS})")
-    p.add_argument("--seed", type=int, default=None, metavar="S",
-                   help=f"bench and teaching seed (0; with --actions: {ACTION_SEED})")
+        "trials per teaching method, insertion leaf and group: 'perfect' (holder "
+        "where taught) and 'uncertainty' (holder displaced 2-4 mm in a random "
+        "direction, unknown to the robot). Writes table.md, trials.csv, forces.png "
+        "and bench.json to --out (and table1.md with --teaching). With --actions: "
+        "the paper's action-set comparison with a random policy instead.",
+    )
+    p.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"trials per row ({TRIALS}; with --actions: per action set, {ACTION_TRIALS})",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help=f"bench and teaching seed (0; with --actions: {ACTION_SEED})",
+    )
     p.add_argument("--cell", metavar="F", help="cell configuration TOML")
-    p.add_argument("--insertion", default="none,spiral,rrrl", metavar="LIST",
-                   help="comma-separated insertion leaves (none,spiral,rrrl)")
-    p.add_argument("--groups", default="perfect,uncertainty", metavar="LIST",
-                   help="comma-separated groups (perfect,uncertainty)")
+    p.add_argument(
+        "--insertion",
+        default="none,spiral,rrrl",
+        metavar="LIST",
+        help="comma-separated insertion leaves (none,spiral,rrrl)",
+    )
+    p.add_argument(
+        "--groups",
+        default="perfect,uncertainty",
+        metavar="LIST",
+        help="comma-separated groups (perfect,uncertainty)",
+    )
     p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (1)")
     p.add_argument("--out", default="bench_out", metavar="DIR", help="output folder (bench_out)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--skill", metavar="DIR", help="taught skill to use (default: teach once)")
-    src.add_argument("--teaching", metavar="LIST",
-                     help="comma-separated teaching methods to compare (ibvs, pendant, "
-                          "hand-guiding; default: ibvs); also writes Table I (table1.md)")
-    p.add_argument("--log", metavar="DIR",
-                   help="write one episode log per trial into DIR ('tendtree log replay' "
-                        "re-runs one)")
-    p.add_argument("--actions", action="store_true",
-                   help="compare the action sets instead: random policy, 20 steps, 10 N")
+    src.add_argument(
+        "--teaching",
+        metavar="LIST",
+        help="comma-separated teaching methods to compare (ibvs, pendant, "
+        "hand-guiding; default: ibvs); also writes Table I (table1.md)",
+    )
+    p.add_argument(
+        "--log",
+        metavar="DIR",
+        help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
+    )
+    p.add_argument(
+        "--actions",
+        action="store_true",
+        help="compare the action sets instead: random policy, 20 steps, 10 N",
+    )
     add_json_arg(p)
     p.set_defaults(func=run)
 
@@ -79,15 +106,27 @@ def run_actions(args: argparse.Namespace) -> int:
         bar.update(done[0] / (n_sets * trials), f"{done[0]}/{n_sets * trials} trials")
 
     t0 = time.perf_counter()  # wall clock: reported only
-    results = compare_action_sets(trials=trials, steps=20, amplitude=10.0, seed=seed, cell=cfg,
-                                  on_trial=tick)
+    results = compare_action_sets(
+        trials=trials, steps=20, amplitude=10.0, seed=seed, cell=cfg, on_trial=tick
+    )
     wall = time.perf_counter() - t0
     bar.close(f"{n_sets * trials} trials in {wall:.0f} s")
-    print(f"random policy, {trials} trials per set, 20 steps, 10 N, seed {seed} "
-          "(paper: 200 trials; 32 %, 60 %, 69 %)")
+    print(
+        f"random policy, {trials} trials per set, 20 steps, 10 N, seed {seed} "
+        "(paper: 200 trials; 32 %, 60 %, 69 %)"
+    )
     print(format_table(results))
-    write_json(args.json, {"action_sets": [r.to_dict() for r in results], "trials": trials,
-                           "steps": 20, "amplitude_n": 10.0, "seed": seed, "wall_time_s": wall})
+    write_json(
+        args.json,
+        {
+            "action_sets": [r.to_dict() for r in results],
+            "trials": trials,
+            "steps": 20,
+            "amplitude_n": 10.0,
+            "seed": seed,
+            "wall_time_s": wall,
+        },
+    )
     return 0
 
 
@@ -96,8 +135,10 @@ def teach_report(method: str, res: Any) -> str:
     m = res.metrics
     if not res.success:
         return f"  {method:<13} FAILED: {res.run.reason}"
-    return (f"  {method:<13} teaching time {m['teach_time_s']:6.1f} s   max contact force "
-            f"{m['max_contact_force_n']:6.2f} N   DFP error {m['dfp_error_mm']:.2f} mm")
+    return (
+        f"  {method:<13} teaching time {m['teach_time_s']:6.1f} s   max contact force "
+        f"{m['max_contact_force_n']:6.2f} N   DFP error {m['dfp_error_mm']:.2f} mm"
+    )
 
 
 def run_execution(args: argparse.Namespace) -> int:
@@ -119,15 +160,24 @@ def run_execution(args: argparse.Namespace) -> int:
         methods = _names(args.teaching or "ibvs")
         unknown = [m for m in methods if m not in TEACHING_METHODS]
         if unknown or not methods:
-            raise TendtreeError(f"unknown teaching method(s) {', '.join(unknown) or '(none)'}; "
-                                f"choose from {', '.join(TEACHING_METHODS)}")
+            raise TendtreeError(
+                f"unknown teaching method(s) {', '.join(unknown) or '(none)'}; "
+                f"choose from {', '.join(TEACHING_METHODS)}"
+            )
         print(f"teaching in the simulated cell (seed {seed}): {', '.join(methods)}")
-        skills, runs = teach_skills(cfg, methods, seed, out / "skills",
-                                    on_taught=lambda k, r: print(teach_report(k, r), flush=True))
+        skills, runs = teach_skills(
+            cfg,
+            methods,
+            seed,
+            out / "skills",
+            on_taught=lambda k, r: print(teach_report(k, r), flush=True),
+        )
         failed = [m for m in methods if m not in skills]
         if failed:
-            print(f"teaching failed for {', '.join(failed)}: no tending rows for them",
-                  file=sys.stderr)
+            print(
+                f"teaching failed for {', '.join(failed)}: no tending rows for them",
+                file=sys.stderr,
+            )
         if args.teaching:
             from tendtree.trees import table1
 
@@ -140,16 +190,32 @@ def run_execution(args: argparse.Namespace) -> int:
         extra["skills"] = {k: str(v) for k, v in skills.items()}
     bar = Progress("bench", 1.0)
     t0 = time.perf_counter()  # wall clock: reported only
-    results = run_bench(skills, cfg, insertions=_names(args.insertion),
-                        groups=_names(args.groups), trials=trials, seed=seed,
-                        workers=args.workers, log_dir=args.log,
-                        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"))
+    results = run_bench(
+        skills,
+        cfg,
+        insertions=_names(args.insertion),
+        groups=_names(args.groups),
+        trials=trials,
+        seed=seed,
+        workers=args.workers,
+        log_dir=args.log,
+        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+    )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
-    summary = write_outputs(results, out, args.json,
-                            extra={"trials": trials, "seed": seed, "workers": args.workers,
-                                   "wall_time_s": wall, **extra}
-                            | ({"episode_logs": str(args.log)} if args.log else {}))
+    summary = write_outputs(
+        results,
+        out,
+        args.json,
+        extra={
+            "trials": trials,
+            "seed": seed,
+            "workers": args.workers,
+            "wall_time_s": wall,
+            **extra,
+        }
+        | ({"episode_logs": str(args.log)} if args.log else {}),
+    )
     if table1_rows is not None:
         from tendtree.trees.table1 import to_markdown
 
@@ -158,7 +224,8 @@ def run_execution(args: argparse.Namespace) -> int:
         print()
     print("Table II: execution")
     sys.stdout.write(markdown_table(summary["rows"]))
-    names = "table.md, trials.csv, forces.png, bench.json" + \
-        (", table1.md" if table1_rows is not None else "")
+    names = "table.md, trials.csv, forces.png, bench.json" + (
+        ", table1.md" if table1_rows is not None else ""
+    )
     print(f"outputs in {out}/ ({names})" + (f"; episode logs in {args.log}/" if args.log else ""))
     return 0

@@ -10,16 +10,19 @@ from tendtree.trees.show import FORMATS, INSERTIONS, build_tree, render, shipped
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "show", help="render a behaviour tree (ascii, unicode, dot, png, svg) without a robot",
+        "show",
+        help="render a behaviour tree (ascii, unicode, dot, png, svg) without a robot",
         description="Render a tree offline. TREE is 'teaching', 'tending' (with --insertion), a "
-                    "baseline's name, or a factory 'package.module:function'. Swap slots (the "
-                    "leaves a factory lets you replace) are drawn dashed red. PNG/SVG need "
-                    "Graphviz (apt-get install graphviz).")
+        "baseline's name, or a factory 'package.module:function'. Swap slots (the "
+        "leaves a factory lets you replace) are drawn dashed red. PNG/SVG need "
+        "Graphviz (apt-get install graphviz).",
+    )
     p.add_argument("tree", metavar="TREE", nargs="?", help="the tree to draw (--list: the names)")
     p.add_argument("--format", choices=FORMATS, default="unicode", help="output format")
     p.add_argument("--out", metavar="F", help="write to F (required for png)")
-    p.add_argument("--insertion", choices=INSERTIONS, default="rrrl",
-                   help="the tending tree's insertion leaf")
+    p.add_argument(
+        "--insertion", choices=INSERTIONS, default="rrrl", help="the tending tree's insertion leaf"
+    )
     p.add_argument("--list", action="store_true", help="list the shipped trees and exit")
     p.set_defaults(func=run)
 

@@ -134,8 +134,11 @@ def summarise(value: Any, depth: int = 0) -> Any:
         return value if len(value) <= _STR_MAX else value[:_STR_MAX] + "…"
     if isinstance(value, np.ndarray):
         if value.size <= FULL_ARRAY_MAX and value.dtype.kind in "biuf":
-            return [summarise(v) for v in value.tolist()] if value.ndim == 1 else \
-                {"array": list(value.shape), "values": _plain_list(value)}
+            return (
+                [summarise(v) for v in value.tolist()]
+                if value.ndim == 1
+                else {"array": list(value.shape), "values": _plain_list(value)}
+            )
         d: dict[str, Any] = {"array": list(value.shape), "dtype": str(value.dtype)}
         if value.dtype.kind in "biuf" and value.size:
             d["min"], d["max"] = _num(float(np.min(value))), _num(float(np.max(value)))
@@ -153,17 +156,24 @@ def summarise(value: Any, depth: int = 0) -> Any:
             out["…"] = f"{len(items) - 24} more"
         return out
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {"type": type(value).__name__,
-                "fields": {f.name: summarise(getattr(value, f.name), depth + 1)
-                           for f in dataclasses.fields(value)}}
+        return {
+            "type": type(value).__name__,
+            "fields": {
+                f.name: summarise(getattr(value, f.name), depth + 1)
+                for f in dataclasses.fields(value)
+            },
+        }
     if hasattr(value, "value") and type(value).__module__ == "py_trees.common":
         return str(value.value)
     return {"type": type(value).__name__, "repr": repr(value)[:120]}
 
 
 def _plain_list(a: np.ndarray) -> Any:
-    return [[_num(float(x)) for x in row] for row in a.reshape(a.shape[0], -1).tolist()] \
-        if a.ndim > 1 else [_num(float(x)) for x in a.tolist()]
+    return (
+        [[_num(float(x)) for x in row] for row in a.reshape(a.shape[0], -1).tolist()]
+        if a.ndim > 1
+        else [_num(float(x)) for x in a.tolist()]
+    )
 
 
 def _dumps(record: dict[str, Any]) -> str:
@@ -227,20 +237,35 @@ def default_streams(robot: Any | None = None, rate_hz: float = 50.0) -> list[Str
     """Wrench, TCP pose and joints at ``rate_hz`` for any robot; for the simulated cell also the
     ground-truth holder wrench and robot contact force (``robot.cell``)."""
     streams = [
-        StreamSpec("wrench", rate_hz, "N, N·m", ("fx", "fy", "fz", "tx", "ty", "tz"),
-                   lambda r: r.wrench()),
+        StreamSpec(
+            "wrench", rate_hz, "N, N·m", ("fx", "fy", "fz", "tx", "ty", "tz"), lambda r: r.wrench()
+        ),
         StreamSpec("tcp", rate_hz, "m, rad", ("x", "y", "z", "rx", "ry", "rz"), _tcp6),
-        StreamSpec("q", rate_hz, "rad", tuple(f"q{i}" for i in range(1, 7)),
-                   lambda r: r.joint_positions()),
+        StreamSpec(
+            "q", rate_hz, "rad", tuple(f"q{i}" for i in range(1, 7)), lambda r: r.joint_positions()
+        ),
     ]
     cell = getattr(robot, "cell", None)
     if cell is not None and hasattr(cell, "holder_wrench_filtered"):
-        streams.append(StreamSpec("holder_wrench", rate_hz, "N, N·m",
-                                  ("fx", "fy", "fz", "tx", "ty", "tz"),
-                                  lambda r: np.array(r.cell.holder_wrench_filtered, float)))
+        streams.append(
+            StreamSpec(
+                "holder_wrench",
+                rate_hz,
+                "N, N·m",
+                ("fx", "fy", "fz", "tx", "ty", "tz"),
+                lambda r: np.array(r.cell.holder_wrench_filtered, float),
+            )
+        )
     if cell is not None and hasattr(cell, "robot_contact_force"):
-        streams.append(StreamSpec("contact_force", rate_hz, "N", ("f",),
-                                  lambda r: np.array([r.cell.robot_contact_force()], float)))
+        streams.append(
+            StreamSpec(
+                "contact_force",
+                rate_hz,
+                "N",
+                ("f",),
+                lambda r: np.array([r.cell.robot_contact_force()], float),
+            )
+        )
     return streams
 
 
@@ -281,10 +306,17 @@ class EpisodeLogger:
         chunk_s: robot time between chunk files [s].
     """
 
-    def __init__(self, path: str | Path, header: dict[str, Any] | None = None, *,
-                 root: py_trees.behaviour.Behaviour | None = None,
-                 namespace: str = "/tendtree", streams: list[StreamSpec] | None = None,
-                 rate_hz: float = 50.0, chunk_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        header: dict[str, Any] | None = None,
+        *,
+        root: py_trees.behaviour.Behaviour | None = None,
+        namespace: str = "/tendtree",
+        streams: list[StreamSpec] | None = None,
+        rate_hz: float = 50.0,
+        chunk_s: float = 1.0,
+    ) -> None:
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=True)
         self.namespace = "/" + namespace.strip("/")
@@ -307,10 +339,16 @@ class EpisodeLogger:
         self.bb_repeats: dict[str, int] = {}
         self.closed = False
         hdr: dict[str, Any] = {
-            "type": "header", "format": FORMAT_NAME, "version": FORMAT_VERSION,
+            "type": "header",
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
             "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "tendtree_version": _version(), "code_digest": code_digest(), "argv": list(sys.argv),
-            "namespace": self.namespace, "run": {}, "tree": None,
+            "tendtree_version": _version(),
+            "code_digest": code_digest(),
+            "argv": list(sys.argv),
+            "namespace": self.namespace,
+            "run": {},
+            "tree": None,
         }
         hdr.update(_finite(dict(header or {})))
         if root is not None:
@@ -347,8 +385,9 @@ class EpisodeLogger:
         elif t - self._chunk_t0 >= self.chunk_s:
             self._flush_chunk(t)
 
-    def close(self, result: Any = None, metrics: dict[str, Any] | None = None,
-              error: str | None = None) -> None:
+    def close(
+        self, result: Any = None, metrics: dict[str, Any] | None = None, error: str | None = None
+    ) -> None:
         """Write the remaining samples and the ``end`` record.
 
         Args:
@@ -361,13 +400,20 @@ class EpisodeLogger:
             return
         self._log_blackboard(self._tick, self._t_last)
         self._flush_chunk(self._t_last)
-        end: dict[str, Any] = {"type": "end", "ticks": self._tick + 1,
-                               "wall_s": round(time.monotonic() - self._wall0, 3),
-                               "bb_repeats": self.bb_repeats}
+        end: dict[str, Any] = {
+            "type": "end",
+            "ticks": self._tick + 1,
+            "wall_s": round(time.monotonic() - self._wall0, 3),
+            "bb_repeats": self.bb_repeats,
+        }
         if result is not None:
             ticks = int(result.ticks) if int(result.ticks) >= 0 else self._tick + 1
-            end |= {"status": result.status.name, "ticks": ticks,
-                    "duration_s": float(result.duration_s), "reason": str(result.reason or "")}
+            end |= {
+                "status": result.status.name,
+                "ticks": ticks,
+                "duration_s": float(result.duration_s),
+                "reason": str(result.reason or ""),
+            }
         else:
             end |= {"status": "ABORTED", "reason": error or "the run raised"}
         if metrics:
@@ -414,8 +460,16 @@ class EpisodeLogger:
                 self._last[k] = s
                 changed[str(k)] = s.name
                 if s is Status.FAILURE and not node.children:
-                    self._write({"type": "failure", "i": i, "t": t, "node": k, "name": node.name,
-                                 "message": str(node.feedback_message or "")})
+                    self._write(
+                        {
+                            "type": "failure",
+                            "i": i,
+                            "t": t,
+                            "node": k,
+                            "name": node.name,
+                            "message": str(node.feedback_message or ""),
+                        }
+                    )
         if changed:
             self._write({"type": "status", "i": i, "t": t, "changed": changed})
 
@@ -440,8 +494,17 @@ class EpisodeLogger:
                 self.bb_repeats[item.key] = self.bb_repeats.get(item.key, 0) + 1
                 continue
             self._bb_last[item.key] = sig
-            self._write({"type": "bb", "i": i, "t": t, "key": item.key, "client": item.client_name,
-                         "op": op, "value": summary})
+            self._write(
+                {
+                    "type": "bb",
+                    "i": i,
+                    "t": t,
+                    "key": item.key,
+                    "client": item.client_name,
+                    "op": op,
+                    "value": summary,
+                }
+            )
 
     def _log_steps(self, i: int, t: float) -> None:
         storage = py_trees.blackboard.Blackboard.storage
@@ -453,7 +516,7 @@ class EpisodeLogger:
             return
         if len(steps) < self._steps_seen:  # a new list (a new episode of the leaf)
             self._steps_seen = 0
-        for rec in steps[self._steps_seen:]:
+        for rec in steps[self._steps_seen :]:
             self._write({"type": "step", "i": i, "t": t, "record": summarise(rec)})
         self._steps_seen = len(steps)
 
@@ -531,6 +594,7 @@ def chain(*hooks: TickHook | None) -> TickHook:
     def on_tick(tree: py_trees.trees.BehaviourTree, robot: Any) -> None:
         for h in live:
             h(tree, robot)
+
     return on_tick
 
 
@@ -689,8 +753,10 @@ class EpisodeLog:
         stretch it ran (from RUNNING or a direct result to the next result)."""
         children = {n["id"] for n in self.nodes if n["parent"] == parent}
         t_end_all = self.records[-1].get("t", 0.0) if self.records else 0.0
-        t_end_all = max([r["t"] for r in self.records if isinstance(r.get("t"), (int, float))],
-                        default=t_end_all)
+        t_end_all = max(
+            [r["t"] for r in self.records if isinstance(r.get("t"), (int, float))],
+            default=t_end_all,
+        )
         open_: dict[int, float] = {}
         out: list[tuple[str, float, float, str]] = []
         for r in self.of_type("status"):
@@ -722,15 +788,19 @@ def check_version(header: dict[str, Any], where: str) -> None:
         ArtefactError: another format or another major version, with what to do.
     """
     if header.get("format") != FORMAT_NAME:
-        raise ArtefactError(f"{where}: not a tendtree episode log (format {header.get('format')!r},"
-                            f" expected {FORMAT_NAME!r})")
+        raise ArtefactError(
+            f"{where}: not a tendtree episode log (format {header.get('format')!r},"
+            f" expected {FORMAT_NAME!r})"
+        )
     version = str(header.get("version", ""))
     major = version.split(".")[0]
     ours = FORMAT_VERSION.split(".")[0]
     if not major.isdigit() or major != ours:
-        raise ArtefactError(f"{where}: episode-log format version {version!r} is not supported; "
-                            f"this tendtree reads version {ours}.x (use the tendtree release that "
-                            "wrote the log)")
+        raise ArtefactError(
+            f"{where}: episode-log format version {version!r} is not supported; "
+            f"this tendtree reads version {ours}.x (use the tendtree release that "
+            "wrote the log)"
+        )
 
 
 def _read_chunks(folder: Path, descr: dict[str, Any]) -> dict[str, Stream]:
@@ -749,8 +819,12 @@ def _read_chunks(folder: Path, descr: dict[str, Any]) -> dict[str, Stream]:
     out = {}
     for n, (ts, vs) in parts.items():
         d = descr.get(n) or {}
-        out[n] = Stream(np.concatenate(ts), np.concatenate(vs), str(d.get("unit", "")),
-                        tuple(d.get("columns", ())))
+        out[n] = Stream(
+            np.concatenate(ts),
+            np.concatenate(vs),
+            str(d.get("unit", "")),
+            tuple(d.get("columns", ())),
+        )
     return out
 
 
@@ -769,5 +843,7 @@ def find_episodes(path: str | Path) -> list[Path]:
         eps = sorted(d for d in p.iterdir() if (d / EVENTS_FILE).is_file())
         if eps:
             return eps
-    raise ArtefactError(f"{path}: no episode log here (expected {EVENTS_FILE} in it or in its "
-                        "sub-folders; write one with --log DIR)")
+    raise ArtefactError(
+        f"{path}: no episode log here (expected {EVENTS_FILE} in it or in its "
+        "sub-folders; write one with --log DIR)"
+    )

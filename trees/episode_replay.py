@@ -42,24 +42,47 @@ def register_replayer(command: str, replayer: Replayer) -> None:
 
 
 # --- run specifications -----------------------------------------------------------------------
-def teach_run_spec(cell: Any, *, timeout_s: float = 240.0,
-                   occlude: tuple[float, float] | None = None, correct_residual: bool = False,
-                   namespace: str = "/tendtree") -> dict[str, Any]:
+def teach_run_spec(
+    cell: Any,
+    *,
+    timeout_s: float = 240.0,
+    occlude: tuple[float, float] | None = None,
+    correct_residual: bool = False,
+    namespace: str = "/tendtree",
+) -> dict[str, Any]:
     """The header ``run`` of a :func:`~tendtree.trees.teach_sim.teach_in_sim` episode."""
-    return {"command": "teach", "cell": cell.to_dict(), "seed": int(cell.seed),
-            "namespace": namespace,
-            "options": {"timeout_s": float(timeout_s),
-                        "occlude": list(occlude) if occlude else None,
-                        "correct_residual": bool(correct_residual)}}
+    return {
+        "command": "teach",
+        "cell": cell.to_dict(),
+        "seed": int(cell.seed),
+        "namespace": namespace,
+        "options": {
+            "timeout_s": float(timeout_s),
+            "occlude": list(occlude) if occlude else None,
+            "correct_residual": bool(correct_residual),
+        },
+    }
 
 
-def tend_run_spec(cell: Any, skill_dir: str | Path, *, insertion: str, timeout_s: float = 120.0,
-                  namespace: str = "/tend", **options: Any) -> dict[str, Any]:
+def tend_run_spec(
+    cell: Any,
+    skill_dir: str | Path,
+    *,
+    insertion: str,
+    timeout_s: float = 120.0,
+    namespace: str = "/tend",
+    **options: Any,
+) -> dict[str, Any]:
     """The header ``run`` of a ``tend_in_sim`` episode; ``options`` must be JSON-native keyword
     arguments of ``tend_in_sim``."""
-    return {"command": "tend", "cell": cell.to_dict(), "seed": int(cell.seed),
-            "skill_dir": str(Path(skill_dir).resolve()), "namespace": namespace,
-            "options": {"insertion": insertion, "timeout_s": float(timeout_s)} | options}
+    return {
+        "command": "tend",
+        "cell": cell.to_dict(),
+        "seed": int(cell.seed),
+        "skill_dir": str(Path(skill_dir).resolve()),
+        "namespace": namespace,
+        "options": {"insertion": insertion, "timeout_s": float(timeout_s)} | options,
+    }
 
 
 def _clear_namespace(namespace: str) -> None:
@@ -78,12 +101,15 @@ def _replay_teach(run: dict[str, Any], on_tick: TickHook) -> Any:
     opts = dict(run.get("options") or {})
     occ = opts.get("occlude")
     with tempfile.TemporaryDirectory(prefix="tendtree-replay-skill-") as tmp:
-        res = teach_in_sim(cfg, out_dir=Path(tmp) / "skill",
-                           config=TeachingConfig(correct_residual=bool(opts.get("correct_residual"))),
-                           namespace=run.get("namespace", "/tendtree"),
-                           timeout_s=float(opts.get("timeout_s", 240.0)),
-                           occlude=(float(occ[0]), float(occ[1])) if occ else None,
-                           on_tick=on_tick)
+        res = teach_in_sim(
+            cfg,
+            out_dir=Path(tmp) / "skill",
+            config=TeachingConfig(correct_residual=bool(opts.get("correct_residual"))),
+            namespace=run.get("namespace", "/tendtree"),
+            timeout_s=float(opts.get("timeout_s", 240.0)),
+            occlude=(float(occ[0]), float(occ[1])) if occ else None,
+            on_tick=on_tick,
+        )
     return res.run
 
 
@@ -100,8 +126,9 @@ def _replay_tend(run: dict[str, Any], on_tick: TickHook) -> Any:
     skill, _, _ = taught_skill.load(skill_dir)
     insertion = opts.pop("insertion", "rrrl")
     # a TrialResult reads as a run result: status, ticks, duration_s, reason
-    return tending.tend_in_sim(skill, cfg, insertion, namespace=run.get("namespace", "/tend"),
-                               on_tick=on_tick, **opts)
+    return tending.tend_in_sim(
+        skill, cfg, insertion, namespace=run.get("namespace", "/tend"), on_tick=on_tick, **opts
+    )
 
 
 register_replayer("teach", _replay_teach)
@@ -136,10 +163,12 @@ class ReplayReport:
     def text(self) -> str:
         rec, rep = self.recorded, self.replayed
         head = "REPRODUCED" if self.reproduced else "NOT REPRODUCED"
-        lines = [f"{head}: {rec.path}",
-                 f"  recorded  {rec.outcome} after {rec.ticks} ticks, {rec.duration_s:.3f} s",
-                 f"  replayed  {rep.outcome} after {rep.ticks} ticks, {rep.duration_s:.3f} s",
-                 f"  status changes compared: {self.transitions}"]
+        lines = [
+            f"{head}: {rec.path}",
+            f"  recorded  {rec.outcome} after {rec.ticks} ticks, {rec.duration_s:.3f} s",
+            f"  replayed  {rep.outcome} after {rep.ticks} ticks, {rep.duration_s:.3f} s",
+            f"  status changes compared: {self.transitions}",
+        ]
         if self.stream_deviation:
             dev = ", ".join(f"{k} {v:.3g}" for k, v in sorted(self.stream_deviation.items()))
             lines.append(f"  max stream deviation: {dev}")
@@ -156,8 +185,9 @@ def _describe(log: EpisodeLog, tr: tuple[int, int, str] | None) -> str:
     return f"{log.node_path(tr[1])} -> {tr[2]} at tick {tr[0]}"
 
 
-def compare(recorded: EpisodeLog, replayed: EpisodeLog,
-            stream_tol: float | None = None) -> ReplayReport:
+def compare(
+    recorded: EpisodeLog, replayed: EpisodeLog, stream_tol: float | None = None
+) -> ReplayReport:
     """Compare two episodes of the same run (see :class:`ReplayReport`)."""
     diffs: list[str] = []
     notes: list[str] = []
@@ -169,26 +199,33 @@ def compare(recorded: EpisodeLog, replayed: EpisodeLog,
     if not complete:
         last = recorded.ticks - 1
         b = [x for x in b if x[0] <= last]
-        notes.append(f"the recording ends at tick {last} without an end record (crash?); "
-                     "compared up to there")
+        notes.append(
+            f"the recording ends at tick {last} without an end record (crash?); "
+            "compared up to there"
+        )
     n_cmp = min(len(a), len(b))
     for k in range(n_cmp):
         if a[k] != b[k]:
-            diffs.append(f"status change #{k}: recorded {_describe(recorded, a[k])}, "
-                         f"replayed {_describe(replayed, b[k])}")
+            diffs.append(
+                f"status change #{k}: recorded {_describe(recorded, a[k])}, "
+                f"replayed {_describe(replayed, b[k])}"
+            )
             break
     else:
         if len(a) != len(b):
             k = n_cmp
-            diffs.append(f"status change #{k}: recorded "
-                         f"{_describe(recorded, a[k] if k < len(a) else None)}, replayed "
-                         f"{_describe(replayed, b[k] if k < len(b) else None)}")
+            diffs.append(
+                f"status change #{k}: recorded "
+                f"{_describe(recorded, a[k] if k < len(a) else None)}, replayed "
+                f"{_describe(replayed, b[k] if k < len(b) else None)}"
+            )
     if complete:
         if recorded.outcome != replayed.outcome:
             diffs.append(f"outcome: recorded {recorded.outcome}, replayed {replayed.outcome}")
         if recorded.reason != replayed.reason:
-            diffs.append(f"failure reason: recorded {recorded.reason!r}, "
-                         f"replayed {replayed.reason!r}")
+            diffs.append(
+                f"failure reason: recorded {recorded.reason!r}, replayed {replayed.reason!r}"
+            )
         if recorded.ticks != replayed.ticks:
             diffs.append(f"ticks: recorded {recorded.ticks}, replayed {replayed.ticks}")
     old, new = recorded.header.get("code_digest"), replayed.header.get("code_digest")
@@ -209,8 +246,9 @@ def compare(recorded: EpisodeLog, replayed: EpisodeLog,
     return ReplayReport(not diffs, diffs, notes, n_cmp, dev, recorded, replayed)
 
 
-def replay_episode(path: str | Path, *, out_dir: str | Path | None = None,
-                   stream_tol: float | None = None) -> ReplayReport:
+def replay_episode(
+    path: str | Path, *, out_dir: str | Path | None = None, stream_tol: float | None = None
+) -> ReplayReport:
     """Re-run the episode logged at ``path`` and compare (see the module docstring).
 
     Args:
@@ -225,12 +263,16 @@ def replay_episode(path: str | Path, *, out_dir: str | Path | None = None,
     run = recorded.run
     command = run.get("command")
     if not command or "cell" not in run:
-        raise ArtefactError(f"{recorded.path}: the header's run does not say how to rebuild the "
-                            "episode (needs command and cell); was it logged by a tendtree "
-                            "command?")
+        raise ArtefactError(
+            f"{recorded.path}: the header's run does not say how to rebuild the "
+            "episode (needs command and cell); was it logged by a tendtree "
+            "command?"
+        )
     if command not in REPLAYERS:
-        raise ArtefactError(f"{recorded.path}: cannot replay command {command!r}; known: "
-                            f"{', '.join(sorted(REPLAYERS))}")
+        raise ArtefactError(
+            f"{recorded.path}: cannot replay command {command!r}; known: "
+            f"{', '.join(sorted(REPLAYERS))}"
+        )
     tmp = None
     if out_dir is None:
         tmp = tempfile.mkdtemp(prefix="tendtree-replay-")
@@ -240,8 +282,9 @@ def replay_episode(path: str | Path, *, out_dir: str | Path | None = None,
     try:
         namespace = str(run.get("namespace", recorded.header.get("namespace", "/tendtree")))
         _clear_namespace(namespace)
-        logger = EpisodeLogger(out, {"run": run, "replay_of": str(recorded.path)},
-                               namespace=namespace)
+        logger = EpisodeLogger(
+            out, {"run": run, "replay_of": str(recorded.path)}, namespace=namespace
+        )
         with logger:
             result = REPLAYERS[command](run, logger.on_tick)
             logger.close(result)

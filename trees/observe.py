@@ -24,14 +24,24 @@ from tendtree.trees.video import SCENE_CAMERAS, VideoRecorder, Viewer
 
 def add_observe_args(p: Any) -> None:
     """``--log DIR``, ``--video F``, ``--video-camera NAME`` and ``--viewer``."""
-    p.add_argument("--log", metavar="DIR",
-                   help="write an episode log into DIR (read it with 'tendtree log summary DIR')")
-    p.add_argument("--video", metavar="F.mp4",
-                   help="record the episode offscreen: scene camera beside the eye-in-hand view")
-    p.add_argument("--video-camera", choices=SCENE_CAMERAS, default="overview",
-                   help="scene camera of --video")
-    p.add_argument("--viewer", action="store_true",
-                   help="watch in the interactive MuJoCo viewer (needs a display)")
+    p.add_argument(
+        "--log",
+        metavar="DIR",
+        help="write an episode log into DIR (read it with 'tendtree log summary DIR')",
+    )
+    p.add_argument(
+        "--video",
+        metavar="F.mp4",
+        help="record the episode offscreen: scene camera beside the eye-in-hand view",
+    )
+    p.add_argument(
+        "--video-camera", choices=SCENE_CAMERAS, default="overview", help="scene camera of --video"
+    )
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="watch in the interactive MuJoCo viewer (needs a display)",
+    )
 
 
 class Observers:
@@ -47,18 +57,29 @@ class Observers:
         namespace: the episode's blackboard namespace.
     """
 
-    def __init__(self, run: dict[str, Any], label: str, *, log_dir: str | Path | None = None,
-                 video: str | Path | None = None, viewer: bool = False,
-                 camera: str = "overview", namespace: str = "/tendtree") -> None:
+    def __init__(
+        self,
+        run: dict[str, Any],
+        label: str,
+        *,
+        log_dir: str | Path | None = None,
+        video: str | Path | None = None,
+        viewer: bool = False,
+        camera: str = "overview",
+        namespace: str = "/tendtree",
+    ) -> None:
         self.viewer = Viewer() if viewer else None  # fails first: no display
         self.video = VideoRecorder(video, camera=camera) if video else None
         self.log: EpisodeLogger | None = None
         if log_dir:
-            self.log = EpisodeLogger(new_episode_dir(log_dir, label), {"run": run},
-                                     namespace=namespace)
-        self.on_tick: TickHook = chain(self.log.on_tick if self.log else None,
-                                       self.video.on_tick if self.video else None,
-                                       self.viewer.on_tick if self.viewer else None)
+            self.log = EpisodeLogger(
+                new_episode_dir(log_dir, label), {"run": run}, namespace=namespace
+            )
+        self.on_tick: TickHook = chain(
+            self.log.on_tick if self.log else None,
+            self.video.on_tick if self.video else None,
+            self.viewer.on_tick if self.viewer else None,
+        )
         self._closed = False
 
     @property
@@ -69,8 +90,9 @@ class Observers:
         """``hook`` (e.g. a progress display) followed by the observers."""
         return chain(hook, self.on_tick)
 
-    def close(self, result: Any = None, metrics: dict[str, Any] | None = None,
-              error: str | None = None) -> None:
+    def close(
+        self, result: Any = None, metrics: dict[str, Any] | None = None, error: str | None = None
+    ) -> None:
         """End the log with ``result`` (a RunResult), finish the video, close the viewer."""
         if self._closed:
             return
@@ -80,8 +102,12 @@ class Observers:
             print(f"episode log: {self.log.path}", file=sys.stderr)
         if self.video is not None:
             path = self.video.close()
-            print(f"video: {path} ({self.video.frames} frames)" if path else
-                  "video: no frame recorded", file=sys.stderr)
+            print(
+                f"video: {path} ({self.video.frames} frames)"
+                if path
+                else "video: no frame recorded",
+                file=sys.stderr,
+            )
         if self.viewer is not None:
             self.viewer.close()
 
@@ -92,9 +118,16 @@ class Observers:
         self.close(None, error=f"{exc_type.__name__}: {exc}" if exc_type else "not closed")
 
 
-def observe(args: argparse.Namespace, run: dict[str, Any], label: str,
-            namespace: str = "/tendtree") -> Observers:
+def observe(
+    args: argparse.Namespace, run: dict[str, Any], label: str, namespace: str = "/tendtree"
+) -> Observers:
     """The observers of a command's ``--log/--video/--viewer`` arguments."""
-    return Observers(run, label, log_dir=getattr(args, "log", None),
-                     video=getattr(args, "video", None), viewer=getattr(args, "viewer", False),
-                     camera=getattr(args, "video_camera", "overview"), namespace=namespace)
+    return Observers(
+        run,
+        label,
+        log_dir=getattr(args, "log", None),
+        video=getattr(args, "video", None),
+        viewer=getattr(args, "viewer", False),
+        camera=getattr(args, "video_camera", "overview"),
+        namespace=namespace,
+    )

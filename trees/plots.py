@@ -22,9 +22,18 @@ from tendtree.behaviours import keys  # noqa: E402
 from tendtree.trees.episode_log import EpisodeLog  # noqa: E402
 
 _RC: dict[str, Any] = {
-    "font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
-    "xtick.labelsize": 8, "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.3,
-    "lines.linewidth": 1.1, "savefig.dpi": 200, "figure.dpi": 100}
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "lines.linewidth": 1.1,
+    "savefig.dpi": 200,
+    "figure.dpi": 100,
+}
 _XYZ = ("#1f77b4", "#2ca02c", "#d62728")
 
 
@@ -41,8 +50,18 @@ def _phases(ax: Any, log: EpisodeLog, *, label: bool = True) -> None:
         colour = "#f2c4c4" if status == "FAILURE" else ("#e8e8e8" if k % 2 == 0 else "#f6f6f6")
         ax.axvspan(t0, t1, color=colour, lw=0, zorder=0)
         if label and total > 0 and (t1 - t0) / total > 0.035:
-            ax.text((t0 + t1) / 2, 0.98, name, transform=ax.get_xaxis_transform(), ha="center",
-                    va="top", fontsize=6.5, rotation=90, color="#555555", clip_on=True)
+            ax.text(
+                (t0 + t1) / 2,
+                0.98,
+                name,
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                va="top",
+                fontsize=6.5,
+                rotation=90,
+                color="#555555",
+                clip_on=True,
+            )
 
 
 def _xlim(ax: Any, t: np.ndarray) -> None:
@@ -89,16 +108,26 @@ def fig_contact_force(log: EpisodeLog) -> Figure | None:
         return None
     with _style():
         fig, ax = plt.subplots(figsize=(7.0, 3.3), layout="constrained")
-        ax.plot(w.t, np.linalg.norm(w.v[:, :3], axis=1), color="#555555", lw=0.9,
-                label="wrist |F| (sensor, incl. inertia)")
+        ax.plot(
+            w.t,
+            np.linalg.norm(w.v[:, :3], axis=1),
+            color="#555555",
+            lw=0.9,
+            label="wrist |F| (sensor, incl. inertia)",
+        )
         h = log.streams.get("holder_wrench")
         if h is not None and len(h.t):
-            ax.plot(h.t, np.linalg.norm(h.v[:, :3], axis=1), color="#d62728",
-                    label="holder contact |F| (ground truth)")
+            ax.plot(
+                h.t,
+                np.linalg.norm(h.v[:, :3], axis=1),
+                color="#d62728",
+                label="holder contact |F| (ground truth)",
+            )
         c = log.streams.get("contact_force")
         if c is not None and len(c.t):
-            ax.plot(c.t, c.v[:, 0], color="#1f77b4", ls="--",
-                    label="robot/tool contact |F| (truth)")
+            ax.plot(
+                c.t, c.v[:, 0], color="#1f77b4", ls="--", label="robot/tool contact |F| (truth)"
+            )
         _phases(ax, log)
         _xlim(ax, w.t)
         ax.set_ylim(bottom=0.0)
@@ -141,12 +170,19 @@ def fig_trajectory(log: EpisodeLog) -> Figure | None:
     if s is None or not len(s.t):
         return None
     p = s.v[:, :3] * 1e3  # [mm]
-    marks = {name: _pose_xyz(log, key) for name, key in
-             (("DGP", keys.BASE_T_DGP), ("DVSP", keys.BASE_T_DVSP), ("DFP", keys.BASE_T_DFP),
-              ("pre-insert", keys.PRE_INSERT))}
+    marks = {
+        name: _pose_xyz(log, key)
+        for name, key in (
+            ("DGP", keys.BASE_T_DGP),
+            ("DVSP", keys.BASE_T_DVSP),
+            ("DFP", keys.BASE_T_DFP),
+            ("pre-insert", keys.PRE_INSERT),
+        )
+    }
     with _style():
-        fig, (axy, az) = plt.subplots(1, 2, figsize=(7.0, 3.2), layout="constrained",
-                                      gridspec_kw={"width_ratios": [1, 1.5]})
+        fig, (axy, az) = plt.subplots(
+            1, 2, figsize=(7.0, 3.2), layout="constrained", gridspec_kw={"width_ratios": [1, 1.5]}
+        )
         sc = axy.scatter(p[:, 0], p[:, 1], c=s.t, s=3, cmap="viridis", zorder=2)
         axy.plot(p[:, 0], p[:, 1], color="#999999", lw=0.6, zorder=1)
         axy.set_aspect("equal", adjustable="datalim")
@@ -201,8 +237,13 @@ def fig_rrrl(log: EpisodeLog) -> Figure | None:
     return fig
 
 
-FIGURES = {"wrench": fig_wrench, "contact_force": fig_contact_force,
-           "ibvs_error": fig_ibvs_error, "trajectory": fig_trajectory, "rrrl": fig_rrrl}
+FIGURES = {
+    "wrench": fig_wrench,
+    "contact_force": fig_contact_force,
+    "ibvs_error": fig_ibvs_error,
+    "trajectory": fig_trajectory,
+    "rrrl": fig_rrrl,
+}
 
 
 def plot_episode(log: EpisodeLog, out_dir: str | Path, *, fmt: str = "png") -> dict[str, Path]:

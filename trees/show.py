@@ -85,9 +85,13 @@ def tree_structure(root: Behaviour) -> list[dict[str, Any]]:
     """
     nodes = []
     for i, parent, node in walk(root):
-        d: dict[str, Any] = {"id": i, "parent": parent, "name": node.name,
-                             "type": f"{type(node).__module__}.{type(node).__qualname__}",
-                             "kind": kind_of(node)}
+        d: dict[str, Any] = {
+            "id": i,
+            "parent": parent,
+            "name": node.name,
+            "type": f"{type(node).__module__}.{type(node).__qualname__}",
+            "kind": kind_of(node),
+        }
         if hasattr(node, "memory"):
             d["memory"] = bool(node.memory)
         policy = getattr(node, "policy", None)
@@ -127,8 +131,9 @@ def _tending(insertion: str) -> Behaviour:
     try:
         mod = importlib.import_module("tendtree.trees.tending")
     except ModuleNotFoundError as e:
-        raise ConfigError("the tending tree is not part of this installation "
-                          "(tendtree.trees.tending is missing)") from e
+        raise ConfigError(
+            "the tending tree is not part of this installation (tendtree.trees.tending is missing)"
+        ) from e
     try:
         root = mod.tending_tree(None, insertion=insertion)
     except (AttributeError, TypeError):  # the factory reads the skill at construction
@@ -182,8 +187,12 @@ def _baselines() -> dict[str, TreeFactory]:
         return out
     mod = importlib.import_module("tendtree.trees.baselines")
     for attr, fn in sorted(vars(mod).items()):
-        if attr.endswith("_tree") and not attr.startswith("_") and callable(fn) \
-                and getattr(fn, "__module__", "") == mod.__name__:
+        if (
+            attr.endswith("_tree")
+            and not attr.startswith("_")
+            and callable(fn)
+            and getattr(fn, "__module__", "") == mod.__name__
+        ):
             out[attr[:-5].replace("_", "-")] = _with_drawing_skill(fn)
     return out
 
@@ -196,6 +205,7 @@ def _with_drawing_skill(factory: Callable[..., Behaviour]) -> TreeFactory:
             root = factory(_PosesForDrawing())
         _mark_insertion_slot(root)
         return root
+
     return build
 
 
@@ -238,22 +248,28 @@ def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
     else:
         table = shipped_trees()
         if spec not in table:
-            raise ConfigError(f"unknown tree {spec!r}; known: {', '.join(sorted(table))}, "
-                              "or a factory 'package.module:function'")
+            raise ConfigError(
+                f"unknown tree {spec!r}; known: {', '.join(sorted(table))}, "
+                "or a factory 'package.module:function'"
+            )
         root = table[spec]()
     if isinstance(root, py_trees.trees.BehaviourTree):
         root = root.root
     if not isinstance(root, Behaviour):
-        raise ConfigError(f"tree {spec!r}: the factory returned {type(root).__name__}, "
-                          "not a py_trees behaviour")
+        raise ConfigError(
+            f"tree {spec!r}: the factory returned {type(root).__name__}, not a py_trees behaviour"
+        )
     return root
 
 
 # --- rendering -----------------------------------------------------------------------------------
 def slots_legend(root: Behaviour) -> str:
     """One line per swap slot: ``swap slot  follow=  ->  IBVS follow (IbvsFollow)``."""
-    lines = [f"swap slot  {getattr(n, SLOT_ATTR)}=  ->  {n.name} ({type(n).__name__})"
-             for _, _, n in walk(root) if getattr(n, SLOT_ATTR, None)]
+    lines = [
+        f"swap slot  {getattr(n, SLOT_ATTR)}=  ->  {n.name} ({type(n).__name__})"
+        for _, _, n in walk(root)
+        if getattr(n, SLOT_ATTR, None)
+    ]
     return "\n".join(lines)
 
 
@@ -295,8 +311,10 @@ def _label(d: dict[str, Any]) -> str:
         sub = d["type"].rsplit(".", 1)[-1]
     label = name + small.format(_html(sub))
     if d.get("slot"):
-        label += (f'<br/><font point-size="10" color="{_SLOT_COLOUR}"><b>swap slot: '
-                  f"{_html(d['slot'])}=</b></font>")
+        label += (
+            f'<br/><font point-size="10" color="{_SLOT_COLOUR}"><b>swap slot: '
+            f"{_html(d['slot'])}=</b></font>"
+        )
     return f"<{label}>"
 
 
@@ -304,12 +322,14 @@ def dot_source(root: Behaviour, *, title: str | None = None) -> str:
     """Graphviz DOT text of the tree, drawn left to right in child order: composites labelled
     with their kind and memory, leaves with their class, swap slots dashed red with the factory
     argument that replaces them."""
-    lines = ["digraph tree {",
-             '  graph [ordering=out, rankdir=LR, nodesep=0.12, ranksep=0.35, '
-             'fontname="Helvetica", fontsize=14, labelloc=t, labeljust=l];',
-             '  node [fontname="Helvetica", fontsize=11, style="filled,rounded", penwidth=1.0, '
-             'margin="0.12,0.04"];',
-             '  edge [arrowsize=0.5, color="#666666"];']
+    lines = [
+        "digraph tree {",
+        "  graph [ordering=out, rankdir=LR, nodesep=0.12, ranksep=0.35, "
+        'fontname="Helvetica", fontsize=14, labelloc=t, labeljust=l];',
+        '  node [fontname="Helvetica", fontsize=11, style="filled,rounded", penwidth=1.0, '
+        'margin="0.12,0.04"];',
+        '  edge [arrowsize=0.5, color="#666666"];',
+    ]
     if title:
         lines.append(f'  label="{_esc(title)}";')
     for d in tree_structure(root):
@@ -317,8 +337,10 @@ def dot_source(root: Behaviour, *, title: str | None = None) -> str:
         style = "filled,rounded" if d["kind"] == "leaf" else "filled"
         attrs = f'shape={shape}, fillcolor="{fill}", style="{style}", label={_label(d)}'
         if d.get("slot"):
-            attrs = (f'shape={shape}, fillcolor="{_SLOT_FILL}", style="{style},dashed", '
-                     f'color="{_SLOT_COLOUR}", penwidth=2.4, label={_label(d)}')
+            attrs = (
+                f'shape={shape}, fillcolor="{_SLOT_FILL}", style="{style},dashed", '
+                f'color="{_SLOT_COLOUR}", penwidth=2.4, label={_label(d)}'
+            )
         lines.append(f"  n{d['id']} [{attrs}];")
         if d["parent"] >= 0:
             lines.append(f"  n{d['parent']} -> n{d['id']};")
@@ -331,8 +353,9 @@ def have_graphviz() -> bool:
     return shutil.which("dot") is not None
 
 
-def render(root: Behaviour, fmt: str, out: str | Path | None = None, *,
-           title: str | None = None) -> str:
+def render(
+    root: Behaviour, fmt: str, out: str | Path | None = None, *, title: str | None = None
+) -> str:
     """Render ``root`` as ``fmt`` (:data:`FORMATS`).
 
     Args:
@@ -356,13 +379,18 @@ def render(root: Behaviour, fmt: str, out: str | Path | None = None, *,
         result = dot_source(root, title=title)
         if fmt in ("png", "svg"):
             if not have_graphviz():
-                raise ConfigError(f"--format {fmt} needs Graphviz's 'dot' program (apt-get "
-                                  "install graphviz); --format dot or ascii work without it")
+                raise ConfigError(
+                    f"--format {fmt} needs Graphviz's 'dot' program (apt-get "
+                    "install graphviz); --format dot or ascii work without it"
+                )
             if fmt == "png" and out is None:
                 raise ConfigError("--format png needs --out FILE")
-            proc = subprocess.run(["dot", f"-T{fmt}", "-Gdpi=150"] if fmt == "png" else
-                                  ["dot", f"-T{fmt}"], input=result.encode(),
-                                  capture_output=True, check=False)
+            proc = subprocess.run(
+                ["dot", f"-T{fmt}", "-Gdpi=150"] if fmt == "png" else ["dot", f"-T{fmt}"],
+                input=result.encode(),
+                capture_output=True,
+                check=False,
+            )
             if proc.returncode != 0:
                 err = proc.stderr.decode(errors="replace").strip()
                 raise ConfigError(f"Graphviz failed: {err}")

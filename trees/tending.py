@@ -118,8 +118,9 @@ class TendingConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(cfgs) - names)
         if unknown:
-            raise ConfigError(f"unknown tending option(s) {', '.join(unknown)}; valid: "
-                              f"{', '.join(sorted(names))}")
+            raise ConfigError(
+                f"unknown tending option(s) {', '.join(unknown)}; valid: {', '.join(sorted(names))}"
+            )
         return cls(**cfgs)
 
 
@@ -133,18 +134,29 @@ def _rrrl_class() -> type:
             f"insertion 'rrrl' needs the RRRL leaf ({RRRL_MODULE}), which is not installed; "
             "use insertion='spiral' or 'none', or pass a leaf"
         ) from e
-    found = [obj for obj in vars(mod).values()
-             if inspect.isclass(obj) and issubclass(obj, py_trees.behaviour.Behaviour)
-             and obj.__module__ == mod.__name__ and "rrrl" in obj.__name__.lower()]
+    found = [
+        obj
+        for obj in vars(mod).values()
+        if inspect.isclass(obj)
+        and issubclass(obj, py_trees.behaviour.Behaviour)
+        and obj.__module__ == mod.__name__
+        and "rrrl" in obj.__name__.lower()
+    ]
     if len(found) != 1:
-        raise ConfigError(f"{RRRL_MODULE} must define exactly one RRRL behaviour class, found "
-                          f"{[c.__name__ for c in found]}")
+        raise ConfigError(
+            f"{RRRL_MODULE} must define exactly one RRRL behaviour class, found "
+            f"{[c.__name__ for c in found]}"
+        )
     return found[0]
 
 
-def insertion_leaf(insertion: str | py_trees.behaviour.Behaviour, *, namespace: str,
-                   config: InsertionConfig | None = None,
-                   **leaf_kwargs: Any) -> py_trees.behaviour.Behaviour:
+def insertion_leaf(
+    insertion: str | py_trees.behaviour.Behaviour,
+    *,
+    namespace: str,
+    config: InsertionConfig | None = None,
+    **leaf_kwargs: Any,
+) -> py_trees.behaviour.Behaviour:
     """The insertion leaf named ``insertion`` ("rrrl", "spiral", "none"), or ``insertion``
     itself when it already is a behaviour.
 
@@ -164,14 +176,19 @@ def insertion_leaf(insertion: str | py_trees.behaviour.Behaviour, *, namespace: 
         if "config" in params and config is not None:
             kwargs["config"] = config
         return cls(namespace=namespace, **kwargs)
-    raise ConfigError(f"unknown insertion {insertion!r}; choose one of {', '.join(INSERTIONS)} "
-                      "or pass a behaviour")
+    raise ConfigError(
+        f"unknown insertion {insertion!r}; choose one of {', '.join(INSERTIONS)} "
+        "or pass a behaviour"
+    )
 
 
 def _set(ns: str, key: str, value: Any) -> py_trees.behaviour.Behaviour:
     return py_trees.behaviours.SetBlackboardVariable(
-        name=f"Set {key}", variable_name=f"{ns.rstrip('/')}/{key}", variable_value=value,
-        overwrite=True)
+        name=f"Set {key}",
+        variable_name=f"{ns.rstrip('/')}/{key}",
+        variable_value=value,
+        overwrite=True,
+    )
 
 
 def tending_tree(
@@ -202,27 +219,44 @@ def tending_tree(
     ns = namespace
     leaf = insertion_leaf(insertion, namespace=ns, config=cfg.insert, **cfg.leaf)
     skill_to_bb = py_trees.composites.Sequence(
-        name="Skill to blackboard", memory=True,
-        children=[_set(ns, keys.TAUGHT_SKILL, skill), _set(ns, keys.BASE_T_DGP, skill.base_T_dgp),
-                  _set(ns, keys.BASE_T_DFP, skill.base_T_dfp)])
+        name="Skill to blackboard",
+        memory=True,
+        children=[
+            _set(ns, keys.TAUGHT_SKILL, skill),
+            _set(ns, keys.BASE_T_DGP, skill.base_T_dgp),
+            _set(ns, keys.BASE_T_DFP, skill.base_T_dfp),
+        ],
+    )
     insert_and_release = py_trees.composites.Sequence(
-        name="Insert and release", memory=True,
-        children=[ForceGuard(leaf, limit_n=cfg.guard_limit_n, namespace=ns),
-                  Release(namespace=ns)])
+        name="Insert and release",
+        memory=True,
+        children=[ForceGuard(leaf, limit_n=cfg.guard_limit_n, namespace=ns), Release(namespace=ns)],
+    )
     back_off = py_trees.composites.Sequence(
-        name="Back off", memory=True,
-        children=[Retreat(distance_m=cfg.retreat_m, name="Back off with the part", namespace=ns),
-                  py_trees.behaviours.Failure(name="Insertion failed")])
+        name="Back off",
+        memory=True,
+        children=[
+            Retreat(distance_m=cfg.retreat_m, name="Back off with the part", namespace=ns),
+            py_trees.behaviours.Failure(name="Insertion failed"),
+        ],
+    )
     return py_trees.composites.Sequence(
-        name="Tend", memory=True,
+        name="Tend",
+        memory=True,
         children=[
             skill_to_bb,
-            MoveToPose(keys.BASE_T_DGP, tool_offset=(0.0, 0.0, -cfg.pick.standoff_m),
-                       speed_scale=cfg.approach_speed_scale, name="Approach DGP", namespace=ns),
+            MoveToPose(
+                keys.BASE_T_DGP,
+                tool_offset=(0.0, 0.0, -cfg.pick.standoff_m),
+                speed_scale=cfg.approach_speed_scale,
+                name="Approach DGP",
+                namespace=ns,
+            ),
             Pick(cfg.pick, namespace=ns),
             ReplayTrajectory(cfg.replay_config(), namespace=ns),
-            py_trees.composites.Selector(name="Insert or back off", memory=True,
-                                         children=[insert_and_release, back_off]),
+            py_trees.composites.Selector(
+                name="Insert or back off", memory=True, children=[insert_and_release, back_off]
+            ),
             Retreat(distance_m=cfg.retreat_m, namespace=ns),
         ],
     )
@@ -278,8 +312,9 @@ class TrialResult:
     @property
     def status(self) -> py_trees.common.Status:
         """The tree's verdict (a timeout counts as FAILURE)."""
-        return py_trees.common.Status.SUCCESS if self.tree_success else \
-            py_trees.common.Status.FAILURE
+        return (
+            py_trees.common.Status.SUCCESS if self.tree_success else py_trees.common.Status.FAILURE
+        )
 
     @property
     def duration_s(self) -> float:
@@ -357,8 +392,9 @@ def tend_in_sim(
         force_t, force_n = np.zeros(0), np.zeros(0)
     name = insertion if isinstance(insertion, str) else type(insertion).__name__
     return TrialResult(
-        success=bool(seated >= min_depth and cell.part_offset_from_bore() < _IN_BORE_M
-                     and released),
+        success=bool(
+            seated >= min_depth and cell.part_offset_from_bore() < _IN_BORE_M and released
+        ),
         seated_depth_m=seated,
         released=released,
         tree_success=run.success,
@@ -369,8 +405,10 @@ def tend_in_sim(
         insert_time_s=float(ins.get("time_s", float("nan"))),
         episode_time_s=run.duration_s,
         guard_tripped=str(bb.get(keys.GUARD_TRIPPED, "") or ""),
-        offset_mm=(float(cell_cfg.base_error.offset_mm[0]),
-                   float(cell_cfg.base_error.offset_mm[1])),
+        offset_mm=(
+            float(cell_cfg.base_error.offset_mm[0]),
+            float(cell_cfg.base_error.offset_mm[1]),
+        ),
         seed=int(cell_cfg.seed),
         replay=dict(bb.get(keys.REPLAY) or {}),
         force_t=force_t,

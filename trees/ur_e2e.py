@@ -141,8 +141,13 @@ class Session:
         return d
 
 
-def ur_config_for_cell(cell_cfg: CellConfig, info: dict[str, Any], *, camera: bool = True,
-                       stall_timeout_s: float = 0.08) -> URConfig:
+def ur_config_for_cell(
+    cell_cfg: CellConfig,
+    info: dict[str, Any],
+    *,
+    camera: bool = True,
+    stall_timeout_s: float = 0.08,
+) -> URConfig:
     """Backend configuration for the simulated controller: loopback, the cell's TCP and camera."""
     tcp = tuple(float(v) for v in T_to_pose(build(cell_cfg)[1].flange_T_tcp))
     return URConfig(
@@ -171,8 +176,9 @@ def _wait_for_ports(wait_s: float) -> None:
 
 
 @contextmanager
-def ursim_session(cell_cfg: CellConfig, options: UrsimOptions | None = None, *,
-                  camera: bool = True) -> Iterator[Session]:
+def ursim_session(
+    cell_cfg: CellConfig, options: UrsimOptions | None = None, *, camera: bool = True
+) -> Iterator[Session]:
     """Start the controller on ``cell_cfg``, connect a URRobot and the remote operator; on exit
     disconnect both and kill the process (always, also on errors).
 
@@ -181,13 +187,23 @@ def ursim_session(cell_cfg: CellConfig, options: UrsimOptions | None = None, *,
     """
     opt = options or UrsimOptions()
     geometry = build(cell_cfg)[1]
-    with tempfile.TemporaryDirectory(prefix="tendtree_ursim_") as tmp, \
-            _client_priority(opt.priority):
+    with (
+        tempfile.TemporaryDirectory(prefix="tendtree_ursim_") as tmp,
+        _client_priority(opt.priority),
+    ):
         cell_path = Path(tmp) / "cell.toml"
         cell_path.write_text(cell_cfg.to_toml())
-        args = ["--cell", str(cell_path), "--force-limit", str(opt.force_limit_n),
-                "--unlock-delay", str(opt.unlock_delay_s),
-                "--camera-port", str(opt.camera_port if camera else 0), *opt.extra_args]
+        args = [
+            "--cell",
+            str(cell_path),
+            "--force-limit",
+            str(opt.force_limit_n),
+            "--unlock-delay",
+            str(opt.unlock_delay_s),
+            "--camera-port",
+            str(opt.camera_port if camera else 0),
+            *opt.extra_args,
+        ]
         _wait_for_ports(opt.port_wait_s)
         sim = UrsimProcess(args, startup_timeout=opt.startup_timeout_s)
         robot: URRobot | None = None
@@ -197,8 +213,9 @@ def ursim_session(cell_cfg: CellConfig, options: UrsimOptions | None = None, *,
             if opt.priority is not None:
                 _renice(sim, opt.priority)
             kin = Kinematics(geometry.flange_T_tcp, geometry.tool_capsules, geometry.obstacles)
-            cfg = ur_config_for_cell(cell_cfg, sim.info, camera=camera,
-                                     stall_timeout_s=opt.stall_timeout_s)
+            cfg = ur_config_for_cell(
+                cell_cfg, sim.info, camera=camera, stall_timeout_s=opt.stall_timeout_s
+            )
             robot = URRobot(cfg, kinematics=kin).connect()
             r = robot
             dash = DashboardClient("127.0.0.1", int(sim.info["dashboard_port"])).connect()
@@ -271,8 +288,13 @@ class HoldForCamera(RobotLeaf):
 
     moves = False
 
-    def __init__(self, duration_s: float, *, name: str = "Hold for a fresh frame",
-                 namespace: str = "/teach_ur") -> None:
+    def __init__(
+        self,
+        duration_s: float,
+        *,
+        name: str = "Hold for a fresh frame",
+        namespace: str = "/teach_ur",
+    ) -> None:
         super().__init__(name, namespace)
         if not duration_s >= 0.0:
             raise ConfigError(f"duration_s must be >= 0 [s], got {duration_s!r}")
@@ -282,13 +304,18 @@ class HoldForCamera(RobotLeaf):
         return Status.SUCCESS if self.elapsed + 1e-9 >= self.duration_s else Status.RUNNING
 
 
-def hold_before_captures(root: py_trees.composites.Sequence, duration_s: float,
-                         namespace: str) -> py_trees.composites.Sequence:
+def hold_before_captures(
+    root: py_trees.composites.Sequence, duration_s: float, namespace: str
+) -> py_trees.composites.Sequence:
     """Insert a :class:`HoldForCamera` before every reference capture of a teaching tree."""
     for i, child in reversed(list(enumerate(root.children))):
         if isinstance(child, CaptureReference):
-            root.insert_child(HoldForCamera(duration_s, name=f"Hold for {child.name[8:]} frame",
-                                            namespace=namespace), i)
+            root.insert_child(
+                HoldForCamera(
+                    duration_s, name=f"Hold for {child.name[8:]} frame", namespace=namespace
+                ),
+                i,
+            )
     return root
 
 
@@ -302,9 +329,17 @@ def ursim_teaching_config() -> TeachingConfig:
     ~2 s of the demonstration (error growing to 70 px); with 12 / 6 teaching succeeds with a
     peak error of ~27 px.
     """
-    return TeachingConfig(follow=IbvsFollowConfig(ibvs=IbvsConfig(
-        gain_zero=12.0, gain_inf=6.0, gain_slope=60.0, max_linear_speed=0.25,
-        max_angular_speed=1.0)))
+    return TeachingConfig(
+        follow=IbvsFollowConfig(
+            ibvs=IbvsConfig(
+                gain_zero=12.0,
+                gain_inf=6.0,
+                gain_slope=60.0,
+                max_linear_speed=0.25,
+                max_angular_speed=1.0,
+            )
+        )
+    )
 
 
 def teach_via_ursim(
@@ -340,9 +375,12 @@ def teach_via_ursim(
         robot.zero_ft()
         s.operator.dashboard.request("sim reset_max_force")
         root = teaching_tree(
-            marker_of_cell(cell_cfg), config=config or ursim_teaching_config(), out_dir=out_dir,
+            marker_of_cell(cell_cfg),
+            config=config or ursim_teaching_config(),
+            out_dir=out_dir,
             namespace=namespace,
-            metadata={"cell": cell_summary(cell_cfg), "backend": "ur_rtde 1.6.5 / ursim"})
+            metadata={"cell": cell_summary(cell_cfg), "backend": "ur_rtde 1.6.5 / ursim"},
+        )
         if camera_settle_s > 0 and isinstance(root, py_trees.composites.Sequence):
             hold_before_captures(root, camera_settle_s, namespace)
         wrist_max = [0.0]
@@ -351,24 +389,34 @@ def teach_via_ursim(
             wrist_max[0] = max(wrist_max[0], float(np.linalg.norm(r.wrench()[:3])))
 
         try:
-            run = run_tree(root, robot, timeout_s=timeout_s, namespace=namespace,
-                           setup_kwargs={"operator": s.operator}, on_tick=tick)
+            run = run_tree(
+                root,
+                robot,
+                timeout_s=timeout_s,
+                namespace=namespace,
+                setup_kwargs={"operator": s.operator},
+                on_tick=tick,
+            )
         finally:
             _unset_namespace(namespace)
         truth1 = s.truth()
         metrics = _session_metrics(s, truth0, truth1, w0)
         skill = run.blackboard.get(keys.TAUGHT_SKILL) if run.success else None
-        metrics |= _teach_metrics(run, skill, truth0["part_pose"], truth1["part_pose"],
-                                  robot.kinematics)
-        metrics |= {"max_wrist_reading_n": wrist_max[0],
-                    "max_holder_force_n": float(truth1["max_holder_force_n"]),
-                    "max_contact_force_n": float(truth1["max_holder_force_n"])}
+        metrics |= _teach_metrics(
+            run, skill, truth0["part_pose"], truth1["part_pose"], robot.kinematics
+        )
+        metrics |= {
+            "max_wrist_reading_n": wrist_max[0],
+            "max_holder_force_n": float(truth1["max_holder_force_n"]),
+            "max_contact_force_n": float(truth1["max_holder_force_n"]),
+        }
     metrics["wall_time_s"] = time.monotonic() - w0
     return TeachResult(run, skill, metrics)
 
 
-def _session_metrics(s: Session, truth0: dict[str, Any], truth1: dict[str, Any],
-                     w0: float) -> dict[str, Any]:
+def _session_metrics(
+    s: Session, truth0: dict[str, Any], truth1: dict[str, Any], w0: float
+) -> dict[str, Any]:
     return {
         "cell_time_s": float(truth1["time"] - truth0["time"]),
         "controller_overruns": int(truth1["overruns"] - truth0["overruns"]),
@@ -379,10 +427,14 @@ def _session_metrics(s: Session, truth0: dict[str, Any], truth1: dict[str, Any],
     }
 
 
-def _teach_metrics(run: RunResult, skill: TaughtSkill | None, part_at_pick: np.ndarray,
-                   part_now: np.ndarray, kin: Kinematics) -> dict[str, Any]:
-    m: dict[str, Any] = {"success": run.success, "reason": run.reason,
-                         "run_time_s": run.duration_s}
+def _teach_metrics(
+    run: RunResult,
+    skill: TaughtSkill | None,
+    part_at_pick: np.ndarray,
+    part_now: np.ndarray,
+    kin: Kinematics,
+) -> dict[str, Any]:
+    m: dict[str, Any] = {"success": run.success, "reason": run.reason, "run_time_s": run.duration_s}
     hist = run.blackboard.get(keys.IBVS_HISTORY)
     if hist:
         m["ibvs_final_error_px"] = float(hist[-1][1])
@@ -399,8 +451,9 @@ def _teach_metrics(run: RunResult, skill: TaughtSkill | None, part_at_pick: np.n
         "dfp_error_mm": dp * 1e3,
         "dfp_error_deg": float(np.degrees(da)),
         "dfp_error_xyz_mm": ((skill.base_T_dfp[:3, 3] - true_dfp[:3, 3]) * 1e3).tolist(),
-        "ibvs_final_error_px": float(np.sqrt(np.mean(
-            np.sum((skill.rf2_corners - skill.rf1_corners) ** 2, axis=1)))),
+        "ibvs_final_error_px": float(
+            np.sqrt(np.mean(np.sum((skill.rf2_corners - skill.rf1_corners) ** 2, axis=1)))
+        ),
         "samples": int(len(traj.t)),
         "collision_free": bool(all(not kin.in_collision(q) for q in traj.q[::10])),
         "within_limits": bool(all(kin.within_limits(q) for q in traj.q)),
@@ -495,8 +548,11 @@ def tend_via_ursim(
                 return
             if "inject" not in ev:
                 started = getattr(leaf, "t_start", None)
-                if (leaf.status is Status.RUNNING and started is not None
-                        and r.time - started >= fault.after_insert_s):
+                if (
+                    leaf.status is Status.RUNNING
+                    and started is not None
+                    and r.time - started >= fault.after_insert_s
+                ):
                     reply = s.operator.dashboard.request(fault.request)
                     if reply.startswith(("unknown", "error")):
                         raise ConfigError(f"fault request {fault.request!r} refused: {reply}")
@@ -508,8 +564,7 @@ def tend_via_ursim(
                 ev["fail"], ev["fail_wall"] = r.time, time.monotonic()
 
         try:
-            run = run_tree(root, robot, timeout_s=timeout_s, namespace=namespace,
-                           on_tick=on_tick)
+            run = run_tree(root, robot, timeout_s=timeout_s, namespace=namespace, on_tick=on_tick)
         finally:
             _unset_namespace(namespace)
         stopped = _idle_speed(robot)
@@ -522,8 +577,11 @@ def tend_via_ursim(
     name = insertion if isinstance(insertion, str) else type(insertion).__name__
     t_inj = ev.get("inject", math.nan)
     return URTrialResult(
-        success=bool(seated >= cfg.insert.success_fraction * depth
-                     and truth1["offset_from_bore_m"] < _IN_BORE_M and released),
+        success=bool(
+            seated >= cfg.insert.success_fraction * depth
+            and truth1["offset_from_bore_m"] < _IN_BORE_M
+            and released
+        ),
         seated_depth_m=seated,
         released=released,
         tree_success=run.success,
@@ -534,8 +592,10 @@ def tend_via_ursim(
         insert_time_s=float(ins.get("time_s", math.nan)),
         episode_time_s=run.duration_s,
         guard_tripped=str(bb.get(keys.GUARD_TRIPPED, "") or ""),
-        offset_mm=(float(cell_cfg.base_error.offset_mm[0]),
-                   float(cell_cfg.base_error.offset_mm[1])),
+        offset_mm=(
+            float(cell_cfg.base_error.offset_mm[0]),
+            float(cell_cfg.base_error.offset_mm[1]),
+        ),
         seed=int(cell_cfg.seed),
         replay=dict(bb.get(keys.REPLAY) or {}),
         wall_time_s=time.monotonic() - w0,

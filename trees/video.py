@@ -29,8 +29,9 @@ WRIST_CAMERA = "wrist_cam"
 def _cell_of(robot: Any) -> Any:
     cell = getattr(robot, "cell", None)
     if cell is None or not hasattr(cell, "model"):
-        raise ConfigError("--video and --viewer need the simulated cell (a SimRobot); "
-                          f"got {type(robot).__name__}")
+        raise ConfigError(
+            f"--video and --viewer need the simulated cell (a SimRobot); got {type(robot).__name__}"
+        )
     return cell
 
 
@@ -46,8 +47,9 @@ class VideoRecorder:
             480 (MuJoCo's default offscreen buffer).
     """
 
-    def __init__(self, path: str | Path, *, fps: float = 30.0, camera: str = "overview",
-                 height: int = 360) -> None:
+    def __init__(
+        self, path: str | Path, *, fps: float = 30.0, camera: str = "overview", height: int = 360
+    ) -> None:
         if camera not in SCENE_CAMERAS:
             raise ConfigError(f"--camera must be one of {', '.join(SCENE_CAMERAS)}, got {camera!r}")
         if not 48 <= height <= 480:
@@ -82,8 +84,9 @@ class VideoRecorder:
             self._renderer = mujoco.Renderer(cell.model, self.height, self.width)
             self.path.parent.mkdir(parents=True, exist_ok=True)
             fourcc = cv2.VideoWriter.fourcc(*"mp4v")
-            self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps,
-                                           (2 * self.width, self.height))
+            self._writer = cv2.VideoWriter(
+                str(self._tmp), fourcc, self.fps, (2 * self.width, self.height)
+            )
             if not self._writer.isOpened():
                 raise ConfigError(f"cannot write {self.path} (OpenCV VideoWriter, mp4v)")
         views = []
@@ -125,8 +128,9 @@ def _text(frame: np.ndarray, line: str, x: int, y: int) -> None:
     import cv2
 
     cv2.putText(frame, line, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(frame, line, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1,
-                cv2.LINE_AA)
+    cv2.putText(
+        frame, line, (x, y), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA
+    )
 
 
 def display_available() -> bool:
@@ -146,9 +150,11 @@ class Viewer:
 
     def __init__(self, *, realtime: float = 1.0, fps: float = 60.0) -> None:
         if not display_available():
-            raise ConfigError("--viewer needs a display, and none is available here (DISPLAY and "
-                              "WAYLAND_DISPLAY are unset); record the episode offscreen with "
-                              "--video F.mp4 instead")
+            raise ConfigError(
+                "--viewer needs a display, and none is available here (DISPLAY and "
+                "WAYLAND_DISPLAY are unset); record the episode offscreen with "
+                "--video F.mp4 instead"
+            )
         self.realtime = realtime
         self.fps = fps
         self._handle: Any = None

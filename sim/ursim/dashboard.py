@@ -159,4 +159,3 @@ class DashboardServer(TcpServer):
         if low.startswith("sim "):
             return b.inject(req.split()[1:])
         return f"could not understand: '{req}'"
-

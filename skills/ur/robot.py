@@ -85,7 +85,6 @@ _SAFETY_MODE_NAMES = {
 _UNCLOSABLE: list[Any] = []
 
 
-
 def _import(name: str) -> ModuleType:
     try:
         return importlib.import_module(name)
