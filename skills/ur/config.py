@@ -28,6 +28,9 @@ class ConnectionConfig:
     connect_retries: int = field(
         3, "attempts per connect (UR controllers refuse right after stops)"
     )
+    connect_timeout_s: float = field(
+        10.0, "deadline of one connect attempt; a controller that does not answer fails it [s]"
+    )
 
     def __post_init__(self) -> None:
         if not self.host.strip():
@@ -35,6 +38,7 @@ class ConnectionConfig:
         check_range("connection.frequency_hz", self.frequency_hz, 10.0, 500.0)
         check_range("connection.stall_timeout_s", self.stall_timeout_s, 0.01, 0.09)
         check_range("connection.connect_retries", self.connect_retries, 1, 10)
+        check_range("connection.connect_timeout_s", self.connect_timeout_s, 1.0, 120.0)
 
 
 @dataclass(frozen=True)
