@@ -9,25 +9,24 @@
 - The wrench: ``getActualTCPForce`` is the external force on the tool, at the TCP, in base-frame
   orientation; it is rotated into the TCP frame, given the protocol's sign (``wrench.sign``) and
   low-pass filtered at 9.37 Hz like the simulated wrench.
+- Every ur_rtde object lives in a driver process of its own (:mod:`tendtree.skills.ur.driver`):
+  a crash inside ur_rtde is a lost connection for the tree, never the end of the process that
+  ticks it. One request per real-time call, one state exchange per period.
 - Faults (protective stop, emergency stop, lost connection, stalled state stream, control script
-  not running) are detected at every ``sync()``, latch, and make every motion call raise
-  :class:`RobotFaultError`. Calls that wait for the controller's answer run with a time-out so a
-  leaf can always fail within 100 ms. Reconnection is explicit (:meth:`URRobot.reconnect`); a
-  protective stop is never unlocked by this class.
+  not running, a driver process that died or stopped answering) are detected at every
+  ``sync()``, latch, and make every motion call raise :class:`RobotFaultError`. Every call to
+  the driver has a deadline, so a leaf can always fail within 100 ms. Reconnection is explicit
+  (:meth:`URRobot.reconnect`); a protective stop is never unlocked by this class.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import importlib
+import importlib.util
 import logging
-import queue
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -44,9 +43,15 @@ from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
 from tendtree.skills.transforms import T_to_pose, pose_to_T
 from tendtree.skills.ur.calibration import CameraCalibration
 from tendtree.skills.ur.config import URConfig
+from tendtree.skills.ur.driver import (
+    STATE_FIELDS,
+    DriverDied,
+    DriverError,
+    DriverProcess,
+    DriverTimeout,
+)
 
 log = logging.getLogger(__name__)
-T = TypeVar("T")
 
 #: RTDE fields the backend reads (an explicit recipe keeps the 500 Hz stream small).
 RECEIVE_VARIABLES = [
@@ -64,6 +69,11 @@ RECEIVE_VARIABLES = [
     "actual_digital_input_bits",
 ]
 RUNTIME_PLAYING = 2
+#: Deadlines of driver calls [s]: real-time calls and the period's state exchange, and calls
+#: that wait for the controller (a leaf must be able to fail within 100 ms).
+RT_TIMEOUT_S = 0.09
+SYNC_TIMEOUT_S = 0.09
+BLOCKING_TIMEOUT_S = 0.09
 _SAFETY_MODE_NAMES = {
     1: "normal",
     2: "reduced",
@@ -81,54 +91,14 @@ _SAFETY_MODE_NAMES = {
 }
 
 
-#: ur_rtde interfaces that could not be disconnected; destroying them would abort the process.
-_UNCLOSABLE: list[Any] = []
-
-
-def _import(name: str) -> ModuleType:
-    try:
-        return importlib.import_module(name)
-    except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            f"the UR backend needs the '{name}' module of ur_rtde: pip install 'ur-rtde==1.6.5' "
-            "(the version the simulated controller is tested against)"
-        ) from e
-
-
-class _Worker:
-    """One daemon thread that runs blocking ur_rtde calls so the caller can stop waiting.
-
-    (concurrent.futures joins its threads at interpreter exit, which would hang on a call the
-    controller never answers; a daemon thread does not.)
-    """
-
-    def __init__(self) -> None:
-        self._q: queue.Queue[tuple[Callable[..., Any], tuple[Any, ...], cf.Future[Any]] | None] = (
-            queue.Queue()
-        )
-        self._thread = threading.Thread(target=self._run, name="ur-cmd", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while True:
-            item = self._q.get()
-            if item is None:
-                return
-            fn, args, fut = item
-            if fut.set_running_or_notify_cancel():
-                try:
-                    fut.set_result(fn(*args))
-                except BaseException as e:  # handed to the caller
-                    fut.set_exception(e)
-
-    def submit(self, fn: Callable[..., T], *args: Any) -> cf.Future[T]:
-        fut: cf.Future[T] = cf.Future()
-        self._q.put((fn, args, fut))
-        return fut
-
-    def shutdown(self, timeout: float = 0.5) -> None:
-        self._q.put(None)
-        self._thread.join(timeout)
+def _require_ur_rtde() -> None:
+    """Fail early, in the caller, when ur_rtde is missing (the driver process imports it)."""
+    for name in ("rtde_control", "rtde_receive", "rtde_io"):
+        if importlib.util.find_spec(name) is None:
+            raise ImportError(
+                f"the UR backend needs the '{name}' module of ur_rtde: pip install "
+                "'ur-rtde==1.6.5' (the version the simulated controller is tested against)"
+            )
 
 
 class _FrameGrabber:
@@ -208,20 +178,18 @@ class URRobot:
                 "kinematics with the configured TCP"
             )
         self._dt = 1.0 / self.config.connection.frequency_hz
-        self._c: Any = None  # RTDEControlInterface
-        self._r: Any = None  # RTDEReceiveInterface
-        self._io: Any = None  # RTDEIOInterface
+        self._drv: DriverProcess | None = None  # the process that owns the ur_rtde interfaces
         self._camera: _FrameGrabber | None = None
-        self._worker: _Worker | None = None
         self._lp = LowPass(self.config.wrench.cutoff_hz, self._dt, 6)
         self._reset_state()
 
     def _reset_state(self) -> None:
         self._time = 0.0
-        self._t_start: Any = None
+        self._period_wall = 0.0
         self._q = np.zeros(6)
         self._qd = np.zeros(6)
         self._base_T_tcp = np.eye(4)
+        self._force_base = np.zeros(6)
         self._wrench = np.zeros(6)
         self._do_bits = 0
         self._di_bits = 0
@@ -238,50 +206,75 @@ class URRobot:
     # --- connection ---------------------------------------------------------------------------
     @property
     def connected(self) -> bool:
-        return self._c is not None
+        return self._drv is not None
+
+    @property
+    def driver_pid(self) -> int | None:
+        """Process id of the ur_rtde driver process (None while disconnected)."""
+        return None if self._drv is None else self._drv.pid
 
     def connect(self) -> URRobot:
-        """Connect the receive, control and I/O interfaces, set TCP and payload, open the camera.
+        """Start the driver process, connect the receive, control and I/O interfaces in it, set
+        TCP and payload, open the camera. Every attempt has a deadline
+        (``connection.connect_timeout_s``): a controller that does not answer (or a stalled
+        state stream) fails the attempt instead of hanging.
 
         Raises:
             RobotFaultError: the controller cannot be reached after ``connection.connect_retries``
                 attempts, or reports a protective/emergency stop.
         """
-        if self._c is not None:
+        if self._drv is not None:
             return self
+        _require_ur_rtde()
         cfg = self.config
-        rtde_control = _import("rtde_control")
-        rtde_receive = _import("rtde_receive")
-        rtde_io = _import("rtde_io")
-        host, freq = cfg.connection.host, cfg.connection.frequency_hz
-        last: Exception | None = None
+        host = cfg.connection.host
+        last = ""
         for attempt in range(cfg.connection.connect_retries):
+            drv = DriverProcess()
             try:
-                self._r = rtde_receive.RTDEReceiveInterface(host, freq, RECEIVE_VARIABLES)
-                self._refuse_if_stopped()
-                self._c = rtde_control.RTDEControlInterface(host, freq)
-                self._io = rtde_io.RTDEIOInterface(host)
+                drv.call(
+                    "connect",
+                    {
+                        "host": host,
+                        "frequency_hz": cfg.connection.frequency_hz,
+                        "variables": RECEIVE_VARIABLES,
+                    },
+                    timeout=cfg.connection.connect_timeout_s,
+                )
+            except DriverError as e:
+                drv.kill()
+                if e.kind == "refused":  # a stopped robot is a person's job, not a retry's
+                    raise RobotFaultError(
+                        f"cannot connect to the UR controller at {host}: {e}"
+                    ) from None
+                last = str(e)
+            except (DriverTimeout, DriverDied) as e:
+                drv.kill()
+                last = (
+                    f"no answer within connection.connect_timeout_s = "
+                    f"{cfg.connection.connect_timeout_s} s"
+                    if isinstance(e, DriverTimeout)
+                    else str(e)
+                )
+            else:
+                self._drv = drv
                 break
-            except RuntimeError as e:  # ur_rtde reports connection problems as RuntimeError
-                last = e
-                self._close_interfaces()
+            if attempt + 1 < cfg.connection.connect_retries:
                 time.sleep(0.5 * (attempt + 1))
         else:
-            raise RobotFaultError(
-                f"cannot connect to the UR controller at {host}: {last}"
-            ) from last
-        self._worker = _Worker()
+            raise RobotFaultError(f"cannot connect to the UR controller at {host}: {last}")
         self._reset_state()
         try:
-            self._blocking("setTcp", self._c.setTcp, list(cfg.tool.tcp_offset), timeout=1.0)
+            self._blocking("setTcp", "c", "setTcp", list(cfg.tool.tcp_offset), timeout=1.0)
             self._blocking(
                 "setPayload",
-                self._c.setPayload,
+                "c",
+                "setPayload",
                 cfg.tool.payload_kg,
                 list(cfg.tool.payload_cog_m),
                 timeout=1.0,
             )
-            self._poll()
+            self._exchange("state")
             self._lp.reset(self._raw_wrench_tcp())
             self._wrench = self._raw_wrench_tcp()
             if self._fault is not Fault.NONE:
@@ -295,34 +288,17 @@ class URRobot:
                         f"no image from camera {cfg.camera.source!r} within "
                         f"{cfg.camera.first_frame_timeout_s} s"
                     )
+            self._exchange("sync")  # starts the first period (initPeriod in the driver)
         except Exception:
             self.disconnect()
             raise
-        self._t_start = self._c.initPeriod()
+        self._period_wall = time.perf_counter()
         return self
 
-    def _refuse_if_stopped(self) -> None:
-        """Before uploading the control script: a stopped robot is a person's job, not a retry's."""
-        r = self._r
-        t_end = time.monotonic() + 1.0
-        while r.getTimestamp() == 0.0 and time.monotonic() < t_end:
-            time.sleep(0.005)
-        why = ""
-        if r.isEmergencyStopped():
-            why = "emergency stop is active: release it and power the robot on"
-        elif r.isProtectiveStopped():
-            why = (
-                "protective stop is active: clear its cause, unlock it on the teach pendant, "
-                "then reconnect()"
-            )
-        if why:
-            self._close_interfaces()
-            raise RobotFaultError(
-                f"cannot connect to the UR controller at {self.config.connection.host}: {why}"
-            )
-
     def reconnect(self) -> URRobot:
-        """Explicit recovery: disconnect everything and connect again (uploads the script).
+        """Explicit recovery: end the driver process and connect again with a new one (uploads
+        the script). ur_rtde's own ``reconnect()`` is never used (see
+        :mod:`tendtree.skills.ur.driver` for why).
 
         A protective stop must have been unlocked by a person first (teach pendant, or the
         dashboard after checking the cell); otherwise this raises RobotFaultError.
@@ -330,48 +306,13 @@ class URRobot:
         self.disconnect()
         return self.connect()
 
-    def _close_interfaces(self, timeout: float = 5.0) -> None:
-        """Disconnect the three interfaces, bounded in time.
-
-        After a lost connection ur_rtde 1.6.5's RTDEIO/RTDEReceive still hold a dead socket:
-        ``disconnect()`` raises and their destructor later aborts the process ("write: Broken
-        pipe"). They are reconnected first and then closed; an interface that cannot be closed
-        (controller unreachable) is kept alive in ``_UNCLOSABLE`` instead of being destroyed.
-        """
-        ifaces = [
-            (n, i)
-            for n, i in (("io", self._io), ("control", self._c), ("receive", self._r))
-            if i is not None
-        ]
-        lost = self._fault is Fault.DISCONNECTED
-        self._c = self._r = self._io = None
-        if not ifaces:
-            return
-
-        def close_all() -> None:
-            for name, iface in ifaces:
-                try:
-                    if name != "control" and (lost or not iface.isConnected()):
-                        iface.reconnect()
-                    iface.disconnect()
-                except RuntimeError as e:
-                    log.warning(
-                        "ur_rtde %s interface could not be closed (%s); keeping it", name, e
-                    )
-                    _UNCLOSABLE.append(iface)
-
-        t = threading.Thread(target=close_all, name="ur-close", daemon=True)
-        t.start()
-        t.join(timeout)
-        if t.is_alive():
-            log.warning(
-                "closing the ur_rtde interfaces takes longer than %.0f s; leaving it", timeout
-            )
-            _UNCLOSABLE.extend(i for _, i in ifaces)
-
     def disconnect(self) -> None:
-        """Stop the robot (when it can be reached), close the camera and all interfaces."""
-        if self._c is not None and self._fault is Fault.NONE:
+        """Stop the robot (when it can be reached), close the camera and end the driver process.
+
+        After a lost connection the driver process is killed at once (the OS closes its
+        sockets); otherwise its interfaces disconnect cleanly, bounded to 2 s.
+        """
+        if self._drv is not None and self._fault is Fault.NONE:
             try:
                 self.stop()
             except TendtreeError:
@@ -379,10 +320,12 @@ class URRobot:
         if self._camera is not None:
             self._camera.close()
             self._camera = None
-        if self._worker is not None:
-            self._worker.shutdown()
-            self._worker = None
-        self._close_interfaces()
+        drv, self._drv = self._drv, None
+        if drv is not None:
+            if self._fault is Fault.DISCONNECTED:
+                drv.kill()
+            else:
+                drv.close(timeout=2.0)
 
     def __enter__(self) -> URRobot:
         return self.connect()
@@ -390,43 +333,49 @@ class URRobot:
     def __exit__(self, *exc: object) -> None:
         self.disconnect()
 
-    def _blocking(
-        self, name: str, fn: Callable[..., T], *args: Any, timeout: float | None = None
-    ) -> T:
-        """Run a ur_rtde call that waits for the controller's answer, with a time-out [s].
-
-        The call runs in the worker thread (ur_rtde releases the GIL); if the controller does
-        not answer in time the robot is marked DISCONNECTED and RobotFaultError is raised.
-        """
-        if self._worker is None:
-            raise RobotFaultError(f"{name}: not connected")
-        limit = 0.09 if timeout is None else timeout
-        fut = self._worker.submit(fn, *args)
+    def _call(self, name: str, op: str, *args: Any, timeout: float) -> Any:
+        """One request to the driver process; every way it can fail becomes a latched fault."""
+        if self._drv is None:
+            raise RobotFaultError(f"{name}: not connected (call connect())")
         try:
-            return fut.result(timeout=limit)
-        except cf.TimeoutError:
+            return self._drv.call(op, *args, timeout=timeout)
+        except DriverTimeout:
             self._set_fault(
                 Fault.DISCONNECTED,
-                f"the controller did not answer {name} within {limit * 1e3:.0f} ms",
+                f"lost the connection to the controller: the driver did not answer {name} "
+                f"within {timeout * 1e3:.0f} ms",
             )
-            raise RobotFaultError(self._reason) from None
-        except RuntimeError as e:
-            raise self._lost(name, e) from e
+        except DriverDied as e:
+            self._set_fault(Fault.DISCONNECTED, f"lost the connection to the controller: {e}")
+        except DriverError as e:
+            self._set_fault(
+                Fault.DISCONNECTED,
+                f"lost the connection to the controller during {name} (ur_rtde: {e})",
+            )
+        raise RobotFaultError(self._reason)
 
-    def _lost(self, name: str, e: Exception) -> RobotFaultError:
-        """ur_rtde raised (socket closed under it): the connection is lost."""
-        self._set_fault(
-            Fault.DISCONNECTED,
-            f"lost the connection to the controller during {name} (ur_rtde: {e})",
-        )
-        return RobotFaultError(self._reason)
+    def _blocking(
+        self, name: str, iface: str, method: str, *args: Any, timeout: float | None = None
+    ) -> Any:
+        """A ur_rtde call that waits for the controller's answer, with a time-out [s] (run in the
+        driver's worker thread, so real-time calls still pass while it waits)."""
+        limit = BLOCKING_TIMEOUT_S if timeout is None else timeout
+        return self._call(name, "block", iface, method, list(args), timeout=limit)
 
-    def _rt(self, name: str, fn: Callable[..., T], *args: Any) -> T:
-        """A real-time (fire-and-forget) ur_rtde call; a RuntimeError means a lost connection."""
+    def _stream(self, iface: str, method: str, *args: Any) -> None:
+        """A streaming command (``servoJ``, ``forceMode``): sent without waiting; a refusal comes
+        back with the next state and latches a fault there."""
+        if self._drv is None:
+            raise RobotFaultError(f"{method}: not connected (call connect())")
         try:
-            return fn(*args)
-        except RuntimeError as e:
-            raise self._lost(name, e) from e
+            self._drv.send(iface, method, list(args))
+        except DriverDied as e:
+            self._set_fault(Fault.DISCONNECTED, f"lost the connection to the controller: {e}")
+            raise RobotFaultError(self._reason) from None
+
+    def _rt(self, name: str, iface: str, method: str, *args: Any) -> Any:
+        """A real-time ur_rtde call (it returns at once in the driver)."""
+        return self._call(name, "rt", iface, method, list(args), timeout=RT_TIMEOUT_S)
 
     # --- clock --------------------------------------------------------------------------------
     @property
@@ -439,72 +388,87 @@ class URRobot:
 
     def sync(self) -> None:
         """End this control period (``waitPeriod``), start the next and read the new state."""
-        if self._c is None:
+        if self._drv is None:
             raise RobotFaultError("sync: not connected (call connect())")
-        if self._t_start is not None:
-            if (time.perf_counter() - self._period_wall) > 1.5 * self._dt:
-                self.overruns += 1
-            self._c.waitPeriod(self._t_start)
-        self._t_start = self._c.initPeriod()
+        if (time.perf_counter() - self._period_wall) > 1.5 * self._dt:
+            self.overruns += 1
+        try:
+            self._exchange("sync")
+        except RobotFaultError:
+            pass  # latched: reported by fault(), motion calls refuse
         self._period_wall = time.perf_counter()
         self._time += self._dt
-        self._poll()
-
-    _period_wall = 0.0
 
     # --- state --------------------------------------------------------------------------------
     def _raw_wrench_tcp(self) -> np.ndarray:
-        w = np.asarray(self._r.getActualTCPForce(), float)
+        w = self._force_base
         R = self._base_T_tcp[:3, :3]
         return self.config.wrench.sign * np.concatenate([R.T @ w[:3], R.T @ w[3:]])
 
-    def _poll(self) -> None:
-        r = self._r
-        if self._fault is Fault.NONE:
-            if not r.isConnected():
-                self._set_fault(
-                    Fault.DISCONNECTED,
-                    "lost the connection to the controller (RTDE receive interface disconnected)",
-                )
-        ts = float(r.getTimestamp())
+    def _exchange(self, op: str) -> None:
+        """Read the state from the driver (``sync`` also paces the period) and check faults."""
+        if self._fault is not Fault.NONE and not self._drv_alive():
+            return
+        state = self._call(op, op, timeout=SYNC_TIMEOUT_S)
+        self._apply(dict(zip(STATE_FIELDS, state, strict=True)))
+
+    def _drv_alive(self) -> bool:
+        return self._drv is not None and self._drv.alive()
+
+    def _apply(self, s: dict[str, Any]) -> None:
+        if self._fault is Fault.NONE and not s["connected"]:
+            self._set_fault(
+                Fault.DISCONNECTED,
+                "lost the connection to the controller (RTDE receive interface disconnected)",
+            )
+        ts = float(s["timestamp"])
         if ts != self._last_ts:
             self._last_ts = ts
             self._last_ts_change = self._time
-            self._q = np.asarray(r.getActualQ(), float)
-            self._qd = np.asarray(r.getActualQd(), float)
-            self._base_T_tcp = pose_to_T(np.asarray(r.getActualTCPPose(), float))
-            self._do_bits = int(r.getActualDigitalOutputBits())
-            self._di_bits = int(r.getActualDigitalInputBits())
+            self._q = np.asarray(s["q"], float)
+            self._qd = np.asarray(s["qd"], float)
+            self._base_T_tcp = pose_to_T(np.asarray(s["tcp_pose"], float))
+            self._do_bits = int(s["digital_output_bits"])
+            self._di_bits = int(s["digital_input_bits"])
+            self._force_base = np.asarray(s["tcp_force"], float)
             self._wrench = self._lp(self._raw_wrench_tcp())
+        for method, why in s["failed_sends"]:
+            if "RuntimeError" in why:  # ur_rtde raises when the socket has gone
+                self._set_fault(
+                    Fault.DISCONNECTED,
+                    f"lost the connection to the controller during {method} (ur_rtde: {why})",
+                )
+            else:
+                self._set_fault(Fault.FAULT, f"{method} {why}")
         if self._fault is not Fault.NONE:
             return
         stalled = self._time - self._last_ts_change
+        safety = int(s["safety_mode"])
         if stalled > self.config.connection.stall_timeout_s:
             self._set_fault(
                 Fault.DISCONNECTED,
                 f"RTDE state stream stalled: no new state for {stalled * 1e3:.0f} ms",
             )
-        elif r.isEmergencyStopped():
+        elif s["emergency_stopped"]:
             self._set_fault(
                 Fault.EMERGENCY_STOP,
-                f"emergency stop ({_SAFETY_MODE_NAMES.get(r.getSafetyMode(), 'unknown')})",
+                f"emergency stop ({_SAFETY_MODE_NAMES.get(safety, 'unknown')})",
             )
-        elif r.isProtectiveStopped():
+        elif s["protective_stopped"]:
             self._set_fault(
                 Fault.PROTECTIVE_STOP,
                 "protective stop reported by the controller: "
                 "clear its cause, then unlock it on the teach pendant",
             )
-        elif int(r.getSafetyMode()) not in (1, 2):
-            mode = int(r.getSafetyMode())
+        elif safety not in (1, 2):
             self._set_fault(
-                Fault.FAULT, f"safety mode {mode} ({_SAFETY_MODE_NAMES.get(mode, '?')})"
+                Fault.FAULT, f"safety mode {safety} ({_SAFETY_MODE_NAMES.get(safety, '?')})"
             )
-        elif int(r.getRuntimeState()) != RUNTIME_PLAYING:
+        elif int(s["runtime_state"]) != RUNTIME_PLAYING:
             self._set_fault(
                 Fault.FAULT,
                 "the ur_rtde control script is not running on the "
-                f"controller (runtime state {int(r.getRuntimeState())})",
+                f"controller (runtime state {int(s['runtime_state'])})",
             )
 
     def _set_fault(self, fault: Fault, reason: str) -> None:
@@ -515,29 +479,34 @@ class URRobot:
         self._halt_without_waiting()
 
     def _halt_without_waiting(self) -> None:
-        """Command a stop with real-time (fire-and-forget) calls only: they cannot block."""
-        c = self._c
-        if c is None or self._fault in (Fault.PROTECTIVE_STOP, Fault.EMERGENCY_STOP):
+        """Command a stop with one-way real-time commands only: they cannot block (a driver that
+        has died cannot move the robot either)."""
+        drv = self._drv
+        if drv is None or not drv.alive():
+            return
+        if self._fault in (Fault.PROTECTIVE_STOP, Fault.EMERGENCY_STOP):
             return  # the robot's safety system has stopped it already
         try:
             if self._in_force_mode:  # hold every axis: no compliant axis, no motion
-                c.forceMode(
-                    T_to_pose(self._base_T_tcp).tolist(),
-                    [0] * 6,
-                    [0.0] * 6,
-                    2,
-                    [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
+                drv.send(
+                    "c",
+                    "forceMode",
+                    [
+                        T_to_pose(self._base_T_tcp).tolist(),
+                        [0] * 6,
+                        [0.0] * 6,
+                        2,
+                        [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
+                    ],
                 )
             elif self._q_cmd is not None:
-                c.servoJ(
-                    self._q.tolist(),
-                    0.0,
-                    0.0,
-                    self._dt,
-                    self.config.servo.lookahead_time,
-                    self.config.servo.gain,
+                s = self.config.servo
+                drv.send(
+                    "c",
+                    "servoJ",
+                    [self._q.tolist(), 0.0, 0.0, self._dt, s.lookahead_time, s.gain],
                 )
-        except RuntimeError:
+        except DriverDied:
             pass
 
     @property
@@ -568,7 +537,7 @@ class URRobot:
         return self._fault_time
 
     def _require_ok(self, what: str) -> None:
-        if self._c is None:
+        if self._drv is None:
             raise RobotFaultError(f"{what}: not connected (call connect())")
         if self._fault is not Fault.NONE:
             raise RobotFaultError(f"{what} refused: {self._fault.value}: {self._reason}")
@@ -589,13 +558,7 @@ class URRobot:
             step = self.config.limits.max_joint_speed * self._dt
             q = prev + np.clip(q - prev, -step, step)
         s = self.config.servo
-        if not self._rt(
-            "servoJ", self._c.servoJ, q.tolist(), 0.0, 0.0, self._dt, s.lookahead_time, s.gain
-        ):
-            self._poll()
-            raise RobotFaultError(
-                f"servoJ rejected by the controller: {self._reason or 'not running'}"
-            )
+        self._stream("c", "servoJ", q.tolist(), 0.0, 0.0, self._dt, s.lookahead_time, s.gain)
         self._q_cmd = q
         return q.copy()
 
@@ -640,55 +603,50 @@ class URRobot:
                     f"scaling {params[1]} in [0, 2]"
                 )
             if self._q_cmd is not None and not self._in_force_mode:
-                self._blocking("servoStop", self._c.servoStop, 10.0)
+                self._blocking("servoStop", "c", "servoStop", 10.0)
                 self._q_cmd = None
-            ok1 = self._blocking("forceModeSetDamping", self._c.forceModeSetDamping, params[0])
+            ok1 = self._blocking("forceModeSetDamping", "c", "forceModeSetDamping", params[0])
             ok2 = self._blocking(
-                "forceModeSetGainScaling", self._c.forceModeSetGainScaling, params[1]
+                "forceModeSetGainScaling", "c", "forceModeSetGainScaling", params[1]
             )
             if not (ok1 and ok2):
-                self._poll()
+                self._exchange("state")
                 raise RobotFaultError(
                     f"force-mode parameters rejected: {self._reason or 'unknown'}"
                 )
             self._fm_params = params
         elif self._q_cmd is not None and not self._in_force_mode:
-            self._blocking("servoStop", self._c.servoStop, 10.0)
+            self._blocking("servoStop", "c", "servoStop", 10.0)
             self._q_cmd = None
-        ok = self._rt(
+        self._stream(
+            "c",
             "forceMode",
-            self._c.forceMode,
             T_to_pose(np.asarray(command.task_frame, float)).tolist(),
             [int(round(s)) for s in command.selection],
             [float(v) for v in command.wrench],
             2,
             [float(v) for v in command.limits],
         )
-        if not ok:
-            self._poll()
-            raise RobotFaultError(
-                f"forceMode rejected by the controller: {self._reason or 'unknown'}"
-            )
         self._in_force_mode = True
 
     def force_mode_stop(self) -> None:
         """Leave force mode and hold the current pose. While faulted it behaves like ``stop()``
         (never raises: a leaf cleaning up after a fault must not crash the tree)."""
-        if self._c is None:
+        if self._drv is None:
             return
         if self._fault is not Fault.NONE:
             self.stop()
             return
         if self._in_force_mode:
-            self._blocking("forceModeStop", self._c.forceModeStop, timeout=0.3)
+            self._blocking("forceModeStop", "c", "forceModeStop", timeout=0.3)
             self._in_force_mode = False
         self._q_cmd = None
 
     def zero_ft(self) -> None:
         """Tare the wrist F/T sensor (``zeroFtSensor``) and restart the filter at zero."""
         self._require_ok("zero_ft")
-        if not self._blocking("zeroFtSensor", self._c.zeroFtSensor):
-            self._poll()
+        if not self._blocking("zeroFtSensor", "c", "zeroFtSensor"):
+            self._exchange("state")
             raise RobotFaultError(f"zeroFtSensor rejected: {self._reason or 'unknown'}")
         self._lp.reset(np.zeros(6))
         self._wrench = np.zeros(6)
@@ -696,7 +654,7 @@ class URRobot:
     def stop(self) -> None:
         """Stop servo and force mode and hold. While faulted, only real-time commands are sent
         (or nothing, when the robot's own safety system already stopped it)."""
-        if self._c is None:
+        if self._drv is None:
             return
         if self._fault is not Fault.NONE:
             self._halt_without_waiting()
@@ -704,30 +662,27 @@ class URRobot:
             self._in_force_mode = False
             return
         if self._in_force_mode:
-            self._blocking("forceModeStop", self._c.forceModeStop, timeout=0.3)
+            self._blocking("forceModeStop", "c", "forceModeStop", timeout=0.3)
             self._in_force_mode = False
         elif self._q_cmd is not None:
-            self._blocking("servoStop", self._c.servoStop, 10.0, timeout=0.3)
+            self._blocking("servoStop", "c", "servoStop", 10.0, timeout=0.3)
         self._q_cmd = None
 
     # --- tool ---------------------------------------------------------------------------------
     def set_suction(self, on: bool) -> None:
         """Switch the pump output (tool or standard/configurable DO); read back with suction_on().
         Switching on is refused while faulted; switching off is always attempted."""
-        if self._io is None:
+        if self._drv is None:
             raise RobotFaultError("set_suction: not connected")
         if on:
             self._require_ok("set_suction(on)")
         s = self.config.suction
         setter = {
-            "tool": self._io.setToolDigitalOut,
-            "standard": self._io.setStandardDigitalOut,
-            "configurable": self._io.setConfigurableDigitalOut,
+            "tool": "setToolDigitalOut",
+            "standard": "setStandardDigitalOut",
+            "configurable": "setConfigurableDigitalOut",
         }[s.output]
-        try:
-            accepted = setter(s.pin, bool(on))
-        except RuntimeError as e:
-            raise self._lost("set_suction", e) from e
+        accepted = self._rt("set_suction", "io", setter, s.pin, bool(on))
         if not accepted and on:
             raise RobotFaultError("the controller did not accept the suction output")
 
