@@ -42,6 +42,7 @@ from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
 from tendtree.skills.transforms import T_to_pose, pose_to_T
 from tendtree.skills.ur.calibration import CameraCalibration
+from tendtree.skills.ur.codes import RuntimeState, SafetyMode
 from tendtree.skills.ur.config import URConfig
 from tendtree.skills.ur.driver import (
     STATE_FIELDS,
@@ -68,27 +69,11 @@ RECEIVE_VARIABLES = [
     "actual_digital_output_bits",
     "actual_digital_input_bits",
 ]
-RUNTIME_PLAYING = 2
 #: Deadlines of driver calls [s]: real-time calls and the period's state exchange, and calls
 #: that wait for the controller (a leaf must be able to fail within 100 ms).
 RT_TIMEOUT_S = 0.09
 SYNC_TIMEOUT_S = 0.09
 BLOCKING_TIMEOUT_S = 0.09
-_SAFETY_MODE_NAMES = {
-    1: "normal",
-    2: "reduced",
-    3: "protective stop",
-    4: "recovery",
-    5: "safeguard stop",
-    6: "system emergency stop",
-    7: "robot emergency stop",
-    8: "violation",
-    9: "fault",
-    10: "validate joint id",
-    11: "undefined",
-    12: "automatic mode safeguard stop",
-    13: "three-position enabling stop",
-}
 
 
 def _require_ur_rtde() -> None:
@@ -452,7 +437,7 @@ class URRobot:
         elif s["emergency_stopped"]:
             self._set_fault(
                 Fault.EMERGENCY_STOP,
-                f"emergency stop ({_SAFETY_MODE_NAMES.get(safety, 'unknown')})",
+                f"emergency stop ({SafetyMode.describe(safety)})",
             )
         elif s["protective_stopped"]:
             self._set_fault(
@@ -460,11 +445,9 @@ class URRobot:
                 "protective stop reported by the controller: "
                 "clear its cause, then unlock it on the teach pendant",
             )
-        elif safety not in (1, 2):
-            self._set_fault(
-                Fault.FAULT, f"safety mode {safety} ({_SAFETY_MODE_NAMES.get(safety, '?')})"
-            )
-        elif int(s["runtime_state"]) != RUNTIME_PLAYING:
+        elif safety not in (SafetyMode.NORMAL, SafetyMode.REDUCED):
+            self._set_fault(Fault.FAULT, f"safety mode {safety} ({SafetyMode.describe(safety)})")
+        elif int(s["runtime_state"]) != RuntimeState.PLAYING:
             self._set_fault(
                 Fault.FAULT,
                 "the ur_rtde control script is not running on the "
