@@ -42,6 +42,8 @@ class InsertSpiral(InsertionLeaf):
         namespace: the episode's blackboard namespace.
     """
 
+    leaf_name = "spiral"
+
     def __init__(
         self,
         config: InsertionConfig | None = None,

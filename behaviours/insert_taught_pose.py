@@ -29,6 +29,8 @@ class InsertTaughtPose(InsertionLeaf):
         namespace: the episode's blackboard namespace.
     """
 
+    leaf_name = "none"
+
     def __init__(
         self,
         config: InsertionConfig | None = None,

@@ -24,7 +24,7 @@ and does one control step in :meth:`control`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -101,11 +101,18 @@ class InsertionConfig:
 class InsertionLeaf(RobotLeaf):
     """Base of the insertion leaves: the contract of the module docstring.
 
+    Subclasses set :attr:`leaf_name` to their name in the insertion registry
+    (:mod:`tendtree.behaviours.insertion_leaves`); it is the ``leaf`` of the INSERTION record.
+
     Args:
         config: shared insertion parameters.
         name: the leaf's name.
         namespace: the episode's blackboard namespace.
     """
+
+    #: The leaf's name in the insertion registry ("" for a leaf that is not registered: the
+    #: record then names its class).
+    leaf_name: ClassVar[str] = ""
 
     def __init__(
         self,
@@ -127,6 +134,10 @@ class InsertionLeaf(RobotLeaf):
         self._result: dict[str, Any] | None = None
 
     # --- for subclasses ------------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Set up this episode's state once ``self.pre`` and ``self.dfp`` are read (before the
+        start-tolerance check; raise TendtreeError to fail at once)."""
+
     def begin(self) -> None:
         """Start the motion (F/T already zeroed, TCP at ``self.pre``)."""
 
@@ -159,12 +170,13 @@ class InsertionLeaf(RobotLeaf):
     # --- the contract ----------------------------------------------------------------------------
     def start(self) -> None:
         r = self.robot
-        self.pre = np.asarray(self.bb.get(keys.PRE_INSERT), float)
-        self.dfp = np.asarray(self.bb.get(keys.BASE_T_DFP), float)
+        self.pre = pose_from_blackboard(self.bb, keys.PRE_INSERT)
+        self.dfp = pose_from_blackboard(self.bb, keys.BASE_T_DFP)
         self._max_f = 0.0
         self._max_depth = -np.inf
         self._deep_since = None
         self._result = None
+        self.prepare()
         self._depth = self.depth()
         off = float(np.linalg.norm(r.tcp_pose()[:3, 3] - self.pre[:3, 3]))
         if off > self.cfg.start_tolerance_m:
@@ -172,7 +184,7 @@ class InsertionLeaf(RobotLeaf):
             self._result = self._record(
                 False,
                 f"not at the pre-insertion pose ({off * 1e3:.1f} "
-                f"mm away, tolerance {tol * 1e3:.1f} mm)",
+                f"mm away, tolerance {tol * 1e3:.1f} mm); move the robot to {keys.PRE_INSERT}",
             )
             raise TendtreeError(self._result["reason"])
         r.zero_ft()
@@ -190,7 +202,7 @@ class InsertionLeaf(RobotLeaf):
         if self._depth >= self.cfg.min_depth_m:
             if self._deep_since is None:
                 self._deep_since = r.time
-            if r.time - self._deep_since >= self.cfg.settle_s:
+            if r.time - self._deep_since >= self.settle_s():
                 self._result = self._record(True, "")
                 return Status.SUCCESS
         else:
@@ -210,19 +222,29 @@ class InsertionLeaf(RobotLeaf):
         """Time after which the leaf fails [s]."""
         return self.cfg.time_budget_s
 
+    def settle_s(self) -> float:
+        """How long the depth must hold before the leaf succeeds [s]."""
+        return self.cfg.settle_s
+
+    def stop_motion(self) -> None:
+        """Leave force mode (called when the leaf ends, also when pre-empted)."""
+        self.robot.force_mode_stop()
+
     def finish(self, new_status: Status) -> None:
         if self._robot is not None:
-            self._robot.force_mode_stop()
+            self.stop_motion()
         if self._result is None:
-            self._result = self._record(
-                False, "pre-empted" if new_status is Status.INVALID else f"ended {new_status.value}"
-            )
+            if new_status is Status.INVALID:
+                reason = "pre-empted"
+            else:
+                reason = self.feedback_message or f"ended {new_status.value}"
+            self._result = self._record(False, reason)
         self.bb.set(keys.INSERTION, self._result)
 
     def _record(self, success: bool, reason: str) -> dict[str, Any]:
         t = self.robot.time
         return {
-            "leaf": type(self).__name__,
+            "leaf": self.leaf_name or type(self).__name__,
             "success": bool(success),
             "reason": reason,
             "time_s": t - self.t_start,
@@ -232,3 +254,16 @@ class InsertionLeaf(RobotLeaf):
             "depth_m": self._depth,
             "max_depth_m": max(self._max_depth, self._depth),
         }
+
+
+def pose_from_blackboard(bb: Any, key: str) -> np.ndarray:
+    """The (4, 4) pose under ``key``; a TendtreeError names the key when it is unset or not a
+    finite pose."""
+    try:
+        value = bb.get(key)
+    except KeyError:
+        raise TendtreeError(f"blackboard key '{key}' is not set") from None
+    T = np.asarray(value, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise TendtreeError(f"blackboard key '{key}' must be a finite (4, 4) pose")
+    return T

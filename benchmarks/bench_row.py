@@ -15,10 +15,10 @@ import time
 
 def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    from tendtree.experiments.bench import run_bench, summarize
     from tendtree.sim.cell import SimCell
     from tendtree.sim.config import CellConfig
     from tendtree.sim.oracle import oracle_skill
-    from tendtree.trees.bench import run_bench, summarize
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--trials", type=int, default=100)

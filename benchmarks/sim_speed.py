@@ -244,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     if report:
         print(report)
     if args.json:
-        from tendtree.trees.common import write_json
+        from tendtree.skills.jsonio import write_json
 
         write_json(
             args.json,

@@ -20,10 +20,10 @@ from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from tendtree.experiments.teach_sim import teach_in_sim  # noqa: E402
+from tendtree.experiments.tend_sim import tend_in_sim  # noqa: E402
+from tendtree.experiments.ur_e2e import teach_via_ursim, tend_via_ursim  # noqa: E402
 from tendtree.sim.config import CameraConfig, CellConfig  # noqa: E402
-from tendtree.trees.teach_sim import teach_in_sim  # noqa: E402
-from tendtree.trees.tending import tend_in_sim  # noqa: E402
-from tendtree.trees.ur_e2e import teach_via_ursim, tend_via_ursim  # noqa: E402
 
 TEACH_KEYS = (
     "success",

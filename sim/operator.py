@@ -45,3 +45,6 @@ class SimOperator:
 
     def grasp_pose(self) -> np.ndarray | None:
         return None if self._grasp is None else self._grasp.copy()
+
+    def step(self) -> None:
+        """Nothing to do between ticks: the demonstrator moves on the cell's own clock."""

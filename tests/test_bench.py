@@ -8,12 +8,12 @@ import json
 import numpy as np
 import pytest
 
+from tendtree.cli.main import main
+from tendtree.experiments.bench import run_bench, summarize, trial_cell
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.oracle import oracle_skill
 from tendtree.skills.taught_skill import save
-from tendtree.trees.bench import run_bench, summarize, trial_cell
-from tendtree.trees.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from tendtree.cli.main import main
 from tendtree.sim.config import (
     BaseErrorConfig,
     CameraConfig,
@@ -18,7 +19,6 @@ from tendtree.sim.config import (
 )
 from tendtree.sim.scene import build
 from tendtree.skills.errors import ConfigError
-from tendtree.trees.cli import main
 
 
 def _non_default() -> CellConfig:

@@ -5,6 +5,7 @@ the demo run end to end."""
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import re
 from pathlib import Path
@@ -12,16 +13,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tendtree.cli.main import main
+from tendtree.episodes.observe import bench_trial_log
+from tendtree.episodes.reader import EpisodeLog, find_episodes
+from tendtree.episodes.replay import replay_episode
+from tendtree.experiments.bench import run_bench
+from tendtree.experiments.table2 import markdown_table, row_label
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.sim.oracle import oracle_skill
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import save
-from tendtree.trees.baselines import row_label
-from tendtree.trees.bench import markdown_table, run_bench
-from tendtree.trees.cli import main
-from tendtree.trees.episode_log import EpisodeLog, find_episodes
-from tendtree.trees.episode_replay import replay_episode
 
 SMALL = CellConfig(camera=CameraConfig(width=320, height=240))
 
@@ -94,7 +96,7 @@ def test_bench_logs_every_trial_in_worker_processes(skill_dir: Path, tmp_path: P
         trials=1,
         seed=4,
         workers=2,
-        log_dir=tmp_path / "logs",
+        observe=functools.partial(bench_trial_log, str(tmp_path / "logs")),
     )
     eps = {p.name[5:]: p for p in find_episodes(tmp_path / "logs")}
     assert sorted(eps) == ["none-perfect-000", "none-uncertainty-000"]
@@ -113,7 +115,7 @@ def test_bench_logs_every_trial_in_worker_processes(skill_dir: Path, tmp_path: P
             insertions=["none"],
             groups=["perfect"],
             trials=1,
-            log_dir=tmp_path / "x",
+            observe=functools.partial(bench_trial_log, str(tmp_path / "x")),
         )
 
 

@@ -8,8 +8,8 @@ import json
 
 import pytest
 
-from tendtree.trees import doctor
-from tendtree.trees.cli import main
+from tendtree.cli.main import main
+from tendtree.experiments import doctor
 
 
 @pytest.fixture(scope="module")

@@ -12,17 +12,11 @@ import pytest
 from py_trees.common import Access, Status
 
 from tendtree.behaviours import keys
+from tendtree.episodes.format import EVENTS_FILE, FORMAT_VERSION
+from tendtree.episodes.reader import EpisodeLog, find_episodes
+from tendtree.episodes.values import summarise
+from tendtree.episodes.writer import EpisodeLogger, new_episode_dir
 from tendtree.skills.errors import ArtefactError
-from tendtree.trees.episode_log import (
-    EVENTS_FILE,
-    FORMAT_VERSION,
-    EpisodeLog,
-    EpisodeLogger,
-    chain,
-    find_episodes,
-    new_episode_dir,
-    summarise,
-)
 from tendtree.trees.runner import run_tree
 
 NS = "/eplog"
@@ -107,7 +101,9 @@ def make_tree(fail: bool = True) -> py_trees.behaviour.Behaviour:
 def record(tmp_path: Path, fail: bool = True, close: bool = True) -> tuple[Path, object]:
     path = tmp_path / "ep"
     log = EpisodeLogger(path, {"run": {"command": "unit", "seed": 3}}, namespace=NS, chunk_s=0.2)
-    res = run_tree(make_tree(fail), FakeRobot(), timeout_s=5.0, namespace=NS, on_tick=log.on_tick)
+    res = run_tree(
+        make_tree(fail), FakeRobot(), timeout_s=5.0, namespace=NS, post_tick=[log.on_tick]
+    )
     if close:
         log.close(res, metrics={"max_force_n": 3.5, "nan": float("nan")})
     return path, res
@@ -282,8 +278,20 @@ def test_summarise() -> None:
     assert summarise(Status.SUCCESS) == "SUCCESS"
 
 
-def test_chain_calls_in_order() -> None:
-    seen: list[int] = []
-    hook = chain(lambda t, r: seen.append(1), None, lambda t, r: seen.append(2))
-    hook(None, None)
-    assert seen == [1, 2]
+def test_post_tick_hooks_run_in_order_after_every_tick() -> None:
+    seen: list[tuple[int, int]] = []
+    root = py_trees.behaviours.TickCounter(
+        name="three ticks", duration=2, completion_status=Status.SUCCESS
+    )
+    res = run_tree(
+        root,
+        FakeRobot(),
+        timeout_s=1.0,
+        namespace=NS,
+        post_tick=[
+            lambda t, r: seen.append((1, t.count)),
+            lambda t, r: seen.append((2, t.count)),
+        ],
+    )
+    assert res.success and res.ticks == 3
+    assert seen == [(1, 0), (2, 0), (1, 1), (2, 1), (1, 2), (2, 2)]

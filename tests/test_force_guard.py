@@ -86,7 +86,7 @@ def test_forced_collision_trips_the_guard_and_the_robot_backs_off():
         # the wrench the guard read this tick: no sync between the tick and this callback
         log.append((r.time, float(np.linalg.norm(r.wrench()[:3])), leaf.status, r.tcp_pose()[2, 3]))
 
-    res = run_tree(root, robot, timeout_s=60.0, namespace=NS, on_tick=on_tick)
+    res = run_tree(root, robot, timeout_s=60.0, namespace=NS, post_tick=[on_tick])
     assert not res.success
     assert res.reason.startswith("Force guard: |F| =")
     assert res.blackboard[keys.GUARD_TRIPPED]

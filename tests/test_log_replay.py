@@ -11,15 +11,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tendtree.cli.main import main
+from tendtree.episodes.format import EVENTS_FILE
+from tendtree.episodes.reader import EpisodeLog
+from tendtree.episodes.replay import replay_episode, teach_run_spec
+from tendtree.episodes.video import VideoRecorder, Viewer
+from tendtree.episodes.writer import EpisodeLogger, new_episode_dir
+from tendtree.experiments.teach_sim import teach_in_sim
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.errors import ConfigError
-from tendtree.trees.cli import main
-from tendtree.trees.episode_log import EVENTS_FILE, EpisodeLog, EpisodeLogger, new_episode_dir
-from tendtree.trees.episode_replay import replay_episode, teach_run_spec
-from tendtree.trees.teach_sim import teach_in_sim
-from tendtree.trees.video import VideoRecorder, Viewer
 
 OCCLUDE = (2.0, 1.0)  # the marker hides 2 s into the demonstration: teaching fails in ~7 s
 
@@ -32,7 +34,7 @@ def log_teach(log_dir: Path, cfg: CellConfig, occlude: tuple[float, float] | Non
     spec = teach_run_spec(cfg, timeout_s=60.0, occlude=occlude)
     log = EpisodeLogger(new_episode_dir(log_dir, "teach"), {"run": spec})
     with log:
-        res = teach_in_sim(cfg, timeout_s=60.0, occlude=occlude, on_tick=log.on_tick)
+        res = teach_in_sim(cfg, timeout_s=60.0, occlude=occlude, post_tick=[log.on_tick])
         log.close(res.run, res.metrics)
     return log.path
 

@@ -10,9 +10,8 @@ import pytest
 from py_trees.common import Access, Status
 
 from tendtree.behaviours import keys
-from tendtree.trees.cli import main
-from tendtree.trees.episode_log import EpisodeLog, EpisodeLogger
-from tendtree.trees.plots import (
+from tendtree.cli.main import main
+from tendtree.episodes.plots import (
     fig_contact_force,
     fig_ibvs_error,
     fig_rrrl,
@@ -20,6 +19,8 @@ from tendtree.trees.plots import (
     fig_wrench,
     plot_episode,
 )
+from tendtree.episodes.reader import EpisodeLog
+from tendtree.episodes.writer import EpisodeLogger
 from tendtree.trees.runner import run_tree
 
 NS = "/plots"
@@ -102,7 +103,7 @@ def episode(tmp_path: Path) -> EpisodeLog:
         {"run": {"command": "tend", "seed": 1, "options": {"insertion": "rrrl"}}},
         namespace=NS,
     )
-    res = run_tree(root, FakeRobot(), timeout_s=5.0, namespace=NS, on_tick=log.on_tick)
+    res = run_tree(root, FakeRobot(), timeout_s=5.0, namespace=NS, post_tick=[log.on_tick])
     log.close(res)
     return EpisodeLog.open(tmp_path / "ep")
 
@@ -148,7 +149,7 @@ def test_plot_episode_writes_pngs(episode: EpisodeLog, tmp_path: Path) -> None:
 def test_missing_data_gives_no_figure(tmp_path: Path) -> None:
     root = py_trees.behaviours.Success(name="Nothing")
     log = EpisodeLogger(tmp_path / "ep", {"run": {}}, namespace=NS)
-    log.close(run_tree(root, FakeRobot(), timeout_s=1.0, namespace=NS, on_tick=log.on_tick))
+    log.close(run_tree(root, FakeRobot(), timeout_s=1.0, namespace=NS, post_tick=[log.on_tick]))
     ep = EpisodeLog.open(tmp_path / "ep")
     assert fig_ibvs_error(ep) is None and fig_rrrl(ep) is None
     assert sorted(plot_episode(ep, tmp_path / "p")) == ["contact_force", "trajectory", "wrench"]

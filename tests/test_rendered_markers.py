@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tendtree.experiments.doctor import true_marker_pixels
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.markers import detect_marker, project_points
 from tendtree.skills.scripted import move_tcp_linear
 from tendtree.skills.transforms import exp6, inv_T, make_T
-from tendtree.trees.doctor import true_marker_pixels
 
 
 def _views(n: int, seed: int = 0) -> list[np.ndarray]:

@@ -8,10 +8,11 @@ import pytest
 from py_trees.common import Status
 
 from tendtree.behaviours import keys
-from tendtree.behaviours.rrrl_insert import DEFAULT_POLICY_PATH, RRRLInsert
+from tendtree.behaviours.rrrl_insert import RRRLInsert
 from tendtree.sim.insertion_env import InsertionEnv
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.insertion import RRRLConfig
+from tendtree.skills.rrrl.shipped import default_policy_file
 from tendtree.skills.scripted import move_tcp_linear
 from tendtree.trees.runner import run_tree
 
@@ -38,7 +39,7 @@ def _tree() -> tuple[py_trees.composites.Sequence, RRRLInsert]:
 
 
 def test_shipped_policy_seats_the_part_from_3_mm():
-    assert DEFAULT_POLICY_PATH.is_file()
+    assert default_policy_file().is_file()
     env = _start((0.003 * np.cos(2.0), 0.003 * np.sin(2.0)))
     root, _ = _tree()
     result = run_tree(root, env.robot, timeout_s=8.0, namespace=NS)
@@ -83,7 +84,7 @@ def test_preemption_stops_force_mode_and_records_the_result():
 
 def test_a_config_that_does_not_match_the_policy_is_refused_at_setup():
     env = _start((0.0, 0.0))
-    leaf = RRRLInsert(namespace=NS, config=RRRLConfig(radius_d_m=0.008))
+    leaf = RRRLInsert(namespace=NS, rrrl=RRRLConfig(radius_d_m=0.008))
     with pytest.raises(ConfigError, match="radius_d_m"):
         leaf.setup(robot=env.robot)
 

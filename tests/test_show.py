@@ -8,17 +8,11 @@ from pathlib import Path
 import py_trees
 import pytest
 
+from tendtree.cli.main import main
 from tendtree.skills.errors import ConfigError
-from tendtree.trees.cli import main
-from tendtree.trees.show import (
-    build_tree,
-    dot_source,
-    have_graphviz,
-    render,
-    shipped_trees,
-    tree_structure,
-    walk,
-)
+from tendtree.trees.catalogue import build_tree, shipped_trees
+from tendtree.trees.show import dot_source, have_graphviz, render
+from tendtree.trees.structure import tree_structure, walk
 
 needs_dot = pytest.mark.skipif(not have_graphviz(), reason="Graphviz 'dot' is not installed")
 
@@ -56,7 +50,6 @@ def test_dot_marks_slots() -> None:
     assert dot.count("->") == len(tree_structure(build_tree("teaching"))) - 1
 
 
-@pytest.mark.skipif("tending-spiral" not in shipped_trees(), reason="tending tree not installed")
 def test_tending_insertion_is_the_slot() -> None:
     for ins, cls in (("spiral", "InsertSpiral"), ("none", "InsertTaughtPose")):
         nodes = tree_structure(build_tree("tending", insertion=ins))

@@ -7,9 +7,9 @@ import py_trees
 import pytest
 
 from tendtree.behaviours.ibvs_follow import IbvsFollow
+from tendtree.experiments.teach_sim import teach_in_sim
 from tendtree.sim.config import CameraConfig, CellConfig, HolderConfig, PartConfig
 from tendtree.skills import taught_skill
-from tendtree.trees.teach_sim import teach_in_sim
 from tendtree.trees.teaching import MarkerSpec, teaching_tree
 
 

@@ -10,18 +10,15 @@ import pytest
 
 from tendtree.behaviours.hand_guide_teach import HandGuideTeach
 from tendtree.behaviours.pendant_teach import PendantTeach
+from tendtree.experiments import table1
+from tendtree.experiments.teach_sim import teach
 from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.skills import operator_models as om
 from tendtree.skills import taught_skill
 from tendtree.skills.errors import ConfigError
-from tendtree.trees import table1
+from tendtree.trees.guided_teaching import guided_teaching_tree
 from tendtree.trees.teaching import MarkerSpec
-from tendtree.trees.teaching_methods import (
-    TEACHING_METHODS,
-    guided_teaching_tree,
-    teach,
-    teach_hand_guiding,
-)
+from tendtree.trees.teaching_methods import TEACHING_METHODS
 
 
 def small() -> CellConfig:
@@ -118,19 +115,19 @@ def check_artefact(res, method: str, path) -> taught_skill.TaughtSkill:
 
 
 def test_pendant_teaching_produces_a_valid_skill(tmp_path):
-    res = TEACHING_METHODS["pendant"](small(), 2, tmp_path / "pendant")
+    res = teach("pendant", small(), 2, tmp_path / "pendant")
     check_artefact(res, "pendant", tmp_path / "pendant")
     m = res.metrics
     assert m["attempts"] >= 1 and m["presses"] >= 5  # observe–move: discrete presses
     assert 20.0 < m["teach_time_s"] < 300.0
     # the part was lowered onto the holder by a stiff robot: the holder felt it, the cup deformed
     assert m["max_holder_force_n"] > 3.0
-    assert m["dfp_offset_xyz_mm"][2] < -0.5  # recorded too deep: the compressed cup
+    assert m["dfp_error_xyz_mm"][2] < -0.5  # recorded too deep: the compressed cup
     assert m["dfp_error_mm"] > 0.5
 
 
 def test_hand_guiding_produces_a_valid_skill(tmp_path):
-    res = TEACHING_METHODS["hand-guiding"](small(), 1, tmp_path / "hand")
+    res = teach("hand-guiding", small(), 1, tmp_path / "hand")
     skill = check_artefact(res, "hand-guiding", tmp_path / "hand")
     m = res.metrics
     assert 5.0 < m["teach_time_s"] < 120.0
@@ -146,9 +143,9 @@ def test_harder_push_gives_a_larger_dfp_offset():
     offsets, forces = [], []
     for push in (8.0, 25.0):
         person = om.HandGuideOperatorConfig(push_force_n=push)
-        res = teach_hand_guiding(small(), 1, person=person)
+        res = teach("hand-guiding", small(), 1, person=person)
         assert res.success, res.run.reason
-        offsets.append(res.metrics["dfp_offset_xyz_mm"][2])
+        offsets.append(res.metrics["dfp_error_xyz_mm"][2])
         forces.append(res.metrics["max_holder_force_n"])
     soft, hard = offsets
     assert hard < soft < 0.0  # both too deep, the harder push deeper
@@ -166,7 +163,7 @@ def test_table1_rows_have_the_expected_shape():
             "teach_time_s": 30.0 + s,
             "max_contact_force_n": 10.0 + s,
             "dfp_error_mm": 1.0,
-            "dfp_offset_xyz_mm": [0.0, 0.0, -1.0],
+            "dfp_error_xyz_mm": [0.0, 0.0, -1.0],
             "attempts": 1,
         }
         for s in range(3)
@@ -197,6 +194,6 @@ def test_table1_measures_a_method(tmp_path):
 def test_baselines_over_seeds(method):
     """Every seed teaches a loadable skill; the DFP is recorded too deep (the pressed cup)."""
     for seed in range(5):
-        res = TEACHING_METHODS[method](small(), seed)
+        res = teach(method, small(), seed)
         assert res.success, (seed, res.run.reason)
-        assert res.metrics["dfp_offset_xyz_mm"][2] < -0.5
+        assert res.metrics["dfp_error_xyz_mm"][2] < -0.5

@@ -93,7 +93,7 @@ def replayed(skill):
         if leaf.status is not Status.INVALID:
             ticks.append(r.time)
 
-    res = run_tree(root, robot, timeout_s=60.0, namespace=NS, on_tick=on_tick)
+    res = run_tree(root, robot, timeout_s=60.0, namespace=NS, post_tick=[on_tick])
     return robot, res, leaf, ticks
 
 
@@ -195,7 +195,7 @@ def test_spiral_follows_the_archimedean_spiral_on_the_robot_clock():
         robot,
         timeout_s=30.0,
         namespace=NS,
-        on_tick=lambda tree, r: actual.append((r.time, r.tcp_pose())),
+        post_tick=[lambda tree, r: actual.append((r.time, r.tcp_pose()))],
     )
     assert not res.success
     assert "maximum radius 1.5 mm" in res.reason

@@ -5,13 +5,16 @@ from __future__ import annotations
 import py_trees
 import pytest
 
+from tendtree.behaviours import insertion_leaves
 from tendtree.behaviours.insert_spiral import InsertSpiral
+from tendtree.behaviours.insertion import InsertionLeaf
+from tendtree.experiments.tend_sim import tend_in_sim
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import BaseErrorConfig, CellConfig
 from tendtree.sim.oracle import oracle_skill
 from tendtree.skills.errors import ConfigError
-from tendtree.trees import tending
-from tendtree.trees.tending import tend_in_sim, tending_tree
+from tendtree.trees.structure import SLOT_ATTR
+from tendtree.trees.tending import tending_tree
 
 
 @pytest.fixture(scope="module")
@@ -45,11 +48,24 @@ def test_unknown_insertion_is_a_config_error(skill):
         tending_tree(skill, "none", guard_limit=3.0)
 
 
-def test_rrrl_by_name_is_lazy_and_explains_when_missing(skill, monkeypatch):
-    monkeypatch.setattr(tending, "RRRL_MODULE", "tendtree.behaviours._no_such_rrrl_leaf")
-    with pytest.raises(ConfigError, match="_no_such_rrrl_leaf"):
-        tending_tree(skill, "rrrl")
-    tending_tree(skill, "spiral")  # the other names need nothing extra
+@pytest.mark.parametrize("name", insertion_leaves.insertion_names())
+def test_every_registered_leaf_fills_the_slot_and_records_its_registry_name(skill, name):
+    assert set(insertion_leaves.insertion_names()) >= {"none", "spiral", "rrrl"}
+    root = tending_tree(skill, name, namespace="/reg")
+    (leaf,) = [n for n in root.iterate() if getattr(n, SLOT_ATTR, None) == "insertion"]
+    assert isinstance(leaf, InsertionLeaf) and leaf.leaf_name == name
+    assert leaf.namespace == "/reg"
+
+
+def test_a_registered_leaf_is_found_by_name_and_names_are_unique(skill, monkeypatch):
+    monkeypatch.setattr(insertion_leaves, "_REGISTRY", dict(insertion_leaves._REGISTRY))
+    insertion_leaves.register_insertion_leaf(
+        "my-spiral", lambda config, *, namespace, **o: InsertSpiral(config, namespace=namespace)
+    )
+    root = tending_tree(skill, "my-spiral")
+    assert any(isinstance(n, InsertSpiral) for n in root.iterate())
+    with pytest.raises(ConfigError, match="already registered"):
+        insertion_leaves.register_insertion_leaf("spiral", InsertSpiral)
 
 
 def test_a_user_leaf_swaps_in_and_the_tree_renders_offline(skill):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from tendtree.experiments.train import default_dqn_config, train_policy
 from tendtree.skills.rrrl import Policy, load_checkpoint
 from tendtree.skills.rrrl.insertion import RRRLConfig
-from tendtree.trees.train import default_dqn_config, train_policy
 
 
 @pytest.fixture(scope="module")

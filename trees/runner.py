@@ -3,11 +3,16 @@
 The runner is deterministic for a deterministic robot: the same seed gives the same statuses at
 the same ticks. A run that exceeds its time budget is pre-empted (every running leaf's
 ``terminate(INVALID)`` stops the motion it started) and the robot is stopped.
+
+Observers (episode logs, video, progress displays, ground-truth probes) are py_trees post-tick
+handlers: :func:`run_tree` registers each ``hook(tree, robot)`` of ``post_tick`` with
+``BehaviourTree.add_post_tick_handler``, in order; they run after every tick, before the robot
+steps.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +21,11 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
+from tendtree.behaviours.namespace import snapshot
 from tendtree.skills.robot import Robot
+
+#: An observer called after every tick with the tree and the robot it drives.
+TickHook = Callable[[py_trees.trees.BehaviourTree, Any], None]
 
 
 @dataclass
@@ -34,13 +43,6 @@ class RunResult:
         return self.status is Status.SUCCESS
 
 
-def blackboard_snapshot(namespace: str) -> dict[str, Any]:
-    """The keys under ``namespace`` (relative names) and their values."""
-    storage = py_trees.blackboard.Blackboard.storage
-    prefix = namespace.rstrip("/") + "/"
-    return {k[len(prefix) :]: v for k, v in storage.items() if k.startswith(prefix)}
-
-
 def run_tree(
     root: py_trees.behaviour.Behaviour,
     robot: Robot,
@@ -48,7 +50,7 @@ def run_tree(
     timeout_s: float,
     namespace: str = DEFAULT_NAMESPACE,
     setup_kwargs: dict[str, Any] | None = None,
-    on_tick: Callable[[py_trees.trees.BehaviourTree, Robot], None] | None = None,
+    post_tick: Sequence[TickHook] = (),
     ticks_per_period: int = 1,
 ) -> RunResult:
     """Set up and tick ``root`` until it succeeds, fails, or ``timeout_s`` of robot time passes.
@@ -59,10 +61,12 @@ def run_tree(
         timeout_s: time budget on the robot clock [s].
         namespace: the episode's blackboard namespace (to read the result and failure reason).
         setup_kwargs: further resources for ``setup`` (e.g. ``operator=``).
-        on_tick: called after every tick (progress display, episode log).
+        post_tick: observers ``hook(tree, robot)``, called after every tick in this order.
         ticks_per_period: ``sync()`` calls per tick (1: tick at the control rate).
     """
     tree = py_trees.trees.BehaviourTree(root)
+    for hook in post_tick:
+        tree.add_post_tick_handler(lambda t, hook=hook: hook(t, robot))  # type: ignore[misc]
     tree.setup(robot=robot, **(setup_kwargs or {}))
     t0 = robot.time
     ticks = 0
@@ -72,8 +76,6 @@ def run_tree(
             tree.tick()
             ticks += 1
             status = root.status
-            if on_tick is not None:
-                on_tick(tree, robot)
             if status in (Status.SUCCESS, Status.FAILURE):
                 break
             if robot.time - t0 >= timeout_s:
@@ -85,7 +87,7 @@ def run_tree(
         if timed_out:
             root.stop(Status.INVALID)  # pre-empt: every running leaf stops its motion
         robot.stop()
-    bb = blackboard_snapshot(namespace)
+    bb = snapshot(namespace)
     reason = str(bb.get(keys.FAILURE_REASON, "") or "")
     if timed_out:
         status = Status.FAILURE

@@ -2,267 +2,31 @@
 
 Trees are built offline (a leaf's ``__init__`` does no I/O), so any tree factory can be drawn:
 
-    >>> from tendtree.trees.show import build_tree, render
+    >>> from tendtree.trees.catalogue import build_tree
+    >>> from tendtree.trees.show import render
     >>> print(render(build_tree("teaching"), "ascii"))  # doctest: +SKIP
 
-*Swap slots* are the leaves a factory lets you replace by argument (``teaching_tree(follow=...)``,
-the insertion leaf of the tending tree). A factory marks them by setting the attribute
-:data:`SLOT_ATTR` (``swap_slot``) on the node to the argument's name; :func:`mark_slot` does it.
-The pictures draw slots with a dashed red outline and the argument name; the text formats list
-them under the tree.
-
-The node numbering of :func:`tree_structure` (pre-order, root 0) is the one episode logs use.
+Swap slots (:mod:`tendtree.trees.structure`) are drawn with a dashed red outline and the
+argument name; the text formats list them under the tree.
 """
 
 from __future__ import annotations
 
-import functools
-import importlib
-import importlib.util
 import shutil
 import subprocess
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import py_trees
 from py_trees.behaviour import Behaviour
 
 from tendtree.skills.errors import ConfigError
+from tendtree.trees.structure import SLOT_ATTR, tree_structure, walk
 
-#: Attribute naming the factory argument that replaces a node (e.g. ``"follow"``).
-SLOT_ATTR = "swap_slot"
 #: Output formats of :func:`render`.
 FORMATS = ("ascii", "unicode", "dot", "png", "svg")
-#: Insertion variants of the tending tree.
-INSERTIONS = ("none", "spiral", "rrrl")
-
-TreeFactory = Callable[[], Behaviour]
 
 
-# --- structure ---------------------------------------------------------------------------------
-def mark_slot(node: Behaviour, argument: str) -> Behaviour:
-    """Mark ``node`` as the swap slot filled by the factory argument ``argument``; returns it."""
-    setattr(node, SLOT_ATTR, argument)
-    return node
-
-
-def walk(root: Behaviour) -> Iterator[tuple[int, int, Behaviour]]:
-    """Pre-order walk: ``(index, parent index or -1, node)``, the root first (index 0)."""
-    stack: list[tuple[int, Behaviour]] = [(-1, root)]
-    index = 0
-    while stack:
-        parent, node = stack.pop()
-        yield index, parent, node
-        me = index
-        index += 1
-        for child in reversed(list(node.children)):
-            stack.append((me, child))
-
-
-def kind_of(node: Behaviour) -> str:
-    """``"sequence"``, ``"selector"``, ``"parallel"``, ``"decorator"`` or ``"leaf"``."""
-    if isinstance(node, py_trees.composites.Sequence):
-        return "sequence"
-    if isinstance(node, py_trees.composites.Selector):
-        return "selector"
-    if isinstance(node, py_trees.composites.Parallel):
-        return "parallel"
-    if isinstance(node, py_trees.decorators.Decorator):
-        return "decorator"
-    if isinstance(node, py_trees.composites.Composite):
-        return "composite"
-    return "leaf"
-
-
-def tree_structure(root: Behaviour) -> list[dict[str, Any]]:
-    """JSON-native description of the tree, one dict per node in pre-order.
-
-    Each dict holds ``id`` (pre-order index), ``parent`` (-1 for the root), ``name``, ``type``
-    (the class's qualified name), ``kind`` (:func:`kind_of`), and where they apply ``memory``,
-    ``policy`` (a parallel's policy class) and ``slot`` (the swap-slot argument).
-    """
-    nodes = []
-    for i, parent, node in walk(root):
-        d: dict[str, Any] = {
-            "id": i,
-            "parent": parent,
-            "name": node.name,
-            "type": f"{type(node).__module__}.{type(node).__qualname__}",
-            "kind": kind_of(node),
-        }
-        if hasattr(node, "memory"):
-            d["memory"] = bool(node.memory)
-        policy = getattr(node, "policy", None)
-        if policy is not None:
-            d["policy"] = type(policy).__name__
-        slot = getattr(node, SLOT_ATTR, None)
-        if slot:
-            d["slot"] = str(slot)
-        nodes.append(d)
-    return nodes
-
-
-# --- the shipped trees ---------------------------------------------------------------------------
-def _teaching() -> Behaviour:
-    from tendtree.behaviours.ibvs_follow import IbvsFollow
-    from tendtree.behaviours.operator_request import DefineGrasp
-    from tendtree.trees.teaching import MarkerSpec, teaching_tree
-
-    root = teaching_tree(MarkerSpec())
-    for _, _, node in walk(root):  # the factory's replaceable arguments
-        if isinstance(node, IbvsFollow) and not getattr(node, SLOT_ATTR, None):
-            mark_slot(node, "follow")
-        elif isinstance(node, DefineGrasp) and not getattr(node, SLOT_ATTR, None):
-            mark_slot(node, "define_grasp")
-    return root
-
-
-class _PosesForDrawing:
-    """Stands in for a TaughtSkill when a tending factory needs one to be constructed: the tree's
-    structure does not depend on the poses, so a picture needs none of the skill's data."""
-
-    base_T_dgp = np.eye(4)
-    base_T_dfp = np.eye(4)
-
-
-def _tending(insertion: str) -> Behaviour:
-    try:
-        mod = importlib.import_module("tendtree.trees.tending")
-    except ModuleNotFoundError as e:
-        raise ConfigError(
-            "the tending tree is not part of this installation (tendtree.trees.tending is missing)"
-        ) from e
-    try:
-        root = mod.tending_tree(None, insertion=insertion)
-    except (AttributeError, TypeError):  # the factory reads the skill at construction
-        root = mod.tending_tree(_PosesForDrawing(), insertion=insertion)
-    _mark_insertion_slot(root)
-    return root
-
-
-def _mark_insertion_slot(root: Behaviour) -> None:
-    """The insertion leaf (the force guard's child) is the tending tree's ``insertion=`` slot."""
-    if any(getattr(n, SLOT_ATTR, None) for _, _, n in walk(root)):
-        return
-    for _, _, node in walk(root):
-        if type(node).__name__ == "ForceGuard" and node.children:
-            mark_slot(node.children[0], "insertion")
-            return
-
-
-def _available_insertions() -> tuple[str, ...]:
-    """The insertion variants whose leaves are installed (``rrrl`` lives in its own module)."""
-    if importlib.util.find_spec("tendtree.trees.tending") is None:
-        return ()
-    rrrl = importlib.util.find_spec("tendtree.behaviours.rrrl_insert") is not None
-    return tuple(i for i in INSERTIONS if i != "rrrl" or rrrl)
-
-
-def _guided(guide_class: str) -> Behaviour:
-    """A teaching baseline (robot carries the part) with its guide leaf in the slot."""
-    from tendtree.trees import teaching_methods as tm
-    from tendtree.trees.teaching import MarkerSpec
-
-    if guide_class == "pendant":
-        from tendtree.behaviours.pendant_teach import PendantTeach
-
-        guide: Behaviour = PendantTeach()
-    else:
-        from tendtree.behaviours.hand_guide_teach import HandGuideTeach
-
-        guide = HandGuideTeach()
-    return tm.guided_teaching_tree(MarkerSpec(), mark_slot(guide, "guide"), method=guide_class)
-
-
-def _baselines() -> dict[str, TreeFactory]:
-    """The teaching baselines (``teaching_methods``) and the tending baselines (the public
-    ``*_tree`` factories of ``tendtree.trees.baselines``), where installed."""
-    out: dict[str, TreeFactory] = {}
-    if importlib.util.find_spec("tendtree.trees.teaching_methods") is not None:
-        out["teaching-pendant"] = functools.partial(_guided, "pendant")
-        out["teaching-hand-guiding"] = functools.partial(_guided, "hand-guiding")
-    if importlib.util.find_spec("tendtree.trees.baselines") is None:
-        return out
-    mod = importlib.import_module("tendtree.trees.baselines")
-    for attr, fn in sorted(vars(mod).items()):
-        if (
-            attr.endswith("_tree")
-            and not attr.startswith("_")
-            and callable(fn)
-            and getattr(fn, "__module__", "") == mod.__name__
-        ):
-            out[attr[:-5].replace("_", "-")] = _with_drawing_skill(fn)
-    return out
-
-
-def _with_drawing_skill(factory: Callable[..., Behaviour]) -> TreeFactory:
-    def build() -> Behaviour:
-        try:
-            root = factory(None)
-        except (AttributeError, TypeError):
-            root = factory(_PosesForDrawing())
-        _mark_insertion_slot(root)
-        return root
-
-    return build
-
-
-def shipped_trees() -> dict[str, TreeFactory]:
-    """Every tree tendtree ships, by the name ``tendtree show`` accepts."""
-    trees: dict[str, TreeFactory] = {"teaching": _teaching}
-    for ins in _available_insertions():
-        trees[f"tending-{ins}"] = functools.partial(_tending, ins)
-    trees.update(_baselines())
-    return trees
-
-
-def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
-    """Build a tree by name without a robot.
-
-    Args:
-        spec: ``teaching``, ``tending`` (with ``insertion``), ``tending-<insertion>``, a
-            baseline's name, or a factory ``package.module:function`` called without arguments
-            (it may also return a ``py_trees.trees.BehaviourTree``).
-        insertion: the tending tree's insertion leaf, one of :data:`INSERTIONS`.
-
-    Raises:
-        ConfigError: unknown name, missing module or function, or a factory that does not
-            return a behaviour.
-    """
-    if insertion not in INSERTIONS:
-        raise ConfigError(f"--insertion must be one of {', '.join(INSERTIONS)}, got {insertion!r}")
-    if ":" in spec:
-        mod_name, _, fn_name = spec.partition(":")
-        try:
-            mod = importlib.import_module(mod_name)
-        except ModuleNotFoundError as e:
-            raise ConfigError(f"cannot import {mod_name!r} for tree {spec!r}: {e}") from e
-        fn = getattr(mod, fn_name, None)
-        if not callable(fn):
-            raise ConfigError(f"{mod_name!r} has no callable {fn_name!r} (tree {spec!r})")
-        root = fn()
-    elif spec == "tending" or spec.startswith("tending-") and spec[8:] in INSERTIONS:
-        root = _tending(spec[8:] if spec.startswith("tending-") else insertion)
-    else:
-        table = shipped_trees()
-        if spec not in table:
-            raise ConfigError(
-                f"unknown tree {spec!r}; known: {', '.join(sorted(table))}, "
-                "or a factory 'package.module:function'"
-            )
-        root = table[spec]()
-    if isinstance(root, py_trees.trees.BehaviourTree):
-        root = root.root
-    if not isinstance(root, Behaviour):
-        raise ConfigError(
-            f"tree {spec!r}: the factory returned {type(root).__name__}, not a py_trees behaviour"
-        )
-    return root
-
-
-# --- rendering -----------------------------------------------------------------------------------
 def slots_legend(root: Behaviour) -> str:
     """One line per swap slot: ``swap slot  follow=  ->  IBVS follow (IbvsFollow)``."""
     lines = [

@@ -31,12 +31,14 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
 from tendtree.behaviours.capture_reference import CaptureReference
 from tendtree.behaviours.compute_dfp import ComputeDFP
+from tendtree.behaviours.hold_for_camera import HoldForCamera
 from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
 from tendtree.behaviours.move_to_pose import MoveToPose
 from tendtree.behaviours.operator_request import DefineGrasp, OperatorRequest
 from tendtree.behaviours.record_trajectory import RecordTrajectory
 from tendtree.behaviours.save_skill import SaveTaughtSkill
 from tendtree.skills import operator as op
+from tendtree.trees.structure import mark_slot
 
 
 @dataclass(frozen=True)
@@ -92,19 +94,20 @@ def teaching_tree(
     follow: py_trees.behaviour.Behaviour | None = None,
 ) -> py_trees.behaviour.Behaviour:
     """The teaching tree; ``define_grasp`` and ``follow`` swap the grasp definition and the
-    following leaf (teaching baselines plug in here)."""
+    following leaf (both marked as swap slots)."""
     cfg = config or TeachingConfig()
     ns = namespace
     meta = skill_metadata("ibvs", metadata)
     follower = follow or IbvsFollow(
         marker_id=marker.marker_id, marker_side_m=marker.side_m, config=cfg.follow, namespace=ns
     )
-    follow_and_record = move_and_record("Follow and record", follower, ns)
+    grasp = define_grasp or DefineGrasp(namespace=ns)
+    follow_and_record = move_and_record("Follow and record", mark_slot(follower, "follow"), ns)
     return py_trees.composites.Sequence(
         name="Teach",
         memory=True,
         children=[
-            define_grasp or DefineGrasp(namespace=ns),
+            mark_slot(grasp, "define_grasp"),
             MoveToPose(
                 keys.BASE_T_DGP,
                 tool_offset=(0.0, 0.0, -cfg.dgp_standoff_m),
@@ -139,6 +142,17 @@ def teaching_tree(
     )
 
 
-def marker_of_cell(cell_cfg: Any) -> MarkerSpec:
-    """The marker a simulated cell puts on its part."""
-    return MarkerSpec(cell_cfg.part.marker_id, cell_cfg.part.marker_mm / 1e3)
+def hold_before_captures(
+    root: py_trees.composites.Sequence, duration_s: float, namespace: str
+) -> py_trees.composites.Sequence:
+    """Insert a :class:`~tendtree.behaviours.hold_for_camera.HoldForCamera` before every
+    reference capture of a teaching tree (a camera whose frames arrive late)."""
+    for i, child in reversed(list(enumerate(root.children))):
+        if isinstance(child, CaptureReference):
+            root.insert_child(
+                HoldForCamera(
+                    duration_s, name=f"Hold for {child.name[8:]} frame", namespace=namespace
+                ),
+                i,
+            )
+    return root

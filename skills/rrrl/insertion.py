@@ -293,14 +293,19 @@ class RRRLInsertion:
         return self.depth_m(robot) >= self.config.success_fraction * self.config.bore_depth_m
 
     # --- the search ------------------------------------------------------------------------
-    def start(self, robot: Robot) -> None:
+    def start(self, robot: Robot, *, tare: bool = True) -> None:
         """Begin the search at the robot's current pose: tare the F/T, first decision now.
+
+        Args:
+            robot: the robot, holding the part above the DFP.
+            tare: zero the F/T sensor first (False: the caller has just done it).
 
         Raises:
             RobotFaultError: the robot is in a fault state.
         """
         _check_fault(robot)
-        robot.zero_ft()
+        if tare:
+            robot.zero_ft()
         self._base_T_start = robot.tcp_pose()
         self._t0 = robot.time
         self._t_next = robot.time

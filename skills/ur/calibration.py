@@ -18,14 +18,13 @@ marker of known size (``cv2.solvePnP`` with the intrinsics gives ``cam_T_marker`
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-import sys
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -312,39 +311,43 @@ def _hold(robot: Robot, duration: float) -> None:
         robot.sync()
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``tendtree calibrate``: hand-eye calibration of the eye-in-hand camera on a UR robot.
+def calibrate_camera(
+    cfg: Any,
+    calib: CameraCalibration,
+    *,
+    marker_id: int = 7,
+    marker_size_m: float = 0.013,
+    poses: int = 16,
+    tilt_deg: float = 12.0,
+    shift_m: float = 0.02,
+) -> tuple[CameraCalibration, HandEyeResult]:
+    """Hand-eye calibration on a UR robot: visit ``poses`` safe viewing poses of the marker
+    around the current TCP pose (within ``tilt_deg`` and ``shift_m``), solve the transform (Tsai)
+    and come back.
 
     The robot must hold the TCP at a pose from which the marker is seen (move it there on the
-    pendant first); the poses visited stay within ``--tilt`` degrees and ``--shift`` metres of it.
+    pendant first).
+
+    Args:
+        cfg: the backend configuration (:class:`tendtree.skills.ur.config.URConfig`).
+        calib: the calibration whose intrinsics and distortion to use.
+        marker_id: the ArUco marker's id.
+        marker_size_m: the marker's side [m].
+        poses: viewing poses to visit.
+        tilt_deg: largest tilt from the start pose [deg].
+        shift_m: largest shift from the start pose [m].
+
+    Returns:
+        The new calibration (``calib``'s intrinsics, the solved ``tcp_T_cam``) and the solver's
+        result.
     """
-    p = argparse.ArgumentParser(
-        prog="tendtree calibrate", description="hand-eye calibration of the eye-in-hand camera"
-    )
-    p.add_argument("--config", type=Path, required=True, help="UR backend configuration (ur.toml)")
-    p.add_argument("--out", type=Path, required=True, help="calibration file to write")
-    p.add_argument(
-        "--intrinsics",
-        type=Path,
-        help="calibration file whose intrinsics to use (default: the configured one)",
-    )
-    p.add_argument("--marker-id", type=int, default=7)
-    p.add_argument("--marker-size", type=float, default=0.013, help="marker side [m]")
-    p.add_argument("--poses", type=int, default=16)
-    p.add_argument("--tilt", type=float, default=12.0, help="largest tilt [deg]")
-    p.add_argument("--shift", type=float, default=0.02, help="largest shift [m]")
-    args = p.parse_args(argv)
-    from tendtree.skills.ur.config import URConfig
     from tendtree.skills.ur.robot import URRobot
 
-    cfg = URConfig.load(args.config)
-    intr_file = args.intrinsics or cfg.resolve(cfg.camera.calibration)
-    calib = CameraCalibration.load(intr_file)
     with URRobot(cfg, calibration=calib) as robot:
         start = robot.tcp_pose()
-        poses = viewing_poses(start, args.poses, args.tilt, args.shift)
+        visits = viewing_poses(start, poses, tilt_deg, shift_m)
         res = calibrate_hand_eye(
-            robot, poses, args.marker_id, args.marker_size, distortion=calib.distortion
+            robot, visits, marker_id, marker_size_m, distortion=calib.distortion
         )
         _move_to(robot, start, max_time=3.0)
         robot.stop()
@@ -356,13 +359,4 @@ def main(argv: list[str] | None = None) -> int:
         f"tsai, {res.poses_used} poses, residual {res.residual_mm:.2f} mm / "
         f"{res.residual_deg:.3f} deg",
     )
-    out.save(args.out)
-    print(
-        f"wrote {args.out}: {res.poses_used} poses, residual {res.residual_mm:.2f} mm, "
-        f"{res.residual_deg:.3f} deg"
-    )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    return out, res

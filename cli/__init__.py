@@ -1,0 +1,1 @@
+"""The ``tendtree`` command line: one module per command, the parser in :mod:`.main`."""

@@ -1,0 +1,233 @@
+"""``tendtree bench``: the execution-phase comparison of the paper's Table II, the teaching
+comparison of its Table I (``--teaching``) and its action-set comparison (``--actions``)."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
+
+#: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
+TRIALS = 20
+ACTION_TRIALS = 200
+#: Seed of ``--actions`` unless ``--seed`` is given.
+ACTION_SEED = 2021
+
+
+def _names(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="success rate and contact force of the insertion leaves (Table II)",
+        description="Teach once per teaching method (or load --skill), then tend N seeded "
+        "trials per teaching method, insertion leaf and group: 'perfect' (holder "
+        "where taught) and 'uncertainty' (holder displaced 2-4 mm in a random "
+        "direction, unknown to the robot). Writes table.md, trials.csv, forces.png "
+        "and bench.json to --out (and table1.md with --teaching). With --actions: "
+        "the paper's action-set comparison with a random policy instead.",
+    )
+    p.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"trials per row ({TRIALS}; with --actions: per action set, {ACTION_TRIALS})",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help=f"bench and teaching seed (0; with --actions: {ACTION_SEED})",
+    )
+    p.add_argument("--cell", metavar="F", help="cell configuration TOML")
+    p.add_argument(
+        "--insertion",
+        default="none,spiral,rrrl",
+        metavar="LIST",
+        help="comma-separated insertion leaves (none,spiral,rrrl)",
+    )
+    p.add_argument(
+        "--groups",
+        default="perfect,uncertainty",
+        metavar="LIST",
+        help="comma-separated groups (perfect,uncertainty)",
+    )
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (1)")
+    p.add_argument("--out", default="bench_out", metavar="DIR", help="output folder (bench_out)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--skill", metavar="DIR", help="taught skill to use (default: teach once)")
+    src.add_argument(
+        "--teaching",
+        metavar="LIST",
+        help="comma-separated teaching methods to compare (ibvs, pendant, "
+        "hand-guiding; default: ibvs); also writes Table I (table1.md)",
+    )
+    p.add_argument(
+        "--log",
+        metavar="DIR",
+        help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
+    )
+    p.add_argument(
+        "--actions",
+        action="store_true",
+        help="compare the action sets instead: random policy, 20 steps, 10 N",
+    )
+    add_json_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.actions:
+        return run_actions(args)
+    return run_execution(args)
+
+
+def run_actions(args: argparse.Namespace) -> int:
+    """``--actions``: the paper's action-set comparison, next to its figures."""
+    from tendtree.experiments.action_sets import PAPER_RATES, compare_action_sets, format_table
+
+    trials = ACTION_TRIALS if args.trials is None else args.trials
+    seed = ACTION_SEED if args.seed is None else args.seed
+    cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
+    n_sets = len(PAPER_RATES)
+    bar = Progress("actions", 1.0)
+    done = [0]
+
+    def tick(_name: str, _i: int, _ok: bool) -> None:
+        done[0] += 1
+        bar.update(done[0] / (n_sets * trials), f"{done[0]}/{n_sets * trials} trials")
+
+    t0 = time.perf_counter()  # wall clock: reported only
+    results = compare_action_sets(
+        trials=trials, steps=20, amplitude=10.0, seed=seed, cell=cfg, on_trial=tick
+    )
+    wall = time.perf_counter() - t0
+    bar.close(f"{n_sets * trials} trials in {wall:.0f} s")
+    print(
+        f"random policy, {trials} trials per set, 20 steps, 10 N, seed {seed} "
+        "(paper: 200 trials; 32 %, 60 %, 69 %)"
+    )
+    print(format_table(results))
+    write_json(
+        args.json,
+        {
+            "action_sets": [r.to_dict() for r in results],
+            "trials": trials,
+            "steps": 20,
+            "amplitude_n": 10.0,
+            "seed": seed,
+            "wall_time_s": wall,
+        },
+    )
+    return 0
+
+
+def teach_report(method: str, res: Any) -> str:
+    """One line on a teaching run: time, contact force, DFP error (or why it failed)."""
+    m = res.metrics
+    if not res.success:
+        return f"  {method:<13} FAILED: {res.run.reason}"
+    return (
+        f"  {method:<13} teaching time {m['teach_time_s']:6.1f} s   max contact force "
+        f"{m['max_contact_force_n']:6.2f} N   DFP error {m['dfp_error_mm']:.2f} mm"
+    )
+
+
+def run_execution(args: argparse.Namespace) -> int:
+    """The execution bench (Table II), with Table I for ``--teaching``."""
+    from tendtree.episodes.observe import bench_trial_log
+    from tendtree.experiments import table1
+    from tendtree.experiments.bench import run_bench, teach_skills, write_outputs
+    from tendtree.experiments.table2 import markdown_table
+    from tendtree.skills.errors import TendtreeError
+    from tendtree.trees.teaching_methods import TEACHING_METHODS
+
+    trials = TRIALS if args.trials is None else args.trials
+    seed = 0 if args.seed is None else args.seed
+    cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
+    out = Path(args.out)
+    extra: dict[str, Any] = {}
+    table1_rows = None
+    if args.skill:
+        skills: dict[str, Any] = {"skill": args.skill}
+        extra["skill"] = args.skill
+    else:
+        methods = _names(args.teaching or "ibvs")
+        unknown = [m for m in methods if m not in TEACHING_METHODS]
+        if unknown or not methods:
+            raise TendtreeError(
+                f"unknown teaching method(s) {', '.join(unknown) or '(none)'}; "
+                f"choose from {', '.join(TEACHING_METHODS)}"
+            )
+        print(f"teaching in the simulated cell (seed {seed}): {', '.join(methods)}")
+        skills, runs = teach_skills(
+            cfg,
+            methods,
+            seed,
+            out / "skills",
+            on_taught=lambda k, r: print(teach_report(k, r), flush=True),
+        )
+        failed = [m for m in methods if m not in skills]
+        if failed:
+            print(
+                f"teaching failed for {', '.join(failed)}: no tending rows for them",
+                file=sys.stderr,
+            )
+        if args.teaching:
+            table1_rows = [table1.row(m["method"], [m]) for m in runs]
+            table1.write(table1_rows, runs, out)
+            extra["table1"] = table1_rows
+        if not skills:
+            raise TendtreeError("teaching failed for every method: nothing to tend")
+        extra["teaching"] = list(skills)
+        extra["skills"] = {k: str(v) for k, v in skills.items()}
+    bar = Progress("bench", 1.0)
+    t0 = time.perf_counter()  # wall clock: reported only
+    results = run_bench(
+        skills,
+        cfg,
+        insertions=_names(args.insertion),
+        groups=_names(args.groups),
+        trials=trials,
+        seed=seed,
+        workers=args.workers,
+        observe=functools.partial(bench_trial_log, str(Path(args.log).resolve()))
+        if args.log
+        else None,
+        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+    )
+    wall = time.perf_counter() - t0
+    bar.close(f"{len(results)} trials in {wall:.0f} s")
+    summary = write_outputs(
+        results,
+        out,
+        args.json,
+        extra={
+            "trials": trials,
+            "seed": seed,
+            "workers": args.workers,
+            "wall_time_s": wall,
+            **extra,
+        }
+        | ({"episode_logs": str(args.log)} if args.log else {}),
+    )
+    if table1_rows is not None:
+        print("\nTable I: teaching (one seeded run per method)")
+        sys.stdout.write(table1.to_markdown(table1_rows))
+        print()
+    print("Table II: execution")
+    sys.stdout.write(markdown_table(summary["rows"]))
+    names = "table.md, trials.csv, forces.png, bench.json" + (
+        ", table1.md" if table1_rows is not None else ""
+    )
+    print(f"outputs in {out}/ ({names})" + (f"; episode logs in {args.log}/" if args.log else ""))
+    return 0

@@ -1,0 +1,57 @@
+"""Helpers shared by the command modules: cell loading, JSON summaries
+(:func:`~tendtree.skills.jsonio.write_json`), progress display."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from tendtree.sim.config import CellConfig
+from tendtree.skills.jsonio import write_json
+
+__all__ = ["Progress", "add_cell_args", "add_json_arg", "load_cell", "write_json"]
+
+
+def add_cell_args(p: Any) -> None:
+    """``--cell F`` and ``--seed N`` for commands that run the simulated cell."""
+    p.add_argument(
+        "--cell", metavar="F", help="cell configuration TOML (default: the default cell)"
+    )
+    p.add_argument("--seed", type=int, default=None, help="seed (overrides the cell's seed)")
+
+
+def add_json_arg(p: Any) -> None:
+    p.add_argument("--json", metavar="F", help="write a machine-readable summary to F")
+
+
+def load_cell(args: Any) -> CellConfig:
+    cfg = CellConfig.load(args.cell) if getattr(args, "cell", None) else CellConfig()
+    if getattr(args, "seed", None) is not None:
+        cfg = cfg.replace(seed=int(args.seed))
+    return cfg
+
+
+class Progress:
+    """A one-line progress display on stderr (when stderr is a terminal; the last line always)."""
+
+    def __init__(self, label: str, total: float, unit: str = "") -> None:
+        self.label, self.total, self.unit = label, total, unit
+        self.tty = sys.stderr.isatty()
+        self._last = -1
+
+    def update(self, value: float, extra: str = "") -> None:
+        if not self.tty:
+            return
+        pct = int(100 * min(1.0, value / self.total)) if self.total else 100
+        if pct == self._last:
+            return
+        self._last = pct
+        bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
+        sys.stderr.write(f"\r{self.label} [{bar}] {pct:3d}% {extra}")
+        sys.stderr.flush()
+
+    def close(self, extra: str = "") -> None:
+        if self.tty:
+            sys.stderr.write("\r" + " " * 100 + "\r")
+        sys.stderr.write(f"{self.label}: done {extra}\n")
+        sys.stderr.flush()

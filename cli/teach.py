@@ -1,0 +1,98 @@
+"""``tendtree teach``: teach the cell's task in simulation and report the figures of merit."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
+from tendtree.episodes.observe import add_observe_args, observe
+
+#: Robot-clock budget of a teaching episode [s].
+TIMEOUT_S = 240.0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "teach",
+        help="teach by demonstration in the simulated cell (IBVS following)",
+        description="The simulated demonstrator carries the part into the holder; the robot "
+        "follows it by IBVS, records the trajectory and computes the desired final "
+        "pose. Writes the taught skill to --out.",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the taught skill")
+    add_cell_args(p)
+    add_json_arg(p)
+    p.add_argument(
+        "--occlude",
+        nargs=2,
+        type=float,
+        metavar=("START", "DURATION"),
+        help="hide the marker from the camera START s into the demonstration for DURATION s",
+    )
+    p.add_argument(
+        "--correct-residual",
+        action="store_true",
+        help="remove IBVS's residual at RF2 from the DFP (beyond the paper's eq. 3)",
+    )
+    add_observe_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tendtree.episodes.replay import teach_run_spec
+    from tendtree.experiments.teach_sim import teach_in_sim
+    from tendtree.trees.teaching import TeachingConfig
+
+    cfg = load_cell(args)
+    occlude = (float(args.occlude[0]), float(args.occlude[1])) if args.occlude else None
+    spec = teach_run_spec(
+        cfg, timeout_s=TIMEOUT_S, occlude=occlude, correct_residual=args.correct_residual
+    )
+    bar = Progress("teach", 1.0)
+
+    def tick(tree, robot) -> None:  # noqa: ANN001
+        tip = tree.tip()
+        text = f"t={robot.time:5.1f}s {tip.name if tip else ''}"
+        bar.update(min(0.99, robot.time / 30.0), text[:60])
+
+    with observe(args, spec, "teach") as obs:
+        res = teach_in_sim(
+            cfg,
+            out_dir=args.out,
+            post_tick=[tick, *obs.hooks],
+            timeout_s=TIMEOUT_S,
+            config=TeachingConfig(correct_residual=args.correct_residual),
+            occlude=occlude,
+        )
+        bar.close("ok" if res.success else "FAILED")
+        obs.close(res.run, res.metrics)
+    m = res.metrics
+    if res.success:
+        print(f"taught skill written to {m.get('skill_dir', args.out)}")
+        contact = (
+            f"{m['max_contact_force_n']:.2f} N (holder {m['max_holder_force_n']:.2f} N, "
+            f"robot {m['max_robot_contact_force_n']:.2f} N)"
+        )
+        rows = [
+            ("teaching time", f"{m['teach_time_s']:.1f} s"),
+            ("DFP error", f"{m['dfp_error_mm']:.3f} mm, {m['dfp_error_deg']:.3f} deg"),
+            ("max contact force", contact),
+            ("wrist reading (incl. inertia)", f"{m['max_wrist_reading_n']:.2f} N"),
+            ("IBVS final error", f"{m['ibvs_final_error_px']:.3f} px RMS"),
+            ("recorded samples", f"{m['samples']}"),
+            ("collision-free", "yes" if m["collision_free"] else "NO"),
+            ("within joint limits", "yes" if m["within_limits"] else "NO"),
+        ]
+        w = max(len(r[0]) for r in rows)
+        for k, v in rows:
+            print(f"  {k:<{w}}  {v}")
+    else:
+        print(f"teaching failed: {res.run.reason}", file=sys.stderr)
+    write_json(
+        args.json,
+        m
+        | {"cell": cfg.to_dict(), "failure_reason": res.run.reason}
+        | ({"episode_log": str(obs.episode_dir)} if obs.episode_dir else {}),
+    )
+    return 0 if res.success else 1

@@ -1,0 +1,96 @@
+"""``tendtree tend``: one tending episode (pick, replay, insert, release) in the simulated cell."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
+from tendtree.episodes.observe import add_observe_args, observe
+
+#: Robot-clock budget of a tending episode [s].
+TIMEOUT_S = 120.0
+#: Blackboard namespace of the episode (recorded in the log, used again by its replay).
+NAMESPACE = "/tend"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "tend",
+        help="tend once in the simulated cell with a taught skill",
+        description="Pick the part at the taught grasp pose, replay the taught path to above "
+        "the desired final pose, insert it with the chosen leaf, release and "
+        "retreat. Success is judged by the cell's ground truth.",
+    )
+    p.add_argument("--skill", required=True, metavar="DIR", help="taught-skill directory")
+    p.add_argument(
+        "--insertion",
+        default="rrrl",
+        choices=insertion_names(),
+        help="insertion leaf (default: rrrl)",
+    )
+    p.add_argument(
+        "--offset-mm",
+        nargs=2,
+        type=float,
+        metavar=("DX", "DY"),
+        help="displace the holder from where the robot believes it [mm]",
+    )
+    add_cell_args(p)
+    add_json_arg(p)
+    add_observe_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tendtree.episodes.replay import tend_run_spec
+    from tendtree.experiments.tend_sim import tend_in_sim
+    from tendtree.sim.config import BaseErrorConfig
+    from tendtree.skills.taught_skill import load
+
+    cfg = load_cell(args)
+    if args.offset_mm:
+        cfg = cfg.replace(base_error=BaseErrorConfig(offset_mm=tuple(args.offset_mm)))
+    skill, _, _ = load(args.skill)
+    spec = tend_run_spec(
+        cfg, args.skill, insertion=args.insertion, timeout_s=TIMEOUT_S, namespace=NAMESPACE
+    )
+    bar = Progress("tend", 1.0)
+
+    def tick(tree, robot) -> None:  # noqa: ANN001
+        tip = tree.tip()
+        text = f"t={robot.time:5.1f}s {tip.name if tip else ''}"
+        bar.update(min(0.99, robot.time / 30.0), text[:60])
+
+    with observe(args, spec, f"tend-{args.insertion}", namespace=NAMESPACE) as obs:
+        res = tend_in_sim(
+            skill,
+            cfg,
+            args.insertion,
+            namespace=NAMESPACE,
+            timeout_s=TIMEOUT_S,
+            post_tick=[tick, *obs.hooks],
+        )
+        bar.close("ok" if res.success else "FAILED")
+        obs.close(res, res.summary())
+    rows = [
+        ("result", "seated and released" if res.success else f"FAILED: {res.reason}"),
+        ("seated depth", f"{res.seated_depth_m * 1e3:.2f} mm"),
+        ("max holder force", f"{res.max_holder_force_n:.2f} N"),
+        ("insertion time", f"{res.insert_time_s:.2f} s"),
+        ("episode time", f"{res.episode_time_s:.2f} s (robot clock)"),
+        ("replay / demonstration", f"{res.replay.get('ratio', float('nan')):.3f}"),
+    ]
+    if res.guard_tripped:
+        rows.append(("force guard", res.guard_tripped))
+    w = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}", file=sys.stdout if res.success or k != "result" else sys.stderr)
+    write_json(
+        args.json,
+        res.summary()
+        | {"cell": cfg.to_dict()}
+        | ({"episode_log": str(obs.episode_dir)} if obs.episode_dir else {}),
+    )
+    return 0 if res.success else 1

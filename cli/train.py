@@ -1,0 +1,96 @@
+"""``tendtree train``: train an RRRL insertion policy in the simulated cell."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tendtree.cli.common import Progress, add_json_arg, write_json
+from tendtree.experiments.train import (
+    DEFAULT_EPISODES,
+    DEFAULT_SEED,
+    PERFECT_MM,
+    UNCERTAINTY_MM,
+    evaluate_policy,
+    train_policy,
+)
+from tendtree.sim.config import CellConfig
+from tendtree.skills.rrrl import EpisodeStats
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train an RRRL insertion policy in the simulated cell",
+        description="Train the RRRL policy (double DQN, prioritized replay) on insertions from "
+        "2-4 mm off the bore, save a checkpoint with its metadata and a learning-curve PNG "
+        "beside it. The default seed reproduces the shipped policy.",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=DEFAULT_EPISODES,
+        metavar="M",
+        help=f"training episodes (default {DEFAULT_EPISODES}, the paper's M)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=DEFAULT_SEED,
+        metavar="S",
+        help=f"seed of the run (default {DEFAULT_SEED})",
+    )
+    p.add_argument(
+        "--cell", metavar="F", help="cell configuration TOML (default: the default cell)"
+    )
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        default="rrrl_policy.pt",
+        help="checkpoint to write (default rrrl_policy.pt); the curve goes to FILE.png",
+    )
+    p.add_argument(
+        "--eval",
+        type=int,
+        default=0,
+        metavar="N",
+        help="afterwards, evaluate the greedy policy in N trials per group "
+        "(uncertainty and perfect)",
+    )
+    add_json_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    cell = CellConfig.load(args.cell) if args.cell else CellConfig()
+    progress = Progress("train", args.episodes)
+    successes: list[bool] = []
+
+    def on_episode(i: int, stats: EpisodeStats) -> None:
+        successes.append(stats.success)
+        tail = successes[-20:]
+        progress.update(
+            i + 1,
+            f"episode {i + 1}/{args.episodes} success(last 20) "
+            f"{100 * sum(tail) / len(tail):3.0f}% eps {stats.epsilon:.2f}",
+        )
+
+    report = train_policy(
+        episodes=args.episodes, seed=args.seed, cell=cell, out=Path(args.out), on_episode=on_episode
+    )
+    progress.close(
+        f"{report.episodes} episodes in {report.wall_s:.0f} s, success(last 20) "
+        f"{100 * report.final_success_rate:.0f}% -> {report.checkpoint}"
+    )
+    summary = report.to_json()
+    if args.eval > 0:
+        summary["evaluation"] = {}
+        for group, offset in (("uncertainty", UNCERTAINTY_MM), ("perfect", PERFECT_MM)):
+            ev = evaluate_policy(report.checkpoint, trials=args.eval, offset_mm=offset, cell=cell)
+            summary["evaluation"][group] = ev.to_json()
+            print(
+                f"{group}: {ev.successes}/{ev.trials} seated, max holder force "
+                f"{max(ev.max_force_n):.1f} N"
+            )
+    write_json(args.json, summary)
+    return 0

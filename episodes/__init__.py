@@ -1,0 +1,1 @@
+"""Episode logs and what reads them: the log writer and reader, replay, plots, video, viewer."""

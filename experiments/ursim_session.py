@@ -1,0 +1,245 @@
+"""A simulated UR controller process for one episode, with a connected ur_rtde backend.
+
+The simulated UR controller (:mod:`tendtree.sim.ursim`) runs the MuJoCo cell in its own process
+at 500 Hz wall-clock; :class:`~tendtree.skills.ur.robot.URRobot` drives it over RTDE on loopback
+exactly as it drives a real UR5e, and the simulated person answers through the dashboard's
+``sim`` side channel (:class:`~tendtree.sim.ursim.remote_operator.RemoteOperator`).
+:func:`ursim_session` starts the process, connects both, and always disconnects and kills the
+process, also on errors.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tendtree.sim.config import CellConfig
+from tendtree.sim.scene import CellGeometry, build
+from tendtree.sim.ursim.process import UR_PORTS, UrsimProcess, port_free
+from tendtree.sim.ursim.remote_operator import DashboardClient, RemoteOperator
+from tendtree.skills.errors import ConfigError, RobotFaultError
+from tendtree.skills.kinematics import Kinematics
+from tendtree.skills.transforms import T_to_pose
+from tendtree.skills.ur.config import CameraConfig as URCameraConfig
+from tendtree.skills.ur.config import ConnectionConfig, ToolConfig, URConfig
+from tendtree.skills.ur.robot import URRobot
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class UrsimOptions:
+    """How the simulated controller is started for an episode.
+
+    Attributes:
+        camera_port: MJPEG camera port (a free local port).
+        startup_timeout_s: longest wait for the controller to listen [s].
+        port_wait_s: wait this long for UR's ports to become free (another controller on the
+            host) before giving up [s].
+        force_limit_n: the controller's protective-stop force limit [N].
+        unlock_delay_s: protective-stop unlock delay [s].
+        stall_timeout_s: the backend's RTDE stall detection [s] (UR's range 0.01-0.09; the
+            widest by default: the simulated loop is not real-time on a shared machine).
+        priority: nice value of the controller's process group (its loop, servers and camera
+            renderer) and of this process's threads during the episode; negative values (root
+            only) keep the 500 Hz loops on time on a busy machine, as a real controller and a
+            real-time client run with real-time priority.
+            None leaves it alone; without the permission it is left alone with a warning.
+        extra_args: further command-line options of ``python -m tendtree.sim.ursim``.
+    """
+
+    camera_port: int = 8765
+    startup_timeout_s: float = 90.0
+    port_wait_s: float = 60.0
+    force_limit_n: float = 150.0
+    unlock_delay_s: float = 5.0
+    stall_timeout_s: float = 0.09
+    priority: int | None = -10
+    extra_args: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not 0 < self.camera_port < 65536:
+            raise ConfigError(f"camera_port must be a TCP port, got {self.camera_port!r}")
+        if self.camera_port in UR_PORTS:
+            raise ConfigError(f"camera_port {self.camera_port} is one of UR's ports {UR_PORTS}")
+        if not self.startup_timeout_s > 0 or not self.port_wait_s >= 0:
+            raise ConfigError("startup_timeout_s must be > 0 and port_wait_s >= 0 [s]")
+
+
+@dataclass
+class Session:
+    """A running controller with a connected backend and the remote operator."""
+
+    sim: UrsimProcess
+    robot: URRobot
+    operator: RemoteOperator
+    geometry: CellGeometry
+
+    def truth(self) -> dict[str, Any]:
+        """The cell's ground truth (``sim truth``), poses as (4, 4) arrays."""
+        reply = self.operator.dashboard.request("sim truth")
+        try:
+            d = json.loads(reply)
+        except ValueError as e:
+            raise RobotFaultError(f"unexpected 'sim truth' reply {reply[:80]!r}") from e
+        for k in ("part_pose", "seated_part_pose"):
+            d[k] = np.array(d[k], dtype=float)
+        return d
+
+
+def ur_config_for_cell(
+    cell_cfg: CellConfig,
+    info: dict[str, Any],
+    *,
+    camera: bool = True,
+    stall_timeout_s: float = 0.08,
+) -> URConfig:
+    """Backend configuration for the simulated controller: loopback, the cell's TCP and camera."""
+    tcp = tuple(float(v) for v in T_to_pose(build(cell_cfg)[1].flange_T_tcp))
+    return URConfig(
+        connection=ConnectionConfig(host="127.0.0.1", stall_timeout_s=stall_timeout_s),
+        tool=ToolConfig(tcp_offset=tcp),  # type: ignore[arg-type]
+        camera=URCameraConfig(
+            source=info.get("camera_url") or "0",
+            calibration=info.get("calibration") or "none",
+            enabled=camera,
+        ),
+    )
+
+
+def _wait_for_ports(wait_s: float) -> None:
+    deadline = time.monotonic() + wait_s
+    while True:
+        busy = [p for p in UR_PORTS if not port_free(p)]
+        if not busy:
+            return
+        if time.monotonic() >= deadline:
+            raise RobotFaultError(
+                f"UR ports {busy} stay in use on 127.0.0.1 (another simulated controller is "
+                f"running); waited {wait_s:.0f} s"
+            )
+        time.sleep(0.5)
+
+
+@contextmanager
+def ursim_session(
+    cell_cfg: CellConfig, options: UrsimOptions | None = None, *, camera: bool = True
+) -> Iterator[Session]:
+    """Start the controller on ``cell_cfg``, connect a URRobot and the remote operator; on exit
+    disconnect both and kill the process (always, also on errors).
+
+    The backend's kinematic model carries the cell's obstacles and tool capsules (where the
+    robot believes them), as SimRobot's does, so IBVS runs under the same collision constraints.
+    """
+    opt = options or UrsimOptions()
+    geometry = build(cell_cfg)[1]
+    with (
+        tempfile.TemporaryDirectory(prefix="tendtree_ursim_") as tmp,
+        _client_priority(opt.priority),
+    ):
+        cell_path = Path(tmp) / "cell.toml"
+        cell_path.write_text(cell_cfg.to_toml())
+        args = [
+            "--cell",
+            str(cell_path),
+            "--force-limit",
+            str(opt.force_limit_n),
+            "--unlock-delay",
+            str(opt.unlock_delay_s),
+            "--camera-port",
+            str(opt.camera_port if camera else 0),
+            *opt.extra_args,
+        ]
+        _wait_for_ports(opt.port_wait_s)
+        sim = UrsimProcess(args, startup_timeout=opt.startup_timeout_s)
+        robot: URRobot | None = None
+        operator: RemoteOperator | None = None
+        try:
+            sim.start()
+            if opt.priority is not None:
+                _renice(sim, opt.priority)
+            kin = Kinematics(geometry.flange_T_tcp, geometry.tool_capsules, geometry.obstacles)
+            cfg = ur_config_for_cell(
+                cell_cfg, sim.info, camera=camera, stall_timeout_s=opt.stall_timeout_s
+            )
+            robot = URRobot(cfg, kinematics=kin).connect()
+            r = robot
+            dash = DashboardClient("127.0.0.1", int(sim.info["dashboard_port"])).connect()
+            operator = RemoteOperator(dash, clock=lambda: r.time)
+            yield Session(sim, robot, operator, geometry)
+        finally:
+            if operator is not None:
+                operator.close()
+            if robot is not None:
+                robot.disconnect()
+            sim.stop()
+
+
+@contextmanager
+def _client_priority(nice: int | None) -> Iterator[None]:
+    """Run this process's threads (the tree, ur_rtde's receive thread, the camera grabber) at
+    ``nice`` for the episode, then put every thread back to the value the process had."""
+    if nice is None:
+        yield
+        return
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+
+    def set_all(value: int) -> None:
+        for tid in os.listdir("/proc/self/task"):
+            try:
+                os.setpriority(os.PRIO_PROCESS, int(tid), value)
+            except (PermissionError, ProcessLookupError, OSError):
+                pass
+
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except PermissionError as e:
+        log.warning("cannot raise the client's priority to %d: %s", nice, e)
+        yield
+        return
+    set_all(nice)
+    try:
+        yield
+    finally:
+        set_all(before)
+
+
+def _renice(sim: UrsimProcess, nice: int) -> None:
+    """Give the controller's whole process group (every thread) the nice value ``nice``."""
+    assert sim.proc is not None
+    try:
+        os.setpriority(os.PRIO_PGRP, os.getpgid(sim.proc.pid), nice)
+    except (PermissionError, ProcessLookupError) as e:
+        log.warning("cannot set the simulated controller's priority to %d: %s", nice, e)
+
+
+def idle_speed(robot: URRobot, periods: int = 50) -> float:
+    """Largest joint speed over the next ``periods`` control periods [rad/s]."""
+    top = 0.0
+    for _ in range(periods):
+        robot.sync()
+        top = max(top, float(np.max(np.abs(robot.joint_velocities()))))
+    return top
+
+
+def session_metrics(
+    s: Session, truth0: dict[str, Any], truth1: dict[str, Any], w0: float
+) -> dict[str, Any]:
+    return {
+        "cell_time_s": float(truth1["time"] - truth0["time"]),
+        "controller_overruns": int(truth1["overruns"] - truth0["overruns"]),
+        "client_overruns": int(s.robot.overruns),
+        "dashboard_round_trips": s.operator.round_trips,
+        "max_dashboard_round_trip_ms": s.operator.max_round_trip_s * 1e3,
+        "episode_wall_s": time.monotonic() - w0,
+    }

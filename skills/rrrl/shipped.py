@@ -1,0 +1,29 @@
+"""The shipped RRRL policy: package data of ``tendtree.skills.rrrl`` (``data/rrrl_default.pt``,
+its learning curve beside it), read through :mod:`importlib.resources` so that it is found in a
+checkout, an editable install and a wheel alike.
+
+``tendtree train`` with its default seed and episodes reproduces it
+(``tendtree train --out skills/rrrl/data/rrrl_default.pt`` overwrites it in a checkout).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from importlib.resources.abc import Traversable
+
+from tendtree.skills.rrrl.actions import ActionSet
+from tendtree.skills.rrrl.checkpoint import Policy
+
+#: File name of the shipped policy in the package data.
+DEFAULT_POLICY_NAME = "rrrl_default.pt"
+
+
+def default_policy_file() -> Traversable:
+    """The shipped policy checkpoint (a package resource)."""
+    return resources.files("tendtree.skills.rrrl") / "data" / DEFAULT_POLICY_NAME
+
+
+def load_default_policy(*, expected_action_set: str | ActionSet | None = None) -> Policy:
+    """Load and validate the shipped policy (see :meth:`Policy.from_file`)."""
+    with resources.as_file(default_policy_file()) as path:
+        return Policy.from_file(path, expected_action_set=expected_action_set)
