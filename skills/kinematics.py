@@ -2,6 +2,16 @@
 joint limits and the collision-free set Q_c (arm and tool against the cell's obstacles).
 
 Built from :func:`tendtree.skills.ur5e.arm_mjcf`, the same source the MuJoCo cell uses.
+
+Q_c is asked at the control rate (every replay command is checked) while the arm is almost
+always centimetres from any obstacle, and asking coal about every robot~obstacle pair costs tens
+of microseconds. :meth:`Kinematics.in_collision` therefore remembers the last configuration q0
+it asked coal about and coal's distance there, and answers without coal while no robot point
+can have moved far enough since to come within the margin: along the straight joint-space line
+from q0 to q a point carried by the arm moves at most ``Σ_j ρ_j |q_j − q0_j|``, where ρ_j bounds
+the distance from joint j's axis to any robot shape it carries (link offsets plus shape
+extents, the same for every q). The decisions are the ones coal alone gives; the tests compare
+them on random and near-obstacle configurations.
 """
 
 from __future__ import annotations
@@ -18,6 +28,11 @@ import pinocchio as pin
 from tendtree.skills import ur5e
 from tendtree.skills.errors import KinematicsError
 from tendtree.skills.transforms import R_to_rotvec, make_T
+
+#: Room [m] kept beyond the safety margin before a coal distance proves later configurations
+#: clear: more than coal's GJK tolerance (warm-started, its distances of the same pair differ by
+#: up to ~1e-6 m from call to call).
+_COAL_SLACK = 1e-5
 
 
 @dataclass(frozen=True)
@@ -126,6 +141,35 @@ class Kinematics:
             (self._geom.geometryObjects[p.first].name, self._geom.geometryObjects[p.second].name)
             for p in self._geom.collisionPairs
         ]
+        self._lever = self._lever_arms()
+        # the last configuration in_collision asked coal about, and coal's distance there [m]
+        self._checked_q: np.ndarray | None = None
+        self._checked_d = 0.0
+
+    def _lever_arms(self) -> np.ndarray:
+        """ρ (nq,) [m/rad]: ρ_j bounds the distance from joint j's axis to any point of a robot
+        shape that joint j moves, whatever q (triangle inequality along the chain)."""
+        m = self.model
+        offset = [float(np.linalg.norm(m.jointPlacements[j].translation)) for j in range(m.njoints)]
+        reach = np.zeros(m.njoints)  # farthest shape point from each joint's origin [m]
+        for g in self._robot_geoms:
+            obj = self._geom.geometryObjects[g]
+            shape = obj.geometry
+            r, half = float(shape.radius), float(shape.halfLength)
+            extent = half + r if isinstance(shape, coal.Capsule) else float(np.hypot(half, r))
+            centre = float(np.linalg.norm(obj.placement.translation))
+            reach[obj.parentJoint] = max(reach[obj.parentJoint], centre + extent)
+        lever = np.zeros(m.nq)
+        for j in range(1, m.njoints):
+            for k in range(1, m.njoints):
+                chain, i = 0.0, k
+                while i > j:  # offsets of the joints between j and k
+                    chain += offset[i]
+                    i = m.parents[i]
+                if i == j:  # k is j or carried by j
+                    q_idx = m.joints[j].idx_q
+                    lever[q_idx] = max(lever[q_idx], chain + reach[k])
+        return lever
 
     def _frame_id(self, frame: str) -> int:
         if frame == "tcp":
@@ -138,9 +182,7 @@ class Kinematics:
     def fk(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray:
         """Pose of ``frame`` ('tcp' or 'flange') in the base frame (4, 4)."""
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
-        fid = self._frame_id(frame)
-        M = self.data.oMf[fid]
-        return make_T(M.rotation, M.translation)
+        return self.data.oMf[self._frame_id(frame)].homogeneous
 
     def jacobian(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray:
         """Frame Jacobian (6, 6): joint velocities to the frame's twist [v; w], both expressed in
@@ -232,14 +274,25 @@ class Kinematics:
         pin.updateGeometryPlacements(
             self.model, self.data, self._geom, self._gdata, np.asarray(q, float)
         )
-        pin.computeDistances(self._geom, self._gdata)
-        dists = [r.min_distance for r in self._gdata.distanceResults]
-        k = int(np.argmin(dists))
-        return float(dists[k]), f"{self._pair_names[k][0]}~{self._pair_names[k][1]}"
+        k = pin.computeDistances(self._geom, self._gdata)  # the first pair of least distance
+        d = float(self._gdata.distanceResults[k].min_distance)
+        return d, f"{self._pair_names[k][0]}~{self._pair_names[k][1]}"
 
     def in_collision(self, q: np.ndarray) -> bool:
-        """True when q is outside Q_c: within ``safety_margin`` of an obstacle."""
-        return self.min_distance(q)[0] < self.safety_margin
+        """True when q is outside Q_c: within ``safety_margin`` of an obstacle.
+
+        Answered without coal while the last configuration coal was asked about proves q clear
+        (see the module docstring).
+        """
+        q = np.asarray(q, float)
+        clear = max(self.safety_margin, 0.0) + _COAL_SLACK
+        if self._checked_q is not None and self._checked_d > clear:
+            moved = float(self._lever @ np.abs(q - self._checked_q))  # no robot point moved more
+            if moved < self._checked_d - clear:
+                return False
+        d = self.min_distance(q)[0]
+        self._checked_q, self._checked_d = q.copy(), d
+        return d < self.safety_margin
 
     def admissible(self, q: np.ndarray) -> bool:
         """q within joint limits and in Q_c (eqs. (4)-(5) of the paper)."""
