@@ -14,7 +14,8 @@ robot holds still; after ``lost_grace_s`` the leaf fails with the reason.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -22,6 +23,7 @@ from py_trees.common import Status
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
 from tendtree.skills import operator as op
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.ibvs import (
     IbvsConfig,
     IbvsController,
@@ -40,28 +42,36 @@ def _following_gains() -> IbvsConfig:
 
 
 @dataclass(frozen=True)
-class IbvsFollowConfig:
-    """Parameters of IBVS following.
+class IbvsFollowConfig(Config):
+    """Parameters of IBVS following."""
 
-    Attributes:
-        ibvs: the control law's parameters.
-        camera_rate_hz: rate at which frames are processed [Hz].
-        settle_error_px: RMS feature error counted as converged [px].
-        settle_time_s: how long the error must stay converged [s].
-        lost_grace_s: how long the marker may be missing before the leaf fails [s].
-        qd_scale: fraction of the joint speed limits IBVS may use.
-        timeout_s: longest demonstration accepted [s].
-        wait_for_operator: also require the operator to report the demonstration done.
-    """
+    SECTION: ClassVar[str] = "follow"
 
-    ibvs: IbvsConfig = field(default_factory=_following_gains)
-    camera_rate_hz: float = 30.0
-    settle_error_px: float = 0.5
-    settle_time_s: float = 1.0
-    lost_grace_s: float = 0.5
-    qd_scale: float = 0.5
-    timeout_s: float = 180.0
-    wait_for_operator: bool = True
+    ibvs: IbvsConfig = field(
+        default_factory=_following_gains, doc="the control law's parameters (following gains)"
+    )
+    camera_rate_hz: float = field(
+        30.0, "rate at which frames are processed [Hz]", unit="Hz", bounds=(1.0, 120.0)
+    )
+    settle_error_px: float = field(
+        0.5, "RMS feature error counted as converged [px]", unit="px", positive=True
+    )
+    settle_time_s: float = field(
+        1.0, "how long the error must stay converged [s]", unit="s", bounds=(0.0, None)
+    )
+    lost_grace_s: float = field(
+        0.5,
+        "how long the marker may be missing before the leaf fails [s]",
+        unit="s",
+        bounds=(0.0, None),
+    )
+    qd_scale: float = field(
+        0.5, "fraction of the joint speed limits IBVS may use", positive=True, bounds=(0.0, 1.0)
+    )
+    timeout_s: float = field(180.0, "longest demonstration accepted [s]", unit="s", positive=True)
+    wait_for_operator: bool = field(
+        True, "also require the operator to report the demonstration done"
+    )
 
 
 class IbvsFollow(RobotLeaf):

@@ -31,66 +31,74 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
-from tendtree.skills.errors import ConfigError, TendtreeError
+from tendtree.skills.config_io import Config, field
+from tendtree.skills.errors import TendtreeError
 from tendtree.skills.robot import ForceModeCommand
 
 
 @dataclass(frozen=True)
-class InsertionConfig:
-    """Parameters shared by the insertion leaves.
+class InsertionConfig(Config):
+    """Parameters shared by the insertion leaves."""
 
-    Attributes:
-        bore_depth_m: depth of the bore [m] (from the cell or the skill's metadata).
-        success_fraction: inserted when the depth reaches this fraction of the bore depth.
-        settle_s: the depth must hold this long [s] (the part has come to rest in the bore).
-        time_budget_s: the leaf fails after this long [s] (the spiral leaf: to find contact).
-        start_tolerance_m: the TCP must start this close to ``PRE_INSERT`` [m].
-        approach_speed: force-mode speed limit along the tool axis [m/s] (contacts at
-            <= 10-20 mm/s: faster impacts give large transient penetrations).
-        lateral_limit_m: allowed deviation of the position-held axes from their set point [m]
-            (beyond it the controller protective-stops).
-        rotation_limit_rad: allowed deviation of the held rotations [rad].
-        damping: force-mode damping in [0, 1] (set explicitly: the UR script default differs).
-        gain_scaling: force-mode gain scaling in [0, 2].
-    """
+    SECTION: ClassVar[str] = "insert"
 
-    bore_depth_m: float = 0.02
-    success_fraction: float = 0.8
-    settle_s: float = 0.2
-    time_budget_s: float = 5.0
-    start_tolerance_m: float = 1e-3
-    approach_speed: float = 0.02
-    lateral_limit_m: float = 0.01
-    rotation_limit_rad: float = 0.1
-    damping: float = 0.025
-    gain_scaling: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in (
-            "bore_depth_m",
-            "time_budget_s",
-            "start_tolerance_m",
-            "approach_speed",
-            "lateral_limit_m",
-            "rotation_limit_rad",
-        ):
-            if not getattr(self, name) > 0.0:
-                raise ConfigError(
-                    f"InsertionConfig.{name} must be > 0, got {getattr(self, name)!r}"
-                )
-        if not 0.0 < self.success_fraction <= 1.0:
-            raise ConfigError(
-                f"InsertionConfig.success_fraction must be in (0, 1], got {self.success_fraction}"
-            )
-        if self.settle_s < 0.0:
-            raise ConfigError(f"InsertionConfig.settle_s must be >= 0 [s], got {self.settle_s}")
-        if self.approach_speed > 0.02:
-            raise ConfigError(
-                f"InsertionConfig.approach_speed {self.approach_speed} m/s is too fast for a "
-                "contact (at most 0.02 m/s)"
-            )
-        if not (0.0 <= self.damping <= 1.0 and 0.0 <= self.gain_scaling <= 2.0):
-            raise ConfigError("InsertionConfig: damping must be in [0, 1], gain_scaling in [0, 2]")
+    bore_depth_m: float = field(
+        0.02,
+        "depth of the bore [m] (from the cell or the skill's metadata).",
+        unit="m",
+        positive=True,
+    )
+    success_fraction: float = field(
+        0.8,
+        "inserted when the depth reaches this fraction of the bore depth.",
+        bounds=(0.0, 1.0),
+        positive=True,
+    )
+    settle_s: float = field(
+        0.2,
+        "the depth must hold this long [s] (the part has come to rest in the bore).",
+        unit="s",
+        bounds=(0.0, None),
+    )
+    time_budget_s: float = field(
+        5.0,
+        "the leaf fails after this long [s] (the spiral leaf: to find contact).",
+        unit="s",
+        positive=True,
+    )
+    start_tolerance_m: float = field(
+        1e-3,
+        "the TCP must start this close to ``PRE_INSERT`` [m].",
+        unit="m",
+        positive=True,
+    )
+    approach_speed: float = field(
+        0.02,
+        "force-mode speed limit along the tool axis [m/s] (contacts at <= 10-20 mm/s: faster "
+        "impacts give large transient penetrations).",
+        unit="m/s",
+        bounds=(0.0, 0.02),
+        positive=True,
+    )
+    lateral_limit_m: float = field(
+        0.01,
+        "allowed deviation of the position-held axes from their set point [m] (beyond it the "
+        "controller protective-stops).",
+        unit="m",
+        positive=True,
+    )
+    rotation_limit_rad: float = field(
+        0.1,
+        "allowed deviation of the held rotations [rad].",
+        unit="rad",
+        positive=True,
+    )
+    damping: float = field(
+        0.025,
+        "force-mode damping in [0, 1] (set explicitly: the UR script default differs).",
+        bounds=(0.0, 1.0),
+    )
+    gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2].", bounds=(0.0, 2.0))
 
     @property
     def min_depth_m(self) -> float:

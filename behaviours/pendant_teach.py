@@ -31,33 +31,40 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
-from tendtree.skills.config_io import check_range
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import TendtreeError
 from tendtree.skills.operator_models import PENDANT_TEACH, JogOperator
 from tendtree.skills.transforms import exp6, inv_T
 
 
 @dataclass(frozen=True)
-class PendantTeachConfig:
-    """Parameters of :class:`PendantTeach`.
+class PendantTeachConfig(Config):
+    """Parameters of :class:`PendantTeach`."""
 
-    Attributes:
-        accel: jog acceleration of the TCP [m/s²] (rotation: [rad/s²] with the same number).
-        max_speed: a jog faster than this is clipped [m/s].
-        force_limit_n: wrist force that stops the jog (a protective stop) [N].
-        timeout_s: the operator must confirm within this time [s] (robot clock).
-    """
-
-    accel: float = 0.5
-    max_speed: float = 0.25
-    force_limit_n: float = 150.0
-    timeout_s: float = 600.0
-
-    def __post_init__(self) -> None:
-        check_range("PendantTeachConfig.accel [m/s²]", self.accel, 0.01, 10.0)
-        check_range("PendantTeachConfig.max_speed [m/s]", self.max_speed, 1e-3, 1.0)
-        check_range("PendantTeachConfig.force_limit_n [N]", self.force_limit_n, 5.0, 500.0)
-        check_range("PendantTeachConfig.timeout_s [s]", self.timeout_s, 1.0, 7200.0)
+    accel: float = field(
+        0.5,
+        "jog acceleration of the TCP [m/s²] (rotation: [rad/s²] with the same number).",
+        unit="rad/s²",
+        bounds=(0.01, 10.0),
+    )
+    max_speed: float = field(
+        0.25,
+        "a jog faster than this is clipped [m/s].",
+        unit="m/s",
+        bounds=(0.001, 1.0),
+    )
+    force_limit_n: float = field(
+        150.0,
+        "wrist force that stops the jog (a protective stop) [N].",
+        unit="N",
+        bounds=(5.0, 500.0),
+    )
+    timeout_s: float = field(
+        600.0,
+        "the operator must confirm within this time [s] (robot clock).",
+        unit="s",
+        bounds=(1.0, 7200.0),
+    )
 
 
 class PendantTeach(RobotLeaf):

@@ -16,6 +16,7 @@ tool offset brings it there) and runs four phases on the robot clock:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -23,43 +24,50 @@ from py_trees.common import Status
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
 from tendtree.behaviours.motion import TcpLine
-from tendtree.skills.errors import ConfigError
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.transforms import make_T
 
 
 @dataclass(frozen=True)
-class PickConfig:
-    """Parameters of :class:`Pick`.
+class PickConfig(Config):
+    """Parameters of :class:`Pick`."""
 
-    Attributes:
-        standoff_m: the approach stops this far above the DGP along the tool axis [m] (used by
-            the tree's approach move; the leaf descends from wherever it starts).
-        press_m: the descent ends this far past the DGP (into the part) [m]; the compliant
-            cup takes it up.
-        descend_speed: peak TCP speed of the descent [m/s] (contacts at <= 10-20 mm/s).
-        seal_timeout_s: time allowed for the seal after the descent ended [s] (robot clock).
-        lift_m: lift along the tool axis after sealing [m].
-        lift_speed: peak TCP speed of the lift [m/s].
-    """
+    SECTION: ClassVar[str] = "pick"
 
-    standoff_m: float = 0.01
-    press_m: float = 0.001
-    descend_speed: float = 0.015
-    seal_timeout_s: float = 0.5
-    lift_m: float = 0.05
-    lift_speed: float = 0.1
-
-    def __post_init__(self) -> None:
-        for name in ("standoff_m", "descend_speed", "seal_timeout_s", "lift_m", "lift_speed"):
-            if not getattr(self, name) > 0.0:
-                raise ConfigError(f"PickConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if not 0.0 <= self.press_m <= 0.01:
-            raise ConfigError(f"PickConfig.press_m must be in [0, 0.01] m, got {self.press_m!r}")
-        if self.descend_speed > 0.02:
-            raise ConfigError(
-                f"PickConfig.descend_speed {self.descend_speed} m/s is too fast for a contact "
-                "(at most 0.02 m/s)"
-            )
+    standoff_m: float = field(
+        0.01,
+        "the approach stops this far above the DGP along the tool axis [m] (used by the tree's "
+        "approach move; the leaf descends from wherever it starts).",
+        unit="m",
+        positive=True,
+    )
+    press_m: float = field(
+        0.001,
+        "the descent ends this far past the DGP (into the part) [m]; the compliant cup takes it "
+        "up.",
+        unit="m",
+        bounds=(0.0, 0.01),
+    )
+    descend_speed: float = field(
+        0.015,
+        "peak TCP speed of the descent [m/s] (contacts at <= 10-20 mm/s).",
+        unit="m/s",
+        bounds=(0.0, 0.02),
+        positive=True,
+    )
+    seal_timeout_s: float = field(
+        0.5,
+        "time allowed for the seal after the descent ended [s] (robot clock).",
+        unit="s",
+        positive=True,
+    )
+    lift_m: float = field(
+        0.05,
+        "lift along the tool axis after sealing [m].",
+        unit="m",
+        positive=True,
+    )
+    lift_speed: float = field(0.1, "peak TCP speed of the lift [m/s].", unit="m/s", positive=True)
 
 
 class Pick(RobotLeaf):

@@ -30,14 +30,16 @@ pre-insertion pose.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
-from tendtree.skills.errors import ConfigError, KinematicsError
+from tendtree.skills.config_io import Config, field
+from tendtree.skills.errors import KinematicsError
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.replay import JointReplay, ReplayLimits
 from tendtree.skills.taught_skill import TaughtSkill
@@ -46,45 +48,61 @@ from tendtree.skills.waypoints import simplify
 
 
 @dataclass(frozen=True)
-class ReplayConfig:
-    """Parameters of :class:`ReplayTrajectory`.
+class ReplayConfig(Config):
+    """Parameters of :class:`ReplayTrajectory`."""
 
-    Attributes:
-        limits: joint velocity/acceleration/jerk/position limits and speed scale (UR5e defaults).
-        pre_insert_m: TCP distance above the DFP along the tool axis where insertion starts [m]
-            (bore depth plus an approach gap).
-        cut_margin_m: the taught path is left this far above the pre-insertion height [m].
-        sample_dt: the demonstration is resampled at this period before IK [s].
-        tol_m: waypoint simplification tolerance on the TCP path [m].
-        tol_rad: simplification tolerance on the TCP orientation [rad].
-        blend_radius: corner blend radius of the replay [rad] (joint-space norm).
-        end_tolerance_m: success when the TCP is this close to the pre-insertion pose [m].
-        settle_timeout_s: time allowed to settle after the replay ended [s].
-    """
+    SECTION: ClassVar[str] = "replay"
 
     limits: ReplayLimits = field(default_factory=ReplayLimits)
-    pre_insert_m: float = 0.025
-    cut_margin_m: float = 0.01
-    sample_dt: float = 0.04
-    tol_m: float = 0.005
-    tol_rad: float = float(np.radians(2.0))
-    blend_radius: float = 0.02
-    end_tolerance_m: float = 5e-4
-    settle_timeout_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in (
-            "pre_insert_m",
-            "sample_dt",
-            "tol_m",
-            "tol_rad",
-            "end_tolerance_m",
-            "settle_timeout_s",
-        ):
-            if not getattr(self, name) > 0.0:
-                raise ConfigError(f"ReplayConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.cut_margin_m < 0.0 or self.blend_radius < 0.0:
-            raise ConfigError("ReplayConfig.cut_margin_m and blend_radius must be >= 0")
+    pre_insert_m: float = field(
+        0.025,
+        "TCP distance above the DFP along the tool axis where insertion starts [m] (bore depth "
+        "plus an approach gap).",
+        unit="m",
+        positive=True,
+    )
+    cut_margin_m: float = field(
+        0.01,
+        "the taught path is left this far above the pre-insertion height [m].",
+        unit="m",
+        bounds=(0.0, None),
+    )
+    sample_dt: float = field(
+        0.04,
+        "the demonstration is resampled at this period before IK [s].",
+        unit="s",
+        positive=True,
+    )
+    tol_m: float = field(
+        0.005,
+        "waypoint simplification tolerance on the TCP path [m].",
+        unit="m",
+        positive=True,
+    )
+    tol_rad: float = field(
+        float(np.radians(2.0)),
+        "simplification tolerance on the TCP orientation [rad].",
+        unit="rad",
+        positive=True,
+    )
+    blend_radius: float = field(
+        0.02,
+        "corner blend radius of the replay [rad] (joint-space norm).",
+        unit="rad",
+        bounds=(0.0, None),
+    )
+    end_tolerance_m: float = field(
+        5e-4,
+        "success when the TCP is this close to the pre-insertion pose [m].",
+        unit="m",
+        positive=True,
+    )
+    settle_timeout_s: float = field(
+        1.0,
+        "time allowed to settle after the replay ended [s].",
+        unit="s",
+        positive=True,
+    )
 
 
 def grasp_path(

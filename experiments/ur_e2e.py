@@ -44,6 +44,7 @@ from tendtree.experiments.ursim_session import (
 )
 from tendtree.sim.config import CellConfig
 from tendtree.sim.scene import build
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.ibvs import IbvsConfig
 from tendtree.skills.robot import Fault
@@ -55,22 +56,20 @@ from tendtree.trees.tending import TendingConfig, tending_tree
 
 
 @dataclass(frozen=True)
-class FaultInjection:
-    """A fault the controller raises during the insertion (through the dashboard).
+class FaultInjection(Config):
+    """A fault the controller raises during the insertion (through the dashboard)."""
 
-    Attributes:
-        request: the dashboard request, e.g. ``"sim protective_stop collision"``.
-        after_insert_s: robot time after the insertion leaf started [s].
-    """
+    request: str = field(
+        "sim protective_stop injected collision during the insertion",
+        "the dashboard request, e.g. 'sim protective_stop collision' (starts with 'sim ')",
+    )
+    after_insert_s: float = field(
+        0.3, "robot time after the insertion leaf started [s]", unit="s", bounds=(0.0, None)
+    )
 
-    request: str = "sim protective_stop injected collision during the insertion"
-    after_insert_s: float = 0.3
-
-    def __post_init__(self) -> None:
+    def check(self) -> None:
         if not self.request.startswith("sim "):
-            raise ConfigError(f"a fault request starts with 'sim ', got {self.request!r}")
-        if not self.after_insert_s >= 0:
-            raise ConfigError(f"after_insert_s must be >= 0 [s], got {self.after_insert_s!r}")
+            raise self.error("request", f"= {self.request!r} does not start with 'sim '")
 
 
 def ursim_teaching_config() -> TeachingConfig:

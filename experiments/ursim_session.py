@@ -27,7 +27,8 @@ from tendtree.sim.config import CellConfig
 from tendtree.sim.scene import CellGeometry, build
 from tendtree.sim.ursim.process import UR_PORTS, UrsimProcess, port_free
 from tendtree.sim.ursim.remote_operator import DashboardClient, RemoteOperator
-from tendtree.skills.errors import ConfigError, RobotFaultError
+from tendtree.skills.config_io import Config, field
+from tendtree.skills.errors import RobotFaultError
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.transforms import T_to_pose
 from tendtree.skills.ur.config import CameraConfig as URCameraConfig
@@ -38,42 +39,50 @@ log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class UrsimOptions:
-    """How the simulated controller is started for an episode.
+class UrsimOptions(Config):
+    """How the simulated controller is started for an episode."""
 
-    Attributes:
-        camera_port: MJPEG camera port (a free local port).
-        startup_timeout_s: longest wait for the controller to listen [s].
-        port_wait_s: wait this long for UR's ports to become free (another controller on the
-            host) before giving up [s].
-        force_limit_n: the controller's protective-stop force limit [N].
-        unlock_delay_s: protective-stop unlock delay [s].
-        stall_timeout_s: the backend's RTDE stall detection [s] (UR's range 0.01-0.09; the
-            widest by default: the simulated loop is not real-time on a shared machine).
-        priority: nice value of the controller's process group (its loop, servers and camera
-            renderer) and of this process's threads during the episode; negative values (root
-            only) keep the 500 Hz loops on time on a busy machine, as a real controller and a
-            real-time client run with real-time priority.
-            None leaves it alone; without the permission it is left alone with a warning.
-        extra_args: further command-line options of ``python -m tendtree.sim.ursim``.
-    """
+    camera_port: int = field(
+        8765, "MJPEG camera port (a free local port, none of UR's)", bounds=(1, 65535)
+    )
+    startup_timeout_s: float = field(
+        90.0, "longest wait for the controller to listen [s]", unit="s", positive=True
+    )
+    port_wait_s: float = field(
+        60.0,
+        "wait this long for UR's ports to become free (another controller on the host) before "
+        "giving up [s]",
+        unit="s",
+        bounds=(0.0, None),
+    )
+    force_limit_n: float = field(
+        150.0, "the controller's protective-stop force limit [N]", unit="N", positive=True
+    )
+    unlock_delay_s: float = field(
+        5.0, "protective-stop unlock delay [s]", unit="s", bounds=(0.0, None)
+    )
+    stall_timeout_s: float = field(
+        0.09,
+        "the backend's RTDE stall detection [s] (UR's range 0.01-0.09; the widest by default: "
+        "the simulated loop is not real-time on a shared machine)",
+        unit="s",
+        bounds=(0.01, 0.09),
+    )
+    priority: int | None = field(
+        -10,
+        "nice value of the controller's process group (its loop, servers and camera renderer) "
+        "and of this process's threads during the episode; negative values (root only) keep "
+        "the 500 Hz loops on time on a busy machine, as a real controller and a real-time "
+        "client run with real-time priority. None leaves it alone; without the permission it "
+        "is left alone with a warning",
+    )
+    extra_args: tuple[str, ...] = field(
+        (), "further command-line options of ``python -m tendtree.sim.ursim``"
+    )
 
-    camera_port: int = 8765
-    startup_timeout_s: float = 90.0
-    port_wait_s: float = 60.0
-    force_limit_n: float = 150.0
-    unlock_delay_s: float = 5.0
-    stall_timeout_s: float = 0.09
-    priority: int | None = -10
-    extra_args: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not 0 < self.camera_port < 65536:
-            raise ConfigError(f"camera_port must be a TCP port, got {self.camera_port!r}")
+    def check(self) -> None:
         if self.camera_port in UR_PORTS:
-            raise ConfigError(f"camera_port {self.camera_port} is one of UR's ports {UR_PORTS}")
-        if not self.startup_timeout_s > 0 or not self.port_wait_s >= 0:
-            raise ConfigError("startup_timeout_s must be > 0 and port_wait_s >= 0 [s]")
+            raise self.error("camera_port", f"= {self.camera_port} is one of UR's ports {UR_PORTS}")
 
 
 @dataclass
@@ -187,8 +196,9 @@ def ursim_session(
 
 @contextmanager
 def _client_priority(nice: int | None) -> Iterator[None]:
-    """Run this process's threads (the tree, ur_rtde's receive thread, the camera grabber) at
-    ``nice`` for the episode, then put every thread back to the value the process had."""
+    """Run this process's threads (the tree, the camera grabber) at ``nice`` for the episode,
+    then put every thread back to the value the process had. The ur_rtde driver process, started
+    inside (at connect), inherits the value."""
     if nice is None:
         yield
         return

@@ -17,7 +17,6 @@ env and restored with ``mj_copyData``; only the final 2-4 mm lateral move is sim
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -32,7 +31,7 @@ from tendtree.sim.config import BaseErrorConfig, CellConfig
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, true_dfp
 from tendtree.sim.scene import CellGeometry
 from tendtree.sim.sim_robot import SimRobot
-from tendtree.skills.config_io import check_range, field
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault
@@ -47,36 +46,44 @@ PERFECT_MM = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
-class InsertionEnvConfig:
+class InsertionEnvConfig(Config):
     """Parameters of the environment (the cell and the RRRL search are separate configs)."""
 
     offset_mm: tuple[float, float] = field(
-        UNCERTAINTY_MM, "range of |δP|, drawn uniformly, in a uniform random direction [mm]"
+        UNCERTAINTY_MM,
+        "range of |δP|, drawn uniformly, in a uniform random direction [mm] (low <= high)",
+        unit="mm",
+        bounds=(0.0, 10.0),
     )
     pre_insert_clearance_m: float = field(
-        0.003, "gap between the part's bottom and the holder's top at the start [m]"
+        0.003,
+        "gap between the part's bottom and the holder's top at the start [m]",
+        unit="m",
+        bounds=(0.0005, 0.02),
     )
-    offset_move_s: float = field(0.3, "duration of the move from the bore axis to δP [s]")
-    settle_s: float = field(0.2, "hold before the search starts (the part stops swinging) [s]")
+    offset_move_s: float = field(
+        0.3, "duration of the move from the bore axis to δP [s]", unit="s", bounds=(0.05, 5.0)
+    )
+    settle_s: float = field(
+        0.2,
+        "hold before the search starts (the part stops swinging) [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
     failure_reward_scale: float = field(
         5.0,
         "a search that ends in failure (seal lost, robot fault) is charged this many times "
         "eq. (9)'s -|CP - DFP|; any continuation costs at most 1/(1 - gamma) = 2 times the "
         "largest distance (gamma 0.5), so losing the part never pays [1]",
+        bounds=(1.0, 100.0),
     )
 
-    def __post_init__(self) -> None:
+    def check(self) -> None:
         lo, hi = self.offset_mm
-        check_range("offset_mm[0]", lo, 0.0, 10.0)
-        check_range("offset_mm[1]", hi, lo, 10.0)
-        check_range("pre_insert_clearance_m", self.pre_insert_clearance_m, 0.0005, 0.02)
-        check_range("offset_move_s", self.offset_move_s, 0.05, 5.0)
-        check_range("settle_s", self.settle_s, 0.0, 5.0)
-        check_range("failure_reward_scale", self.failure_reward_scale, 1.0, 100.0)
-
-    def replace(self, **changes: Any) -> InsertionEnvConfig:
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
+        if hi < lo:
+            raise self.error(
+                "offset_mm", f"= {list(self.offset_mm)!r}: the high end is below the low"
+            )
 
 
 class _SimState:

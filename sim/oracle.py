@@ -4,7 +4,7 @@
 teaching would produce in a cell, from the cell's ground truth, without images or IBVS:
 
 - DGP: the user's grasp definition ``cell.grasp_pose_taught()`` (with its human error);
-- DVSP: ``DVSP_LIFT`` back along the tool from the DGP; the relative pose by eq. (2);
+- DVSP: ``DVSP_LIFT_M`` back along the tool from the DGP; the relative pose by eq. (2);
 - trajectory: the cell's demonstrator path (lift, over the box, above the bore, into the bore,
   with tremor), with the TCP exactly at the DVSP-relative pose over the part at every sample,
   as an ideal IBVS would keep it, recorded at ``rate_hz``; joints by IK along the path;
@@ -21,9 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from tendtree.sim.cell import SimCell
-from tendtree.sim.scene import DVSP_LIFT
 from tendtree.sim.sim_robot import SimRobot
-from tendtree.skills.reference_pose import relative_pose
+from tendtree.skills.reference_pose import DVSP_LIFT_M, relative_pose
 from tendtree.skills.robot import CameraIntrinsics
 from tendtree.skills.taught_skill import TaughtSkill, Trajectory
 from tendtree.skills.transforms import inv_T, make_T
@@ -53,7 +52,7 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
     g = scratch.geometry
     dgp = scratch.grasp_pose_taught()
     part_T_dgp = inv_T(scratch.part_pose()) @ dgp
-    dgp_T_dvsp = make_T(p=[0.0, 0.0, -DVSP_LIFT])
+    dgp_T_dvsp = make_T(p=[0.0, 0.0, -DVSP_LIFT_M])
     dvsp = dgp @ dgp_T_dvsp
     tcp_T_cam = g.tcp_T_cam
     cam_T_obj = relative_pose(tcp_T_cam, dvsp, dgp)

@@ -17,6 +17,7 @@ from tendtree.skills import ur5e
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.kinematics import BoxObstacle, Capsule
 from tendtree.skills.markers import marker_texture
+from tendtree.skills.reference_pose import DVSP_LIFT_M
 from tendtree.skills.transforms import make_T, rot_z
 
 # Collision groups (contype/conaffinity bits): environment, robot, part, table.
@@ -24,7 +25,6 @@ ENV, ROBOT, PART, TABLE = 1, 2, 4, 8
 
 #: Tool geometry in the flange frame [m]: adapter (camera bracket) then the cup bellows.
 ADAPTER_LEN = 0.015
-DVSP_LIFT = 0.06  # how far above the grasp pose the robot takes its reference photo [m]
 CAMERA_OFFSET = (0.0, 0.05, 0.02)  # camera optical centre in the flange frame [m]
 TOOL_MASS = 0.25  # adapter + camera [kg]
 CUP_MASS = 0.03  # [kg]
@@ -84,7 +84,7 @@ def holder_frames(cfg: CellConfig) -> tuple[np.ndarray, np.ndarray]:
 def _camera_frames(cfg: CellConfig, tcp_len: float) -> tuple[np.ndarray, np.ndarray]:
     """flange_T_cam in the OpenCV convention and MuJoCo's, aimed at the DVSP look-at point."""
     c = np.asarray(CAMERA_OFFSET, float)
-    aim = np.array([0.0, 0.0, tcp_len + DVSP_LIFT])
+    aim = np.array([0.0, 0.0, tcp_len + DVSP_LIFT_M])
     z = aim - c
     z /= np.linalg.norm(z)
     x = np.array([1.0, 0.0, 0.0])

@@ -8,7 +8,20 @@ class TendtreeError(Exception):
 
 
 class ConfigError(TendtreeError, ValueError):
-    """A configuration value is missing, unknown or out of range. The message names the key."""
+    """A configuration value is missing, unknown or out of range. The message names the key.
+
+    Attributes:
+        key: the key the message names ("" when it names none).
+        problem: the message without the key (how the value breaks its rule).
+        field: the field of the config that raised it (:meth:`tendtree.skills.config_io.Config
+            .error`), for a reader of a file to name the file's key instead.
+    """
+
+    def __init__(self, message: str, *, key: str = "", problem: str = "") -> None:
+        super().__init__(message)
+        self.key = key
+        self.problem = problem
+        self.field = ""
 
 
 class ArtefactError(TendtreeError):

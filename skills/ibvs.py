@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tendtree.skills.config_io import check_range, field
+from tendtree.skills.config_io import Config, check_value, field
 from tendtree.skills.errors import ConfigError, SensorError
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.transforms import adjoint
@@ -78,7 +78,7 @@ def point_depths(cam_T_obj: np.ndarray, obj_pts: np.ndarray) -> np.ndarray:
 
 # --- gain --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class AdaptiveGain:
+class AdaptiveGain(Config):
     """Gain that is high near convergence and low far from it, as ViSP's ``vpAdaptiveGain``.
 
     ``λ(x) = (λ0 − λ∞)·exp(−λ'0·x/(λ0 − λ∞)) + λ∞`` with ``x = ‖e‖∞`` (normalised units), so
@@ -86,21 +86,23 @@ class AdaptiveGain:
     Equal ``gain_zero`` and ``gain_inf`` give a constant gain.
     """
 
-    gain_zero: float = field(1.5, "λ0: gain at zero error [1/s]")
-    gain_inf: float = field(0.4, "λ∞: gain for a very large error [1/s]")
-    gain_slope: float = field(30.0, "λ'0: slope −dλ/dx at zero error [1/s]")
+    gain_zero: float = field(
+        1.5, "λ0: gain at zero error [1/s] (>= gain_inf)", unit="1/s", bounds=(0.0, 1e3)
+    )
+    gain_inf: float = field(
+        0.4, "λ∞: gain for a very large error [1/s]", unit="1/s", positive=True, bounds=(0.0, 1e3)
+    )
+    gain_slope: float = field(
+        30.0, "λ'0: slope −dλ/dx at zero error [1/s]", unit="1/s", bounds=(0.0, 1e6)
+    )
 
-    def __post_init__(self) -> None:
-        check_range("gain_inf", self.gain_inf, 0.0, 1e3)
-        if self.gain_inf <= 0.0:
-            raise ConfigError(f"gain_inf must be > 0 [1/s], got {self.gain_inf}")
-        check_range("gain_zero", self.gain_zero, 0.0, 1e3)
+    def check(self) -> None:
         if self.gain_zero < self.gain_inf:
-            raise ConfigError(
-                f"gain_zero (λ0 = {self.gain_zero}) must be >= gain_inf (λ∞ = {self.gain_inf}): "
-                "the gain grows as the error shrinks"
+            raise self.error(
+                "gain_zero",
+                f"(λ0 = {self.gain_zero}) must be >= gain_inf (λ∞ = {self.gain_inf}): "
+                "the gain grows as the error shrinks",
             )
-        check_range("gain_slope", self.gain_slope, 0.0, 1e6)
 
     @classmethod
     def constant(cls, gain: float) -> AdaptiveGain:
@@ -126,40 +128,59 @@ class InteractionMatrixType(enum.StrEnum):
 
 
 @dataclass(frozen=True)
-class IbvsConfig:
+class IbvsConfig(Config):
     """Parameters of the point-feature IBVS law.
 
     Defaults follow ViSP's UR example (``vpAdaptiveGain(1.5, 0.4, 30)``, current L).
     """
 
-    gain_zero: float = field(1.5, "λ0: gain at zero error [1/s]")
-    gain_inf: float = field(0.4, "λ∞: gain for a large error [1/s]")
-    gain_slope: float = field(30.0, "λ'0: slope of the gain at zero error [1/s]")
+    gain_zero: float = field(
+        1.5, "λ0: gain at zero error [1/s] (>= gain_inf)", unit="1/s", bounds=(0.0, 1e3)
+    )
+    gain_inf: float = field(
+        0.4, "λ∞: gain for a large error [1/s]", unit="1/s", positive=True, bounds=(0.0, 1e3)
+    )
+    gain_slope: float = field(
+        30.0, "λ'0: slope of the gain at zero error [1/s]", unit="1/s", bounds=(0.0, 1e6)
+    )
     interaction: InteractionMatrixType = field(
-        InteractionMatrixType.CURRENT, "interaction matrix: 'current', 'desired' or 'mean'"
+        InteractionMatrixType.CURRENT,
+        "interaction matrix: 'current', 'desired' or 'mean'",
+        choices=tuple(InteractionMatrixType),
     )
     pinv_threshold: float = field(
-        1e-6, "singular values below this fraction of the largest are dropped in L⁺ [-]"
+        1e-6,
+        "singular values below this fraction of the largest are dropped in L⁺ [-]",
+        bounds=(0.0, 0.5),
     )
-    max_linear_speed: float = field(0.25, "largest camera linear speed commanded [m/s]")
-    max_angular_speed: float = field(1.0, "largest camera angular speed commanded [rad/s]")
+    max_linear_speed: float = field(
+        0.25, "largest camera linear speed commanded [m/s]", unit="m/s", bounds=(1e-6, 5.0)
+    )
+    max_angular_speed: float = field(
+        1.0, "largest camera angular speed commanded [rad/s]", unit="rad/s", bounds=(1e-6, 10.0)
+    )
     smooth_start_mu: float = field(
-        0.0, "μ of the smooth start (Mansard & Chaumette), 0 for none, ViSP uses 4 [1/s]"
+        0.0,
+        "μ of the smooth start (Mansard & Chaumette), 0 for none, ViSP uses 4 [1/s]",
+        unit="1/s",
+        bounds=(0.0, 1e3),
     )
 
     def __post_init__(self) -> None:
-        try:
+        try:  # a name read from TOML becomes the enum
             object.__setattr__(self, "interaction", InteractionMatrixType(self.interaction))
         except ValueError:
             names = ", ".join(repr(t.value) for t in InteractionMatrixType)
-            raise ConfigError(
-                f"interaction must be one of {names}, got {self.interaction!r}"
+            raise self.error(
+                "interaction", f"= {self.interaction!r} is not one of {names}"
             ) from None
-        check_range("pinv_threshold", self.pinv_threshold, 0.0, 0.5)
-        check_range("max_linear_speed", self.max_linear_speed, 1e-6, 5.0)
-        check_range("max_angular_speed", self.max_angular_speed, 1e-6, 10.0)
-        check_range("smooth_start_mu", self.smooth_start_mu, 0.0, 1e3)
-        self.gain()  # validates the three gain parameters
+        super().__post_init__()
+
+    def check(self) -> None:
+        try:
+            self.gain()  # the gain schedule's own rule between gain_zero and gain_inf
+        except ConfigError as e:
+            raise self.error(e.field, e.problem) from None
 
     def gain(self) -> AdaptiveGain:
         """The gain schedule these parameters describe."""
@@ -403,11 +424,11 @@ def constrained_joint_step(
     Raises:
         ConfigError: dt, qd_scale, limit_margin, damping or halvings out of range.
     """
-    check_range("dt", dt, 1e-6, 1.0)
-    check_range("qd_scale", qd_scale, 1e-6, 1.0)
-    check_range("limit_margin", limit_margin, 0.0, 1.0)
-    check_range("damping", damping, 0.0, 1.0)
-    check_range("halvings", halvings, 0, 20)
+    check_value("dt", dt, bounds=(1e-6, 1.0), unit="s")
+    check_value("qd_scale", qd_scale, bounds=(1e-6, 1.0))
+    check_value("limit_margin", limit_margin, bounds=(0.0, 1.0), unit="rad")
+    check_value("damping", damping, bounds=(0.0, 1.0))
+    check_value("halvings", halvings, bounds=(0, 20), integer=True)
     q = np.asarray(q, dtype=float)
     twist = np.asarray(tcp_twist_base, dtype=float)
     if q.shape != (6,) or twist.shape != (6,):

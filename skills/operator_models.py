@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from tendtree.skills.config_io import check_range
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 
 #: Request: jog the held part to its final place with the pendant, confirm there.
@@ -95,35 +95,47 @@ class JogOperator(Protocol):
 
 # --- the robot's freedrive --------------------------------------------------------------------
 @dataclass(frozen=True)
-class FreedriveConfig:
-    """The arm's admittance in freedrive (hand-guiding), translation only.
+class FreedriveConfig(Config):
+    """The arm's admittance in freedrive (hand-guiding), translation only."""
 
-    Attributes:
-        gain: TCP speed per newton of external force away from the boundary [m/(s·N)].
-        breakaway_n: external forces below this move nothing (joint friction, and the dead
-            band that keeps sensor noise from drifting the arm) [N].
-        max_speed: TCP speed limit [m/s].
-        boundary_start_m: the resistance starts rising at this shoulder–flange distance [m].
-        reach_m: the arm's reach, shoulder axis to flange [m]; the gain is lowest there.
-        boundary_gain: fraction of ``gain`` left at ``reach_m`` (0 < f <= 1).
-    """
+    gain: float = field(
+        0.002,
+        "TCP speed per newton of external force away from the boundary [m/(s·N)].",
+        unit="m/(s·N)",
+        bounds=(1e-05, 0.05),
+    )
+    breakaway_n: float = field(
+        2.0,
+        "external forces below this move nothing (joint friction, and the dead band that keeps "
+        "sensor noise from drifting the arm) [N].",
+        unit="N",
+        bounds=(0.0, 30.0),
+    )
+    max_speed: float = field(0.25, "TCP speed limit [m/s].", unit="m/s", bounds=(0.001, 1.0))
+    boundary_start_m: float = field(
+        0.70,
+        "the resistance starts rising at this shoulder–flange distance [m].",
+        unit="m",
+        bounds=(0.1, None),
+    )
+    reach_m: float = field(
+        UR5E_REACH_M,
+        "the arm's reach, shoulder axis to flange [m]; the gain is lowest there.",
+        unit="m",
+        bounds=(0.3, 2.0),
+    )
+    boundary_gain: float = field(
+        0.15,
+        "fraction of ``gain`` left at ``reach_m`` (0 < f <= 1).",
+        bounds=(0.001, 1.0),
+    )
 
-    gain: float = 0.002
-    breakaway_n: float = 2.0
-    max_speed: float = 0.25
-    boundary_start_m: float = 0.70
-    reach_m: float = UR5E_REACH_M
-    boundary_gain: float = 0.15
-
-    def __post_init__(self) -> None:
-        check_range("FreedriveConfig.gain [m/(s·N)]", self.gain, 1e-5, 0.05)
-        check_range("FreedriveConfig.breakaway_n [N]", self.breakaway_n, 0.0, 30.0)
-        check_range("FreedriveConfig.max_speed [m/s]", self.max_speed, 1e-3, 1.0)
-        check_range("FreedriveConfig.reach_m [m]", self.reach_m, 0.3, 2.0)
-        check_range(
-            "FreedriveConfig.boundary_start_m [m]", self.boundary_start_m, 0.1, self.reach_m - 1e-3
-        )
-        check_range("FreedriveConfig.boundary_gain", self.boundary_gain, 1e-3, 1.0)
+    def check(self) -> None:
+        if self.boundary_start_m > self.reach_m - 1e-3:
+            raise self.error(
+                "boundary_start_m",
+                f"= {self.boundary_start_m!r} must be below reach_m = {self.reach_m!r} m",
+            )
 
 
 def reach_of(base_p_flange: np.ndarray) -> float:
@@ -159,163 +171,252 @@ def freedrive_velocity(f_ext: np.ndarray, reach: float, cfg: FreedriveConfig) ->
 
 # --- the person -------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class HumanTiming:
-    """Timing of a person's reactions (shared by both baseline operators).
+class HumanTiming(Config):
+    """Timing of a person's reactions (shared by both baseline operators)."""
 
-    Attributes:
-        reaction_s: mean simple visual reaction time [s].
-        reaction_sd_s: its standard deviation [s].
-        notice_stop_s: mean time to notice that the part has stopped moving (contact), seen
-            through the awkward view into the box [s].
-        notice_stop_sd_s: its standard deviation [s].
-        check_s: time spent looking whether the part went in after a contact [s] (the robot
-            holds its pose meanwhile).
-    """
-
-    reaction_s: float = 0.25
-    reaction_sd_s: float = 0.05
-    notice_stop_s: float = 0.5
-    notice_stop_sd_s: float = 0.15
-    check_s: float = 2.0
-
-    def __post_init__(self) -> None:
-        check_range("HumanTiming.reaction_s [s]", self.reaction_s, 0.05, 2.0)
-        check_range("HumanTiming.reaction_sd_s [s]", self.reaction_sd_s, 0.0, 1.0)
-        check_range("HumanTiming.notice_stop_s [s]", self.notice_stop_s, 0.05, 5.0)
-        check_range("HumanTiming.notice_stop_sd_s [s]", self.notice_stop_sd_s, 0.0, 2.0)
-        check_range("HumanTiming.check_s [s]", self.check_s, 0.0, 20.0)
+    reaction_s: float = field(
+        0.25,
+        "mean simple visual reaction time [s].",
+        unit="s",
+        bounds=(0.05, 2.0),
+    )
+    reaction_sd_s: float = field(0.05, "its standard deviation [s].", unit="s", bounds=(0.0, 1.0))
+    notice_stop_s: float = field(
+        0.5,
+        "mean time to notice that the part has stopped moving (contact), seen through the awkward "
+        "view into the box [s].",
+        unit="s",
+        bounds=(0.05, 5.0),
+    )
+    notice_stop_sd_s: float = field(
+        0.15,
+        "its standard deviation [s].",
+        unit="s",
+        bounds=(0.0, 2.0),
+    )
+    check_s: float = field(
+        2.0,
+        "time spent looking whether the part went in after a contact [s] (the robot holds its "
+        "pose meanwhile).",
+        unit="s",
+        bounds=(0.0, 20.0),
+    )
 
 
 @dataclass(frozen=True)
-class PendantOperatorConfig:
+class PendantOperatorConfig(Config):
     """A person jogging the robot with the PolyScope jog buttons, aligning the held part with
     the holder by eye (observe–move).
-
-    Attributes:
-        timing: reaction and checking times.
-        observe_s: mean time of one observe step of an observe–move cycle: look, judge, choose
-            and press the next button [s].
-        observe_sd_s: its standard deviation [s].
-        coarse_speed: jog speed for the long moves (lift, transfer) [m/s].
-        descend_speed: jog speed while lowering the part onto the holder [m/s].
-        fine_speed: jog speed for the alignment presses [m/s].
-        fine_below_m: perceived errors smaller than this are corrected at ``fine_speed`` [m].
-        press_sd_s: standard deviation of the moment a press is released against the planned
-            one [s] (timing error of the finger).
-        min_press_s: shortest press [s] (a tap on the touch screen).
-        align_sd_m: visual alignment error of the part over the bore, per horizontal axis,
-            drawn once per insertion attempt (a bias the person does not see) [m].
-        look_sd_m: fresh error of each look, per horizontal axis [m].
-        coarse_sd_m: error of the coarse placement over the holder, per axis [m].
-        align_tol_m: the person starts lowering when the perceived error is below this [m].
-        hover_m: intended height of the part's bottom over the holder top before the fine
-            alignment [m].
-        safe_height_m: transfer height of the part's bottom above the box rim [m].
-        retry_lift_m: after a failed attempt the part is jogged up until its bottom is this far
-            above the holder top [m].
-        max_attempts: the person gives up after this many insertion attempts.
     """
 
-    timing: HumanTiming = HumanTiming()
-    observe_s: float = 1.5
-    observe_sd_s: float = 0.4
-    coarse_speed: float = 0.05
-    descend_speed: float = 0.01
-    fine_speed: float = 0.005
-    fine_below_m: float = 0.01
-    press_sd_s: float = 0.05
-    min_press_s: float = 0.1
-    align_sd_m: float = 1.5e-3
-    look_sd_m: float = 0.3e-3
-    coarse_sd_m: float = 5e-3
-    align_tol_m: float = 0.5e-3
-    hover_m: float = 0.01
-    safe_height_m: float = 0.06
-    retry_lift_m: float = 0.003
-    max_attempts: int = 12
-
-    def __post_init__(self) -> None:
-        check_range("PendantOperatorConfig.observe_s [s]", self.observe_s, 0.1, 10.0)
-        check_range("PendantOperatorConfig.observe_sd_s [s]", self.observe_sd_s, 0.0, 5.0)
-        for name in ("coarse_speed", "descend_speed", "fine_speed"):
-            check_range(f"PendantOperatorConfig.{name} [m/s]", getattr(self, name), 1e-4, 0.25)
-        check_range("PendantOperatorConfig.fine_below_m [m]", self.fine_below_m, 0.0, 0.1)
-        check_range("PendantOperatorConfig.press_sd_s [s]", self.press_sd_s, 0.0, 1.0)
-        check_range("PendantOperatorConfig.min_press_s [s]", self.min_press_s, 0.0, 1.0)
-        for name in ("align_sd_m", "look_sd_m", "coarse_sd_m"):
-            check_range(f"PendantOperatorConfig.{name} [m]", getattr(self, name), 0.0, 0.02)
-        check_range("PendantOperatorConfig.align_tol_m [m]", self.align_tol_m, 1e-5, 0.01)
-        check_range("PendantOperatorConfig.hover_m [m]", self.hover_m, 0.002, 0.05)
-        check_range("PendantOperatorConfig.safe_height_m [m]", self.safe_height_m, 0.01, 0.3)
-        check_range("PendantOperatorConfig.retry_lift_m [m]", self.retry_lift_m, 5e-4, 0.02)
-        check_range("PendantOperatorConfig.max_attempts", self.max_attempts, 1, 100)
+    timing: HumanTiming = field(HumanTiming(), "reaction and checking times.")
+    observe_s: float = field(
+        1.5,
+        "mean time of one observe step of an observe–move cycle: look, judge, choose and press "
+        "the next button [s].",
+        unit="s",
+        bounds=(0.1, 10.0),
+    )
+    observe_sd_s: float = field(0.4, "its standard deviation [s].", unit="s", bounds=(0.0, 5.0))
+    coarse_speed: float = field(
+        0.05,
+        "jog speed for the long moves (lift, transfer) [m/s].",
+        unit="m/s",
+        bounds=(0.0001, 0.25),
+    )
+    descend_speed: float = field(
+        0.01,
+        "jog speed while lowering the part onto the holder [m/s].",
+        unit="m/s",
+        bounds=(0.0001, 0.25),
+    )
+    fine_speed: float = field(
+        0.005,
+        "jog speed for the alignment presses [m/s].",
+        unit="m/s",
+        bounds=(0.0001, 0.25),
+    )
+    fine_below_m: float = field(
+        0.01,
+        "perceived errors smaller than this are corrected at ``fine_speed`` [m].",
+        unit="m",
+        bounds=(0.0, 0.1),
+    )
+    press_sd_s: float = field(
+        0.05,
+        "standard deviation of the moment a press is released against the planned one [s] (timing "
+        "error of the finger).",
+        unit="s",
+        bounds=(0.0, 1.0),
+    )
+    min_press_s: float = field(
+        0.1,
+        "shortest press [s] (a tap on the touch screen).",
+        unit="s",
+        bounds=(0.0, 1.0),
+    )
+    align_sd_m: float = field(
+        1.5e-3,
+        "visual alignment error of the part over the bore, per horizontal axis, drawn once per "
+        "insertion attempt (a bias the person does not see) [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    look_sd_m: float = field(
+        0.3e-3,
+        "fresh error of each look, per horizontal axis [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    coarse_sd_m: float = field(
+        5e-3,
+        "error of the coarse placement over the holder, per axis [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    align_tol_m: float = field(
+        0.5e-3,
+        "the person starts lowering when the perceived error is below this [m].",
+        unit="m",
+        bounds=(1e-05, 0.01),
+    )
+    hover_m: float = field(
+        0.01,
+        "intended height of the part's bottom over the holder top before the fine alignment [m].",
+        unit="m",
+        bounds=(0.002, 0.05),
+    )
+    safe_height_m: float = field(
+        0.06,
+        "transfer height of the part's bottom above the box rim [m].",
+        unit="m",
+        bounds=(0.01, 0.3),
+    )
+    retry_lift_m: float = field(
+        0.003,
+        "after a failed attempt the part is jogged up until its bottom is this far above the "
+        "holder top [m].",
+        unit="m",
+        bounds=(0.0005, 0.02),
+    )
+    max_attempts: int = field(
+        12,
+        "the person gives up after this many insertion attempts.",
+        bounds=(1, 100),
+    )
 
 
 @dataclass(frozen=True)
-class HandGuideOperatorConfig:
+class HandGuideOperatorConfig(Config):
     """A person dragging the arm in freedrive by the tool and pushing the part into the holder.
 
     The hand is a force source with a PI law on the perceived position error (the person pushes
     harder the longer the part stays off target), limited to ``max_force_n``; while inserting it
     adds a steady downward ``push_force_n``.
-
-    Attributes:
-        timing: reaction and checking times.
-        stiffness: proportional gain of the hand's force law [N/m] (arm endpoint stiffness).
-        integral: integral gain [N/(m·s)].
-        max_force_n: largest hand force while guiding [N].
-        push_force_n: downward force while pushing the part into the holder [N].
-        align_sd_m: visual alignment error per horizontal axis, drawn per insertion attempt [m].
-        look_sd_m: per-look error per horizontal axis [m], refreshed every ``observe_s``.
-        coarse_sd_m: error of the transfer target over the holder, per axis [m].
-        observe_s: how often the person refreshes the perceived target [s].
-        align_tol_m: the person starts pushing down when the perceived error is below this and
-            the part has slowed below ``settle_speed`` [m].
-        settle_speed: see ``align_tol_m`` [m/s].
-        hover_m: intended height of the part's bottom over the holder top before pushing [m].
-        safe_height_m: transfer height of the part's bottom above the box rim [m].
-        via_tol_m: a transfer via point counts as reached within this distance [m].
-        retry_lift_m: after a failed attempt the part is lifted this far [m].
-        confirm_s: time from noticing that the part is in to pressing the confirm button [s].
-        max_attempts: the person gives up after this many insertion attempts.
     """
 
-    timing: HumanTiming = HumanTiming(notice_stop_s=0.35, notice_stop_sd_s=0.1, check_s=1.0)
-    stiffness: float = 300.0
-    integral: float = 300.0
-    max_force_n: float = 40.0
-    push_force_n: float = 20.0
-    align_sd_m: float = 1.0e-3
-    look_sd_m: float = 0.3e-3
-    coarse_sd_m: float = 5e-3
-    observe_s: float = 0.3
-    align_tol_m: float = 0.6e-3
-    settle_speed: float = 0.003
-    hover_m: float = 0.008
-    safe_height_m: float = 0.06
-    via_tol_m: float = 0.01
-    retry_lift_m: float = 0.005
-    confirm_s: float = 0.5
-    max_attempts: int = 12
+    timing: HumanTiming = field(
+        HumanTiming(notice_stop_s=0.35, notice_stop_sd_s=0.1, check_s=1.0),
+        "reaction and checking times.",
+    )
+    stiffness: float = field(
+        300.0,
+        "proportional gain of the hand's force law [N/m] (arm endpoint stiffness).",
+        unit="N/m",
+        bounds=(10.0, 5000.0),
+    )
+    integral: float = field(300.0, "integral gain [N/(m·s)].", unit="N/(m·s)", bounds=(0.0, 5000.0))
+    max_force_n: float = field(
+        40.0,
+        "largest hand force while guiding [N].",
+        unit="N",
+        bounds=(5.0, 150.0),
+    )
+    push_force_n: float = field(
+        20.0,
+        "downward force while pushing the part into the holder [N].",
+        unit="N",
+        bounds=(0.0, None),
+    )
+    align_sd_m: float = field(
+        1.0e-3,
+        "visual alignment error per horizontal axis, drawn per insertion attempt [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    look_sd_m: float = field(
+        0.3e-3,
+        "per-look error per horizontal axis [m], refreshed every ``observe_s``.",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    coarse_sd_m: float = field(
+        5e-3,
+        "error of the transfer target over the holder, per axis [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    observe_s: float = field(
+        0.3,
+        "how often the person refreshes the perceived target [s].",
+        unit="s",
+        bounds=(0.01, 5.0),
+    )
+    align_tol_m: float = field(
+        0.6e-3,
+        "the person starts pushing down when the perceived error is below this and the part has "
+        "slowed below ``settle_speed`` [m].",
+        unit="m",
+        bounds=(1e-05, 0.01),
+    )
+    settle_speed: float = field(
+        0.003,
+        "see ``align_tol_m`` [m/s].",
+        unit="m/s",
+        bounds=(0.0001, 0.1),
+    )
+    hover_m: float = field(
+        0.008,
+        "intended height of the part's bottom over the holder top before pushing [m].",
+        unit="m",
+        bounds=(0.002, 0.05),
+    )
+    safe_height_m: float = field(
+        0.06,
+        "transfer height of the part's bottom above the box rim [m].",
+        unit="m",
+        bounds=(0.01, 0.3),
+    )
+    via_tol_m: float = field(
+        0.01,
+        "a transfer via point counts as reached within this distance [m].",
+        unit="m",
+        bounds=(0.001, 0.05),
+    )
+    retry_lift_m: float = field(
+        0.005,
+        "after a failed attempt the part is lifted this far [m].",
+        unit="m",
+        bounds=(0.0005, 0.02),
+    )
+    confirm_s: float = field(
+        0.5,
+        "time from noticing that the part is in to pressing the confirm button [s].",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    max_attempts: int = field(
+        12,
+        "the person gives up after this many insertion attempts.",
+        bounds=(1, 100),
+    )
 
-    def __post_init__(self) -> None:
-        check_range("HandGuideOperatorConfig.stiffness [N/m]", self.stiffness, 10.0, 5000.0)
-        check_range("HandGuideOperatorConfig.integral [N/(m·s)]", self.integral, 0.0, 5000.0)
-        check_range("HandGuideOperatorConfig.max_force_n [N]", self.max_force_n, 5.0, 150.0)
-        check_range(
-            "HandGuideOperatorConfig.push_force_n [N]", self.push_force_n, 0.0, self.max_force_n
-        )
-        for name in ("align_sd_m", "look_sd_m", "coarse_sd_m"):
-            check_range(f"HandGuideOperatorConfig.{name} [m]", getattr(self, name), 0.0, 0.02)
-        check_range("HandGuideOperatorConfig.observe_s [s]", self.observe_s, 0.01, 5.0)
-        check_range("HandGuideOperatorConfig.align_tol_m [m]", self.align_tol_m, 1e-5, 0.01)
-        check_range("HandGuideOperatorConfig.settle_speed [m/s]", self.settle_speed, 1e-4, 0.1)
-        check_range("HandGuideOperatorConfig.hover_m [m]", self.hover_m, 0.002, 0.05)
-        check_range("HandGuideOperatorConfig.safe_height_m [m]", self.safe_height_m, 0.01, 0.3)
-        check_range("HandGuideOperatorConfig.via_tol_m [m]", self.via_tol_m, 1e-3, 0.05)
-        check_range("HandGuideOperatorConfig.retry_lift_m [m]", self.retry_lift_m, 5e-4, 0.02)
-        check_range("HandGuideOperatorConfig.confirm_s [s]", self.confirm_s, 0.0, 5.0)
-        check_range("HandGuideOperatorConfig.max_attempts", self.max_attempts, 1, 100)
+    def check(self) -> None:
+        if self.push_force_n > self.max_force_n:
+            raise self.error(
+                "push_force_n",
+                f"= {self.push_force_n!r} is more than max_force_n = {self.max_force_n!r} N",
+            )
 
 
 def draw_time(rng: np.random.Generator, mean: float, sd: float, floor: float = 0.0) -> float:

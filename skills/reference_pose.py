@@ -22,6 +22,10 @@ import numpy as np
 from tendtree.skills.errors import KinematicsError
 from tendtree.skills.transforms import inv_T, is_rigid
 
+#: The DVSP is this far back along the tool from the DGP (where RF1 is taken): far enough for
+#: the marker to fill a good part of the image, near enough to keep it sharp [m].
+DVSP_LIFT_M = 0.06
+
 
 def _rigid(name: str, T: np.ndarray) -> np.ndarray:
     A = np.asarray(T, dtype=float)

@@ -34,18 +34,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
-
-
-def _real(value: object) -> float | None:
-    """A real number (not a bool) as a float, else None."""
-    if isinstance(value, bool) or not isinstance(value, Real):
-        return None
-    return float(value)
 
 
 def max_pitch(diametral_clearance: float, chamfer_width: float = 0.0) -> float:
@@ -66,58 +59,71 @@ def max_pitch(diametral_clearance: float, chamfer_width: float = 0.0) -> float:
 
 
 @dataclass(frozen=True)
-class SpiralConfig:
-    """Parameters of the spiral search, in the task frame.
+class SpiralConfig(Config):
+    """Parameters of the spiral search, in the task frame (the defaults argued field by field)."""
 
-    Attributes:
-        pitch: radial growth per turn [m/turn]. Default 0.5 mm: a third of the capture limit
-            (:func:`max_pitch`) of a 0.5 mm clearance bore with a 0.5 mm chamfer, see the
-            module docstring.
-        start_radius: radius at t = 0 [m]. Default 0: the search starts at the taught pose,
-            where the hole is most likely, without a jump of the set point.
-        max_radius: the search ends at this radius [m]. Default 5 mm: the paper's execution
-            uncertainty adds 2-4 mm to the taught pose, plus ~1 mm of teaching and replay
-            error. Ten turns at the default pitch (ConnTact's ``max_cycles`` is 10 too).
-        linear_speed: speed of the set point along the spiral [m/s]. Default 5 mm/s, inside
-            ConnTact's range (0.15 Hz on 2-12 mm radii is 1.9-11 mm/s): slow enough for the
-            admittance loop to follow under 10 N of friction, and the 5 mm disc is covered in
-            ~32 s.
-        max_angular_rate: cap on dθ/dt [rad/s]. Default 2π (one turn per second), reached
-            inside r = 0.8 mm; ConnTact's 0.15 Hz is far slower on its large radii.
-        max_time: time budget [s]. Default 40 s: the full 5 mm spiral takes ~32 s at the
-            defaults, the rest is margin; a trial must not run forever.
-        press_force: force pressing the peg onto the surface along -z of the task frame [N]
-            (positive number). Default 10 N: the amplitude of the RRRL actions, so the baseline
-            and the learned policy push equally hard; ConnTact warns at 40 N and Shi et al.'s
-            spiral baseline peaked at 35 N.
-        phase: start angle of the spiral in the task frame [rad].
-    """
+    pitch: float = field(
+        0.5e-3,
+        "radial growth per turn [m/turn]. 0.5 mm: a third of the capture limit (max_pitch) of "
+        "a 0.5 mm clearance bore with a 0.5 mm chamfer, see the module docstring.",
+        unit="m",
+        positive=True,
+    )
+    start_radius: float = field(
+        0.0,
+        "radius at t = 0 [m] (below max_radius). 0: the search starts at the taught pose, "
+        "where the hole is most likely, without a jump of the set point.",
+        unit="m",
+        bounds=(0.0, None),
+    )
+    max_radius: float = field(
+        5e-3,
+        "the search ends at this radius [m]. 5 mm: the paper's execution uncertainty adds "
+        "2-4 mm to the taught pose, plus ~1 mm of teaching and replay error. Ten turns at the "
+        "default pitch (ConnTact's max_cycles is 10 too).",
+        unit="m",
+        positive=True,
+    )
+    linear_speed: float = field(
+        5e-3,
+        "speed of the set point along the spiral [m/s]. 5 mm/s, inside ConnTact's range "
+        "(0.15 Hz on 2-12 mm radii is 1.9-11 mm/s): slow enough for the admittance loop to "
+        "follow under 10 N of friction, and the 5 mm disc is covered in ~32 s.",
+        unit="m/s",
+        positive=True,
+    )
+    max_angular_rate: float = field(
+        2.0 * math.pi,
+        "cap on dθ/dt [rad/s]. 2π (one turn per second), reached inside r = 0.8 mm; "
+        "ConnTact's 0.15 Hz is far slower on its large radii.",
+        unit="rad/s",
+        positive=True,
+    )
+    max_time: float = field(
+        40.0,
+        "time budget [s]. 40 s: the full 5 mm spiral takes ~32 s at the defaults, the rest is "
+        "margin; a trial must not run forever.",
+        unit="s",
+        positive=True,
+    )
+    press_force: float = field(
+        10.0,
+        "force pressing the peg onto the surface along -z of the task frame [N] (positive "
+        "number). 10 N: the amplitude of the RRRL actions, so the baseline and the learned "
+        "policy push equally hard; ConnTact warns at 40 N and Shi et al.'s spiral baseline "
+        "peaked at 35 N.",
+        unit="N",
+        bounds=(0.0, None),
+    )
+    phase: float = field(
+        0.0, "start angle of the spiral in the task frame [rad].", unit="rad", bounds=(None, None)
+    )
 
-    pitch: float = 0.5e-3
-    start_radius: float = 0.0
-    max_radius: float = 5e-3
-    linear_speed: float = 5e-3
-    max_angular_rate: float = 2.0 * math.pi
-    max_time: float = 40.0
-    press_force: float = 10.0
-    phase: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("pitch", "max_radius", "linear_speed", "max_angular_rate", "max_time"):
-            value = _real(getattr(self, name))
-            if value is None or not (math.isfinite(value) and value > 0.0):
-                raise ConfigError(f"SpiralConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("start_radius", "press_force"):
-            value = _real(getattr(self, name))
-            if value is None or not (math.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"SpiralConfig.{name} must be >= 0, got {getattr(self, name)!r}")
-        phase = _real(self.phase)
-        if phase is None or not math.isfinite(phase):
-            raise ConfigError(f"SpiralConfig.phase must be finite, got {self.phase!r}")
+    def check(self) -> None:
         if self.start_radius >= self.max_radius:
-            raise ConfigError(
-                f"SpiralConfig.start_radius ({self.start_radius}) must be below max_radius "
-                f"({self.max_radius})"
+            raise self.error(
+                "start_radius",
+                f"({self.start_radius}) must be below max_radius ({self.max_radius})",
             )
 
 

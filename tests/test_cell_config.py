@@ -112,7 +112,7 @@ def test_missing_file_names_the_file(tmp_path):
 
 
 def test_constructor_validates_too():
-    with pytest.raises(ConfigError, match=r"hole\.depth_mm = 70\.0 is out of range"):
+    with pytest.raises(ConfigError, match=r"hole\.depth_mm = 70\.0 is outside \[5\.0, 60\.0\] mm"):
         HoleConfig(depth_mm=70.0)
     with pytest.raises(ConfigError, match=r"holder\.yaw_deg"):
         HolderConfig(yaw_deg=200.0)

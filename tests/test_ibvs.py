@@ -117,7 +117,7 @@ def test_config_validated_and_strings_accepted() -> None:
     assert IbvsConfig(interaction="mean").interaction is InteractionMatrixType.MEAN  # type: ignore[arg-type]
     from_toml = from_dict(IbvsConfig, {"interaction": "desired", "gain_zero": 2.0})
     assert from_toml.interaction is InteractionMatrixType.DESIRED and from_toml.gain()(0.0) == 2.0
-    with pytest.raises(ConfigError, match="interaction must be one of"):
+    with pytest.raises(ConfigError, match="interaction = 'sideways' is not one of"):
         IbvsConfig(interaction="sideways")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="max_linear_speed"):
         IbvsConfig(max_linear_speed=0.0)

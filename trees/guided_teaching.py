@@ -26,7 +26,7 @@ The guide leaves: :class:`~tendtree.behaviours.pendant_teach.PendantTeach`,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,27 +40,27 @@ from tendtree.behaviours.operator_request import DefineGrasp
 from tendtree.behaviours.pick import Pick, PickConfig
 from tendtree.behaviours.release import Release
 from tendtree.behaviours.save_skill import SaveTaughtSkill
-from tendtree.skills.errors import ConfigError
+from tendtree.skills.config_io import Config, field
+from tendtree.skills.reference_pose import DVSP_LIFT_M
 from tendtree.trees.structure import mark_slot
 from tendtree.trees.teaching import MarkerSpec, move_and_record, skill_metadata
 
 
 @dataclass(frozen=True)
-class GuidedTeachingConfig:
-    """Parameters of :func:`guided_teaching_tree`.
+class GuidedTeachingConfig(Config):
+    """Parameters of :func:`guided_teaching_tree`."""
 
-    Attributes:
-        dvsp_lift_m: the DVSP is this far back along the tool from the DGP; RF2 is taken as far
-            back from the DFP [m].
-        pick: the pick before the guidance (``pick.standoff_m``: approach height above the DGP).
-    """
-
-    dvsp_lift_m: float = 0.06
-    pick: PickConfig = field(default_factory=PickConfig)
-
-    def __post_init__(self) -> None:
-        if not 0.02 <= self.dvsp_lift_m <= 0.3:
-            raise ConfigError(f"dvsp_lift_m must be in [0.02, 0.3] m, got {self.dvsp_lift_m!r}")
+    dvsp_lift_m: float = field(
+        DVSP_LIFT_M,
+        "the DVSP is this far back along the tool from the DGP; RF2 is taken as far back from "
+        "the DFP [m]",
+        unit="m",
+        bounds=(0.02, 0.3),
+    )
+    pick: PickConfig = field(
+        default_factory=PickConfig,
+        doc="the pick before the guidance (pick.standoff_m: approach height above the DGP)",
+    )
 
 
 def guided_teaching_tree(

@@ -20,7 +20,7 @@ A new task swaps leaves by argument, e.g. ``teaching_tree(marker, follow=MyFollo
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +38,8 @@ from tendtree.behaviours.operator_request import DefineGrasp, OperatorRequest
 from tendtree.behaviours.record_trajectory import RecordTrajectory
 from tendtree.behaviours.save_skill import SaveTaughtSkill
 from tendtree.skills import operator as op
+from tendtree.skills.config_io import Config, field
+from tendtree.skills.reference_pose import DVSP_LIFT_M
 from tendtree.trees.structure import mark_slot
 
 
@@ -50,20 +52,25 @@ class MarkerSpec:
 
 
 @dataclass(frozen=True)
-class TeachingConfig:
-    """Parameters of the teaching tree.
+class TeachingConfig(Config):
+    """Parameters of the teaching tree."""
 
-    Attributes:
-        dgp_standoff_m: the robot stops this far above the DGP (no contact while teaching) [m].
-        dvsp_lift_m: how far the robot moves back along the tool from the DGP to the DVSP [m].
-        follow: IBVS following parameters.
-        correct_residual: remove IBVS's residual at RF2 when computing the DFP (see ComputeDFP).
-    """
-
-    dgp_standoff_m: float = 0.002
-    dvsp_lift_m: float = 0.06
-    follow: IbvsFollowConfig = field(default_factory=IbvsFollowConfig)
-    correct_residual: bool = False
+    dgp_standoff_m: float = field(
+        0.002,
+        "the robot stops this far above the DGP (no contact while teaching) [m]",
+        unit="m",
+        bounds=(0.0, 0.05),
+    )
+    dvsp_lift_m: float = field(
+        DVSP_LIFT_M,
+        "how far the robot moves back along the tool from the DGP to the DVSP [m]",
+        unit="m",
+        bounds=(0.02, 0.3),
+    )
+    follow: IbvsFollowConfig = field(default_factory=IbvsFollowConfig, doc="IBVS following")
+    correct_residual: bool = field(
+        False, "remove IBVS's residual at RF2 when computing the DFP (see ComputeDFP)"
+    )
 
 
 def skill_metadata(method: str, metadata: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -41,8 +41,8 @@ and judges it by ground truth.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import py_trees
 
@@ -56,42 +56,57 @@ from tendtree.behaviours.pick import Pick, PickConfig
 from tendtree.behaviours.release import Release
 from tendtree.behaviours.replay_trajectory import ReplayConfig, ReplayTrajectory
 from tendtree.behaviours.retreat import Retreat
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
 from tendtree.trees.structure import mark_slot
 
 
 @dataclass(frozen=True)
-class TendingConfig:
-    """Parameters of the tending tree (pass them to :func:`tending_tree` as keywords).
+class TendingConfig(Config):
+    """Parameters of the tending tree (pass them to :func:`tending_tree` as keywords)."""
 
-    Attributes:
-        pick: pick parameters (``pick.standoff_m`` is the approach height above the DGP).
-        replay: replay parameters; ``replay.pre_insert_m`` is set from the insertion's bore
-            depth plus ``approach_gap_m`` unless given explicitly.
-        insert: shared insertion parameters (bore depth, success fraction, budgets).
-        leaf: extra keyword arguments for a leaf given by name (e.g. ``spiral=SpiralConfig()``,
-            ``press_force_n=10.0``, or the RRRL leaf's own options).
-        approach_gap_m: gap between the part and the holder at the pre-insertion pose [m].
-        guard_limit_n: force limit of the guard around the insertion [N].
-        retreat_m: retreat along the tool after the release and when backing off [m].
-        approach_speed_scale: fraction of the joint limits for the approach move.
-    """
+    SECTION: ClassVar[str] = "tending"
 
-    pick: PickConfig = field(default_factory=PickConfig)
-    replay: ReplayConfig | None = None
-    insert: InsertionConfig = field(default_factory=InsertionConfig)
-    leaf: dict[str, Any] = field(default_factory=dict)
-    approach_gap_m: float = 0.005
-    guard_limit_n: float = 50.0
-    retreat_m: float = 0.05
-    approach_speed_scale: float = 0.3
-
-    def __post_init__(self) -> None:
-        if not self.approach_gap_m > 0.0:
-            raise ConfigError(f"approach_gap_m must be > 0 [m], got {self.approach_gap_m!r}")
-        if not self.retreat_m > 0.0:
-            raise ConfigError(f"retreat_m must be > 0 [m], got {self.retreat_m!r}")
+    pick: PickConfig = field(
+        default_factory=PickConfig,
+        doc="pick parameters (pick.standoff_m is the approach height above the DGP)",
+    )
+    replay: ReplayConfig | None = field(
+        None,
+        "replay parameters; replay.pre_insert_m is set from the insertion's bore depth plus "
+        "approach_gap_m unless given explicitly",
+    )
+    insert: InsertionConfig = field(
+        default_factory=InsertionConfig,
+        doc="shared insertion parameters (bore depth, success fraction, budgets)",
+    )
+    leaf: dict[str, Any] = field(
+        default_factory=dict,
+        doc="extra keyword arguments for a leaf given by name (e.g. spiral=SpiralConfig(), "
+        "press_force_n=10.0, or the RRRL leaf's own options)",
+    )
+    approach_gap_m: float = field(
+        0.005,
+        "gap between the part and the holder at the pre-insertion pose [m]",
+        unit="m",
+        positive=True,
+    )
+    guard_limit_n: float = field(
+        50.0, "force limit of the guard around the insertion [N]", unit="N", positive=True
+    )
+    retreat_m: float = field(
+        0.05,
+        "retreat along the tool after the release and when backing off [m]",
+        unit="m",
+        positive=True,
+    )
+    approach_speed_scale: float = field(
+        0.3,
+        "fraction of the joint limits for the approach move",
+        positive=True,
+        bounds=(0.0, 1.0),
+    )
 
     def replay_config(self) -> ReplayConfig:
         """The replay parameters, pre-insertion height from the bore depth unless given."""

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from tendtree.skills.config_io import check_range
+from tendtree.skills.config_io import check_value
 from tendtree.skills.errors import ConfigError
 
 #: Force amplitude on every commanded axis (paper: 10 N, half of Inoue et al. 2017) [N].
@@ -84,9 +84,7 @@ class ActionSet:
             raise IndexError(
                 f"action {index} out of range for '{self.name}' ({self.n_actions} actions)"
             )
-        check_range("amplitude", amplitude, 0.0)
-        if amplitude <= 0.0:
-            raise ConfigError(f"amplitude must be > 0 N, got {amplitude}")
+        check_value("amplitude", amplitude, positive=True, unit="N")
         return self.wrenches[int(index)] * float(amplitude)
 
 
@@ -172,9 +170,7 @@ def alpha(cp_xyz: np.ndarray, dfp_xyz: np.ndarray, radius_D: float) -> int:
         radius_D: radius D of the region [m], > 0; the paper suggests at least twice the final
             positioning error of π_H.
     """
-    check_range("radius_D", radius_D, 0.0)
-    if radius_D <= 0.0:
-        raise ConfigError(f"radius_D must be > 0 m, got {radius_D}")
+    check_value("radius_D", radius_D, positive=True, unit="m")
     distance = float(np.linalg.norm(_xyz("cp_xyz", cp_xyz) - _xyz("dfp_xyz", dfp_xyz)))
     return 1 if distance < radius_D else 0
 
@@ -242,9 +238,7 @@ class WrenchNormaliser:
         if len(scale) != STATE_SIZE or not all(math.isfinite(s) and s > 0.0 for s in scale):
             raise ConfigError(f"normaliser scale must be 6 finite values > 0, got {self.scale!r}")
         object.__setattr__(self, "scale", scale)
-        check_range("normaliser clip", self.clip, 0.0)
-        if self.clip <= 0.0:
-            raise ConfigError(f"normaliser clip must be > 0, got {self.clip}")
+        check_value("normaliser clip", self.clip, positive=True)
 
     @classmethod
     def from_scales(

@@ -18,7 +18,6 @@ the over-estimation of ``max_a Q_target(s', a)``. The loop itself lives in
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,86 +25,89 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from tendtree.skills.config_io import check_range, field
-from tendtree.skills.errors import ConfigError
+from tendtree.skills.config_io import Config, check_value, field
 from tendtree.skills.rrrl.replay import Batch
 
 
 @dataclass
-class DQNConfig:
+class DQNConfig(Config):
     """Hyper-parameters of the Double DQN learner (paper values where the paper gives them).
 
     Every field is validated on construction; a bad value raises ConfigError naming the field.
     """
 
-    lr: float = field(5e-4, "Adam learning rate [1/update].")
-    gamma: float = field(0.5, "discount factor γ; paper 0.5, an effective horizon of ~2 steps [1].")
-    batch_size: int = field(64, "minibatch size, paper P_batch [transitions].")
-    buffer_size: int = field(20_000, "replay capacity, paper P_replay [transitions].")
+    lr: float = field(5e-4, "Adam learning rate [1/update].", positive=True)
+    gamma: float = field(
+        0.5,
+        "discount factor γ; paper 0.5, an effective horizon of ~2 steps [1].",
+        bounds=(0.0, 1.0),
+    )
+    batch_size: int = field(64, "minibatch size, paper P_batch [transitions].", bounds=(1, None))
+    buffer_size: int = field(
+        20_000, "replay capacity, paper P_replay [transitions].", bounds=(1, None)
+    )
     learning_starts: int = field(
         128,
         "stored transitions before the first update [transitions]; a paper run has at most "
         "200 x 50 = 10 000, so cleanrl's 10 000 would never train.",
+        bounds=(1, None),
     )
-    updates_per_step: int = field(1, "C1: gradient updates per env step once learning [1/step].")
-    target_sync_steps: int = field(100, "C2: period of the target-network copy [env steps].")
-    epsilon_start: float = field(1.0, "exploration rate ε at step 0 [1].")
-    epsilon_end: float = field(0.05, "exploration rate ε after the decay, kept afterwards [1].")
-    epsilon_decay_steps: int = field(2_000, "length of the linear ε decay [env steps].")
-    huber_delta: float = field(1.0, "Huber loss threshold between quadratic and linear [reward].")
-    max_grad_norm: float = field(10.0, "gradient clipping of the global L2 norm [1].")
-    hidden_sizes: tuple[int, int] = field((64, 64), "widths of the two hidden ReLU layers [units].")
-    per_alpha: float = field(0.6, "prioritized replay exponent α (Schaul 2016, proportional) [1].")
-    per_beta_start: float = field(0.4, "importance-sampling exponent β at step 0 [1].")
-    per_beta_end: float = field(1.0, "β at the end of training, annealed linearly [1].")
-    per_eps: float = field(1e-6, "ε added to |δ| so every priority is positive [reward].")
+    updates_per_step: int = field(
+        1, "C1: gradient updates per env step once learning [1/step].", bounds=(1, None)
+    )
+    target_sync_steps: int = field(
+        100, "C2: period of the target-network copy [env steps].", bounds=(1, None)
+    )
+    epsilon_start: float = field(1.0, "exploration rate ε at step 0 [1].", bounds=(0.0, 1.0))
+    epsilon_end: float = field(
+        0.05, "exploration rate ε after the decay, kept afterwards [1].", bounds=(0.0, 1.0)
+    )
+    epsilon_decay_steps: int = field(
+        2_000, "length of the linear ε decay [env steps].", bounds=(1, None)
+    )
+    huber_delta: float = field(
+        1.0, "Huber loss threshold between quadratic and linear [reward].", positive=True
+    )
+    max_grad_norm: float = field(
+        10.0, "gradient clipping of the global L2 norm [1].", positive=True
+    )
+    hidden_sizes: tuple[int, int] = field(
+        (64, 64), "widths of the two hidden ReLU layers [units].", bounds=(1, None)
+    )
+    per_alpha: float = field(
+        0.6, "prioritized replay exponent α (Schaul 2016, proportional) [1].", bounds=(0.0, 1.0)
+    )
+    per_beta_start: float = field(
+        0.4, "importance-sampling exponent β at step 0 [1].", bounds=(0.0, 1.0)
+    )
+    per_beta_end: float = field(
+        1.0, "β at the end of training, annealed linearly [1].", bounds=(0.0, 1.0)
+    )
+    per_eps: float = field(
+        1e-6, "ε added to |δ| so every priority is positive [reward].", positive=True
+    )
 
     def __post_init__(self) -> None:
-        _positive("lr", self.lr)
-        check_range("gamma", self.gamma, 0.0, 1.0)
-        for name in ("batch_size", "buffer_size", "learning_starts", "updates_per_step"):
-            _integer(name, getattr(self, name), 1)
-        _integer("target_sync_steps", self.target_sync_steps, 1)
-        check_range("epsilon_start", self.epsilon_start, 0.0, 1.0)
-        check_range("epsilon_end", self.epsilon_end, 0.0, 1.0)
-        _integer("epsilon_decay_steps", self.epsilon_decay_steps, 1)
-        _positive("huber_delta", self.huber_delta)
-        _positive("max_grad_norm", self.max_grad_norm)
-        hidden = tuple(self.hidden_sizes)
-        if len(hidden) != 2:
-            raise ConfigError(f"hidden_sizes must have 2 entries, got {self.hidden_sizes!r}")
-        for i, width in enumerate(hidden):
-            _integer(f"hidden_sizes[{i}]", width, 1)
-        self.hidden_sizes = hidden  # lists from TOML become tuples
-        check_range("per_alpha", self.per_alpha, 0.0, 1.0)
-        check_range("per_beta_start", self.per_beta_start, 0.0, 1.0)
-        check_range("per_beta_end", self.per_beta_end, 0.0, 1.0)
-        _positive("per_eps", self.per_eps)
+        if isinstance(self.hidden_sizes, list):
+            self.hidden_sizes = tuple(self.hidden_sizes)  # type: ignore[assignment]
+        super().__post_init__()
+
+    def check(self) -> None:
+        if not isinstance(self.hidden_sizes, tuple) or len(self.hidden_sizes) != 2:
+            raise self.error("hidden_sizes", f"must have 2 entries, got {self.hidden_sizes!r}")
+        if any(isinstance(w, bool) or not isinstance(w, int) for w in self.hidden_sizes):
+            raise self.error("hidden_sizes", f"must be integers, got {self.hidden_sizes!r}")
         if self.learning_starts > self.buffer_size:
-            raise ConfigError(
-                f"learning_starts ({self.learning_starts}) must not exceed buffer_size "
-                f"({self.buffer_size}): the buffer could never hold enough transitions"
+            raise self.error(
+                "learning_starts",
+                f"({self.learning_starts}) must not exceed buffer_size ({self.buffer_size}): "
+                "the buffer could never hold enough transitions",
             )
 
     def epsilon_at(self, step: int) -> float:
         """ε after ``step`` env steps: linear from ``epsilon_start`` to ``epsilon_end``."""
         frac = min(max(step, 0) / self.epsilon_decay_steps, 1.0)
         return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
-
-    def replace(self, **changes: object) -> DQNConfig:
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
-
-
-def _positive(name: str, value: float) -> None:
-    check_range(name, value, 0.0)
-    if value <= 0.0:
-        raise ConfigError(f"{name} must be > 0, got {value}")
-
-
-def _integer(name: str, value: int, lo: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise ConfigError(f"{name} must be an integer >= {lo}, got {value!r}")
 
 
 class QNetwork(nn.Module):
@@ -155,8 +157,8 @@ class DoubleDQN:
     def __init__(
         self, state_size: int, n_actions: int, config: DQNConfig | None = None, seed: int = 0
     ) -> None:
-        _integer("state_size", state_size, 1)
-        _integer("n_actions", n_actions, 2)
+        check_value("state_size", state_size, bounds=(1, None), integer=True)
+        check_value("n_actions", n_actions, bounds=(2, None), integer=True)
         self.config = config if config is not None else DQNConfig()
         self.state_size = state_size
         self.n_actions = n_actions

@@ -28,13 +28,12 @@ coordinate is the insertion progress, measured by :meth:`RRRLInsertion.depth_m`.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from tendtree.skills.config_io import check_range, field
+from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError, RobotFaultError, SensorError
 from tendtree.skills.robot import Fault, ForceModeCommand, Robot
 from tendtree.skills.rrrl.actions import (
@@ -51,7 +50,7 @@ SELECTION_FORCE_XYZ = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 
 
 @dataclass(frozen=True)
-class RRRLConfig:
+class RRRLConfig(Config):
     """Everything that defines one RRRL search besides the network weights.
 
     The fields marked *policy* must equal the values the policy was trained with (they define
@@ -61,70 +60,88 @@ class RRRLConfig:
 
     action_set: str = field("paper_4", "policy: name of the discrete action set (eq. 10).")
     amplitude_n: float = field(
-        DEFAULT_AMPLITUDE_N, "policy: force on every commanded axis of an action [N]."
+        DEFAULT_AMPLITUDE_N,
+        "policy: force on every commanded axis of an action [N].",
+        unit="N",
+        positive=True,
+        bounds=(0.0, 50.0),
     )
     radius_d_m: float = field(
         0.005,
         "policy: radius D of the α-guard region around the taught DFP, in the tool plane [m]. "
         "5 mm covers the 2-4 mm uncertainty with the 1.25 mm capture radius of the bore "
         "(chamfer + half clearance) and is > 2x pi_H's final error (< 0.5 mm, measured).",
+        unit="m",
+        positive=True,
+        bounds=(0.0, 1.0),
     )
-    k_max: int = field(DEFAULT_K_MAX, "policy: maximum decisions of one search (paper: 50).")
-    force_scale_n: float = field(10.0, "policy: state normalisation of the forces [N].")
-    torque_scale_nm: float = field(0.05, "policy: state normalisation of the torques [N·m].")
-    state_clip: float = field(5.0, "policy: bound of each normalised state channel [1].")
-    decision_period_s: float = field(0.1, "time each decision is held (10 Hz sampling) [s].")
-    bore_depth_m: float = field(0.020, "depth of the bore below its mouth [m].")
+    k_max: int = field(
+        DEFAULT_K_MAX, "policy: maximum decisions of one search (paper: 50).", positive=True
+    )
+    force_scale_n: float = field(
+        10.0, "policy: state normalisation of the forces [N].", unit="N", positive=True
+    )
+    torque_scale_nm: float = field(
+        0.05, "policy: state normalisation of the torques [N·m].", unit="N·m", positive=True
+    )
+    state_clip: float = field(
+        5.0, "policy: bound of each normalised state channel [1].", positive=True
+    )
+    decision_period_s: float = field(
+        0.1, "time each decision is held (10 Hz sampling) [s].", unit="s", positive=True
+    )
+    bore_depth_m: float = field(
+        0.020, "depth of the bore below its mouth [m].", unit="m", positive=True
+    )
     success_fraction: float = field(
-        0.8, "success once the TCP is this fraction of the bore depth past the mouth [1]."
+        0.8,
+        "success once the TCP is this fraction of the bore depth past the mouth [1].",
+        bounds=(0.05, 1.0),
     )
     lateral_speed_m_s: float = field(
-        0.01, "force-mode speed limit of the compliant x and y axes [m/s]."
+        0.01,
+        "force-mode speed limit of the compliant x and y axes [m/s].",
+        unit="m/s",
+        positive=True,
+        bounds=(0.0, 0.25),
     )
     axial_speed_m_s: float = field(
-        0.02, "force-mode speed limit of the compliant z axis [m/s] (contact at <= 20 mm/s)."
+        0.02,
+        "force-mode speed limit of the compliant z axis [m/s] (contact at <= 20 mm/s).",
+        unit="m/s",
+        positive=True,
+        bounds=(0.0, 0.25),
     )
     rot_deviation_rad: float = field(
-        0.1, "force-mode deviation limit of the held rotations [rad] (protective stop beyond)."
+        0.1,
+        "force-mode deviation limit of the held rotations [rad] (protective stop beyond).",
+        unit="rad",
+        positive=True,
     )
-    damping: float = field(0.025, "force-mode damping in [0, 1] (set explicitly, as UR needs).")
-    gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2].")
-    home_speed_m_s: float = field(0.02, "pi_H: lateral speed toward the taught DFP [m/s].")
+    damping: float = field(
+        0.025, "force-mode damping in [0, 1] (set explicitly, as UR needs).", bounds=(0.0, 1.0)
+    )
+    gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2].", bounds=(0.0, 2.0))
+    home_speed_m_s: float = field(
+        0.02,
+        "pi_H: lateral speed toward the taught DFP [m/s].",
+        unit="m/s",
+        positive=True,
+        bounds=(0.0, 0.25),
+    )
     contact_force_n: float = field(
         3.0,
         "approach: push +Fz only until the measured Fz reaches this, then decide [N]; before "
         "contact the wrench carries no information and lateral actions only drift the part.",
+        unit="N",
+        positive=True,
     )
-    approach_timeout_s: float = field(1.0, "approach: start deciding after this at most [s].")
+    approach_timeout_s: float = field(
+        1.0, "approach: start deciding after this at most [s].", unit="s", positive=True
+    )
 
-    def __post_init__(self) -> None:
+    def check(self) -> None:
         get_action_set(self.action_set)  # ConfigError names the known sets
-        for name in (
-            "amplitude_n",
-            "radius_d_m",
-            "force_scale_n",
-            "torque_scale_nm",
-            "state_clip",
-            "decision_period_s",
-            "bore_depth_m",
-            "lateral_speed_m_s",
-            "axial_speed_m_s",
-            "rot_deviation_rad",
-            "home_speed_m_s",
-            "contact_force_n",
-            "approach_timeout_s",
-        ):
-            _positive(name, getattr(self, name))
-        check_range("amplitude_n", self.amplitude_n, 0.0, 50.0)
-        check_range("radius_d_m", self.radius_d_m, 0.0, 1.0)
-        check_range("lateral_speed_m_s", self.lateral_speed_m_s, 0.0, 0.25)
-        check_range("axial_speed_m_s", self.axial_speed_m_s, 0.0, 0.25)
-        check_range("home_speed_m_s", self.home_speed_m_s, 0.0, 0.25)
-        check_range("success_fraction", self.success_fraction, 0.05, 1.0)
-        check_range("damping", self.damping, 0.0, 1.0)
-        check_range("gain_scaling", self.gain_scaling, 0.0, 2.0)
-        if isinstance(self.k_max, bool) or not isinstance(self.k_max, int) or self.k_max < 1:
-            raise ConfigError(f"k_max must be a positive integer, got {self.k_max!r}")
 
     @property
     def actions(self) -> ActionSet:
@@ -137,10 +154,6 @@ class RRRLConfig:
         return WrenchNormaliser.from_scales(
             self.force_scale_n, self.torque_scale_nm, self.state_clip
         )
-
-    def replace(self, **changes: Any) -> RRRLConfig:
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
 
     @classmethod
     def from_checkpoint(cls, checkpoint: Any, **overrides: Any) -> RRRLConfig:
@@ -184,12 +197,6 @@ class RRRLConfig:
                     f"{name} = {getattr(self, name)} but the policy was trained with {trained}; "
                     "use RRRLConfig.from_checkpoint(...)"
                 )
-
-
-def _positive(name: str, value: float) -> None:
-    check_range(name, value, 0.0)
-    if value <= 0.0:
-        raise ConfigError(f"{name} must be > 0, got {value}")
 
 
 @dataclass(frozen=True)

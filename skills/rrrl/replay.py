@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tendtree.skills.config_io import check_range
+from tendtree.skills.config_io import check_value
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.sumtree import SumTree
 
@@ -66,12 +66,9 @@ class PrioritizedReplayBuffer:
         for key, value in sizes:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"replay {key} must be a positive integer, got {value!r}")
-        check_range("replay alpha", alpha, 0.0, 1.0)
-        check_range("replay beta_start", beta_start, 0.0, 1.0)
-        check_range("replay beta_end", beta_end, 0.0, 1.0)
-        check_range("replay eps", eps, 0.0)
-        if eps <= 0.0:
-            raise ConfigError(f"replay eps must be > 0 so every priority is positive, got {eps}")
+        for key, value in (("alpha", alpha), ("beta_start", beta_start), ("beta_end", beta_end)):
+            check_value(f"replay {key}", value, bounds=(0.0, 1.0))
+        check_value("replay eps", eps, positive=True)  # so that every priority is positive
         self.obs_dim = obs_dim
         self.capacity = capacity
         self.alpha = float(alpha)
