@@ -215,15 +215,15 @@ class InsertionLeaf(RobotLeaf):
                 return Status.SUCCESS
         else:
             self._deep_since = None
-        reason = self.control()
-        if reason is None and self.elapsed > self.budget_s():
-            reason = (
+        problem = self.control()
+        if problem is None and self.elapsed > self.budget_s():
+            problem = (
                 f"not inserted within {self.budget_s():.1f} s (depth "
                 f"{self._depth * 1e3:.1f} mm of {self.cfg.bore_depth_m * 1e3:.1f} mm)"
             )
-        if reason is not None:
-            self._result = self._record(False, reason)
-            return self.fail(reason)
+        if problem is not None:
+            self._result = self._record(False, problem)
+            return self.fail(problem)
         return Status.RUNNING
 
     def budget_s(self) -> float:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from tendtree.skills.jsonio import json_native
 
 #: Arrays with at most this many elements are logged in full.
 FULL_ARRAY_MAX = 16
@@ -17,7 +16,7 @@ _STR_MAX = 300
 
 
 def _num(x: float) -> float | None:
-    return json_native(float(x))  # type: ignore[no-any-return]
+    return float(x) if math.isfinite(x) else None
 
 
 def summarise(value: Any, depth: int = 0) -> Any:

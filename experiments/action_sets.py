@@ -113,7 +113,8 @@ def compare_action_sets(
         env = InsertionEnv(cell, rrrl, InsertionEnvConfig(offset_mm=tuple(offset_mm)))
         rng = np.random.default_rng(seed + 1)
         n = int(env.action_space.n)
-        successes, forces, reasons = 0, [], {}
+        successes, forces = 0, []
+        reasons: dict[str, int] = {}
         env.reset(seed=seed)
         for i in range(trials):
             if i > 0:

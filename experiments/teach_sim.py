@@ -141,15 +141,16 @@ def teach_in_sim(
     )
     teaching_leaf = next(n for n in root.iterate() if getattr(n, SLOT_ATTR, None) == m.slot)
     part_at_pick = cell.part_pose()
-    track = {"wrist": 0.0, "robot_contact": 0.0, "demo_t0": None}
+    track = {"wrist": 0.0, "robot_contact": 0.0}
+    demo_t0: list[float] = []  # when the demonstration started (the hand took the part)
     curve: list[tuple[float, float]] = []
 
     def measure(_tree: py_trees.trees.BehaviourTree, r: SimRobot) -> None:
         operator.step()
-        if cell.demonstrator is not None and track["demo_t0"] is None:
-            track["demo_t0"] = cell.time
-        if occlude is not None and track["demo_t0"] is not None:
-            t = cell.time - track["demo_t0"]
+        if cell.demonstrator is not None and not demo_t0:
+            demo_t0.append(cell.time)
+        if occlude is not None and demo_t0:
+            t = cell.time - demo_t0[0]
             cell.set_marker_visible(not (occlude[0] <= t < occlude[0] + occlude[1]))
         if teaching_leaf.status is Status.RUNNING:
             # while the person teaches: the pick's own press on the part is no teaching contact

@@ -255,12 +255,12 @@ def evaluate_policy(
     """
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"trials must be a positive integer, got {trials!r}")
-    if policy is None:
-        policy = load_default_policy()
-    elif not isinstance(policy, Policy):
-        policy = Policy.from_file(policy)
-    rrrl = rrrl if rrrl is not None else RRRLConfig.from_checkpoint(policy.checkpoint)
-    rrrl.check_matches(policy.checkpoint)
+    if isinstance(policy, Policy):
+        pol = policy
+    else:
+        pol = load_default_policy() if policy is None else Policy.from_file(policy)
+    rrrl = rrrl if rrrl is not None else RRRLConfig.from_checkpoint(pol.checkpoint)
+    rrrl.check_matches(pol.checkpoint)
     env_cfg = (env_config or InsertionEnvConfig()).replace(offset_mm=tuple(offset_mm))
     env = InsertionEnv(cell, rrrl, env_cfg)
     report = EvalReport(trials, 0, [], [], {}, [])
@@ -270,7 +270,7 @@ def evaluate_policy(
             if i > 0:
                 obs, info = env.reset()
             while True:
-                obs, _, terminated, truncated, info = env.step(policy.act(obs.astype(np.float64)))
+                obs, _, terminated, truncated, info = env.step(pol.act(obs.astype(np.float64)))
                 if terminated or truncated:
                     break
             report.successes += int(info["success"])

@@ -117,7 +117,7 @@ def ur_config_for_cell(
     tcp = tuple(float(v) for v in T_to_pose(build(cell_cfg)[1].flange_T_tcp))
     return URConfig(
         connection=ConnectionConfig(host="127.0.0.1", stall_timeout_s=stall_timeout_s),
-        tool=ToolConfig(tcp_offset=tcp),  # type: ignore[arg-type]
+        tool=ToolConfig(tcp_offset=tcp),
         camera=URCameraConfig(
             source=info.get("camera_url") or "0",
             calibration=info.get("calibration") or "none",

@@ -8,6 +8,7 @@ the bore radius (a mesh would collide as its convex hull and be solid).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -62,7 +63,7 @@ class CellGeometry:
     obstacles: tuple[BoxObstacle, ...]  # where the robot believes them (holder's believed pose)
 
 
-def _f(v: object) -> str:
+def _f(v: Any) -> str:
     return " ".join(f"{float(x):.9g}" for x in np.atleast_1d(v))
 
 

@@ -30,7 +30,6 @@ cells from.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import numbers
 import tomllib
@@ -105,13 +104,14 @@ def bound_problem(
         return f"must be {'an integer' if integer else 'a number'}, got {value!r}"
     if integer and not isinstance(value, numbers.Integral):
         return f"must be an integer, got {value!r}"
-    if not math.isfinite(value):
+    v = float(value)
+    if not math.isfinite(v):
         return f"must be finite, got {value!r}"
-    if positive and not value > 0:
+    if positive and not v > 0:
         return f"= {_fmt(value)} must be > 0{u}"
     if bounds is not None:
         lo, hi = bounds
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
             return f"= {_fmt(value)} is outside {_interval(lo, hi)}{u}"
     return None
 
@@ -137,9 +137,14 @@ def config_error(key: str, problem: str) -> ConfigError:
     return ConfigError(f"{key} {problem}", key=key, problem=problem)
 
 
-@functools.cache
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
 def _hints(cls: type) -> dict[str, Any]:
-    return get_type_hints(cls)
+    """The resolved field types of a dataclass (the annotations are strings), cached."""
+    if cls not in _HINTS:
+        _HINTS[cls] = get_type_hints(cls)
+    return _HINTS[cls]
 
 
 def _field_problems(obj: Any, f: dataclasses.Field[Any], hint: Any) -> tuple[str, str] | None:

@@ -204,12 +204,12 @@ def check_robot(robot: Robot, *, move: bool = True) -> list[str]:
     ok(robot.joint_velocities().shape == (6,), "joint_velocities (6,)")
     T = robot.tcp_pose()
     ok(
-        T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6),
+        T.shape == (4, 4) and bool(np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6)),
         "tcp_pose is a rigid transform",
     )
     T_fk = robot.kinematics.fk(robot.joint_positions())
     ok(
-        np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) < 2e-3,
+        bool(np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) < 2e-3),
         "tcp_pose agrees with kinematics.fk",
         f"({np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) * 1e3:.2f} mm)",
     )

@@ -82,7 +82,7 @@ def _quat(R: np.ndarray) -> np.ndarray:
 
 def _link_geoms(i: int) -> list[str]:
     """Collision/visual capsules of link i (body frame = joint frame of link i)."""
-    out = []
+    out: list[tuple[tuple[float, ...], tuple[float, ...], float]] = []
     if i == 1:  # upper arm: shoulder to elbow, offset along the joint axis
         T = dh_transform(1)
         out.append(((0.0, 0.0, 0.135), (T[0, 3], 0.0, 0.135), 0.056))

@@ -49,7 +49,7 @@ def _teaching(method: str) -> Behaviour:
 
 
 def _tending(insertion: str) -> Behaviour:
-    return tending_tree(_PosesForDrawing(), insertion=insertion)  # type: ignore[arg-type]
+    return tending_tree(_PosesForDrawing(), insertion=insertion)
 
 
 def _baseline(factory: Callable[..., Behaviour]) -> Behaviour:

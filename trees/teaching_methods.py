@@ -65,7 +65,7 @@ def _ibvs(
     return teaching_tree(marker, out_dir=out_dir, metadata=metadata, namespace=namespace, **options)
 
 
-def _guided(leaf: type[py_trees.behaviour.Behaviour], method: str) -> TreeBuilder:
+def _guided(leaf: Callable[..., py_trees.behaviour.Behaviour], method: str) -> TreeBuilder:
     def build(
         marker: MarkerSpec,
         *,

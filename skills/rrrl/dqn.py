@@ -89,7 +89,7 @@ class DQNConfig(Config):
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
-            self.hidden_sizes = tuple(self.hidden_sizes)  # type: ignore[assignment]
+            self.hidden_sizes = tuple(self.hidden_sizes)
         super().__post_init__()
 
     def check(self) -> None:

@@ -66,8 +66,8 @@ class PrioritizedReplayBuffer:
         for key, value in sizes:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"replay {key} must be a positive integer, got {value!r}")
-        for key, value in (("alpha", alpha), ("beta_start", beta_start), ("beta_end", beta_end)):
-            check_value(f"replay {key}", value, bounds=(0.0, 1.0))
+        for key, fraction in (("alpha", alpha), ("beta_start", beta_start), ("beta_end", beta_end)):
+            check_value(f"replay {key}", fraction, bounds=(0.0, 1.0))
         check_value("replay eps", eps, positive=True)  # so that every priority is positive
         self.obs_dim = obs_dim
         self.capacity = capacity
