@@ -8,6 +8,8 @@ are for tests, benches and training rewards only; a leaf never sees them.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -21,6 +23,20 @@ from tendtree.skills.transforms import inv_T, make_T, rot_x
 #: Seal geometry tolerances: the lip must sit on the part's top face.
 _SEAL_GAP = 0.0005  # [m] lip-to-face distance (the lip touches the face)
 _SEAL_LATERAL = 0.004  # [m] lip centre to face centre
+
+
+def _span(index: list[int]) -> slice | np.ndarray:
+    """The indices as a slice when they are consecutive (slicing is cheaper than indexing)."""
+    if list(index) == list(range(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return np.array(index)
+
+
+def _wrench_slice(m: mujoco.MjModel, force: str, torque: str) -> slice:
+    """Where a force sensor and the torque sensor after it sit in ``sensordata``: (6,)."""
+    a, b = m.sensor_adr[m.sensor(force).id], m.sensor_adr[m.sensor(torque).id]
+    assert b == a + 3, "the scene declares each torque sensor right after its force sensor"
+    return slice(int(a), int(a) + 6)
 
 
 class SimCell:
@@ -38,8 +54,8 @@ class SimCell:
         self.dt = float(self.model.opt.timestep)
         self.rng = np.random.default_rng(self.cfg.seed)
         m = self.model
-        self._jnt_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
-        self._jnt_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
+        self._jnt_qpos = _span([m.jnt_qposadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
+        self._jnt_dof = _span([m.jnt_dofadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
         self._part_qpos = m.jnt_qposadr[m.joint("part_free").id]
         self._part_body = m.body("part").id
         self._cup_body = m.body("cup").id
@@ -53,17 +69,18 @@ class SimCell:
         self._cup_geoms = np.nonzero(m.geom_bodyid == self._cup_body)[0]
         self._cup_contype = m.geom_contype[self._cup_geoms].copy()
         self._cup_conaffinity = m.geom_conaffinity[self._cup_geoms].copy()
-        adr = m.sensor_adr
-        self._s_wrist = (adr[m.sensor("wrist_force").id], adr[m.sensor("wrist_torque").id])
-        self._s_holder = (adr[m.sensor("holder_force").id], adr[m.sensor("holder_torque").id])
+        self._s_wrist = _wrench_slice(m, "wrist_force", "wrist_torque")
+        self._s_holder = _wrench_slice(m, "holder_force", "holder_torque")
         self.suction_cmd = False
         self.sealed = False
         self.seal_lost_reason = ""
         self._seal_checks = 0
+        self._seal_tilt = np.radians(self.cfg.cup.seal_tilt_deg)  # [rad]
         self.demonstrator: Demonstrator | None = None
         self._holder_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6)
         self._holder_bias = np.zeros(6)
         self._holder_noise = self.cfg.ft.holder_noise_n * np.array([1, 1, 1, 0.01, 0.01, 0.01])
+        self._holder_noisy = self.cfg.ft.holder_noise_n > 0
         self.holder_wrench_filtered = np.zeros(6)
         self.max_holder_force = 0.0
         self.time = 0.0
@@ -122,22 +139,21 @@ class SimCell:
         mujoco.mj_step(m, d)
         self.time += self.dt
         self._update_seal()
-        w = self._holder_raw() - self._holder_bias
-        if self.cfg.ft.holder_noise_n > 0:
-            w = w + self.rng.normal(0.0, 1.0, 6) * self._holder_noise
+        w = self.data.sensordata[self._s_holder] - self._holder_bias
+        if self._holder_noisy:
+            w = w + self.rng.standard_normal(6) * self._holder_noise
         self.holder_wrench_filtered = self._holder_lp(w)
-        f = float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+        fw = self.holder_wrench_filtered[:3]
+        f = float(np.sqrt(fw.dot(fw)))  # np.linalg.norm's own arithmetic, without its checks
         if f > self.max_holder_force:
             self.max_holder_force = f
 
     def _holder_raw(self) -> np.ndarray:
-        a, b = self._s_holder
-        return np.concatenate([self.data.sensordata[a : a + 3], self.data.sensordata[b : b + 3]])
+        return self.data.sensordata[self._s_holder].copy()
 
     def wrist_raw(self) -> np.ndarray:
         """Raw wrist sensor reading (6,) in the flange frame (MuJoCo's sign: child on parent)."""
-        a, b = self._s_wrist
-        return np.concatenate([self.data.sensordata[a : a + 3], self.data.sensordata[b : b + 3]])
+        return self.data.sensordata[self._s_wrist].copy()
 
     # --- suction --------------------------------------------------------------------------
     def set_suction(self, on: bool) -> None:
@@ -170,8 +186,9 @@ class SimCell:
         dp = d.site_xpos[self._site_lip] - d.site_xpos[self._site_top]
         n = R_top[:, 2]
         gap = float(dp @ n)
-        lateral = float(np.linalg.norm(dp - gap * n))
-        tilt = float(np.arccos(np.clip(-(R_lip[:, 2] @ n), -1.0, 1.0)))
+        v = dp - gap * n
+        lateral = math.sqrt(v.dot(v))
+        tilt = math.acos(min(max(-float(R_lip[:, 2] @ n), -1.0), 1.0))
         return gap, lateral, tilt
 
     def _update_seal(self) -> None:
@@ -179,14 +196,10 @@ class SimCell:
             return
         gap, lateral, tilt = self._lip_vs_top()
         if not self.sealed:
-            if (
-                abs(gap) < _SEAL_GAP
-                and lateral < _SEAL_LATERAL
-                and tilt < np.radians(self.cfg.cup.seal_tilt_deg)
-            ):
+            if abs(gap) < _SEAL_GAP and lateral < _SEAL_LATERAL and tilt < self._seal_tilt:
                 self._engage(gap)
             return
-        if tilt > np.radians(self.cfg.cup.seal_tilt_deg):
+        if tilt > self._seal_tilt:
             self._release(f"seal broke: cup tilted {np.degrees(tilt):.1f} deg on the part")
             return
         self._seal_checks += 1
@@ -328,7 +341,7 @@ class SimCell:
 
     def site_pose(self, site_id: int) -> np.ndarray:
         d = self.data
-        return make_T(d.site_xmat[site_id].reshape(3, 3).copy(), d.site_xpos[site_id].copy())
+        return make_T(d.site_xmat[site_id].reshape(3, 3), d.site_xpos[site_id])  # copies both
 
     def robot_contact_force(self) -> float:
         """Total normal force of all contacts on the robot's links and tool [N] (ground truth)."""

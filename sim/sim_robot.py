@@ -58,6 +58,7 @@ class SimRobot:
         self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
         tool = m.body("tool").id
         self._payload_mass = float(m.body_subtreemass[tool])
+        self._payload_weight = m.opt.gravity * self._payload_mass  # base frame [N]
         # payload centre of mass in the flange frame at rest (cup undeflected): UR's CoG setting
         d0 = mujoco.MjData(m)
         mujoco.mj_forward(m, d0)
@@ -74,6 +75,8 @@ class SimRobot:
         self._fm_steps = 0
         self._fm_gain = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)]
         self._tare_avg = np.zeros(6)  # 0.1 s running mean of the reading, what zero_ft tares
+        self._tare_rate = self._dt / 0.1
+        self._step_max = self._kin.qd_max * self._dt  # joint speed limit per period [rad]
         self._fault = Fault.NONE
         self._fault_reason = ""
         self._raw_tcp = np.zeros(6)
@@ -104,11 +107,10 @@ class SimRobot:
     def sync(self) -> None:
         if self._fm is not None and self._fault is Fault.NONE:
             self._force_mode_step()
-        d = self.cell.data
         qd_ff = (self._q_cmd - self._q_cmd_prev) / self._dt
         # ctrl = q + (kv/kp)·qd_ff makes the affine servo kp(q* − q) + kv(qd* − qd)
-        d.ctrl[:] = self._q_cmd + self._kv_over_kp * qd_ff
-        self._q_cmd_prev = self._q_cmd.copy()
+        self.cell.data.ctrl[:] = self._q_cmd + self._kv_over_kp * qd_ff
+        self._q_cmd_prev = self._q_cmd  # never changed in place: every update rebinds it
         self.cell.step()
         self._update_wrench()
 
@@ -158,21 +160,17 @@ class SimRobot:
     def _update_wrench(self) -> None:
         raw = self.cell.wrist_raw()
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
-        g_f = R_f.T @ (
-            self.cell.model.opt.gravity * self._payload_mass
-        )  # payload weight, flange frame
+        g_f = R_f.T @ self._payload_weight  # payload weight, flange frame
         # sensor: force of the flange on the tool; the tool on the world: that plus its weight
-        f = raw[:3] + g_f
-        mom = raw[3:] + cross3(self._payload_com, g_f)
-        w_site = np.concatenate([f, mom])
+        w_site = raw + np.concatenate([g_f, cross3(self._payload_com, g_f)])
         w_tcp = wrench_transform(self._tcp_T_site, w_site)
-        if not np.all(np.isfinite(w_tcp)):
+        if not np.isfinite(w_tcp).all():
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
         self._raw_tcp = w_tcp + self._bias - self._tare
-        noisy = self._raw_tcp + self._rng.normal(0.0, 1.0, 6) * self._noise
+        noisy = self._raw_tcp + self._rng.standard_normal(6) * self._noise
         self._wrench = self._lp(noisy)
         self._wrench_ctrl = self._lp_ctrl(noisy)
-        self._tare_avg += (self._dt / 0.1) * (noisy - self._tare_avg)
+        self._tare_avg += self._tare_rate * (noisy - self._tare_avg)
 
     def zero_ft(self) -> None:
         """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
@@ -186,13 +184,14 @@ class SimRobot:
 
     # --- motion ---------------------------------------------------------------------------
     def _clip_step(self, q: np.ndarray) -> np.ndarray:
-        q = np.clip(np.asarray(q, float), self._kin.q_min, self._kin.q_max)
-        step = np.clip(q - self._q_cmd, -self._kin.qd_max * self._dt, self._kin.qd_max * self._dt)
+        # np.minimum(np.maximum()) is np.clip without its dispatch overhead
+        q = np.minimum(np.maximum(q, self._kin.q_min), self._kin.q_max)
+        step = np.minimum(np.maximum(q - self._q_cmd, -self._step_max), self._step_max)
         return self._q_cmd + step
 
     def servo_joints(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, float)
-        if q.shape != (6,) or not np.all(np.isfinite(q)):
+        if q.shape != (6,) or not np.isfinite(q).all():
             raise ValueError(f"servo_joints needs 6 finite joint positions, got {q!r}")
         if self._fault is not Fault.NONE:
             return self._q_cmd.copy()
@@ -209,7 +208,7 @@ class SimRobot:
             self._fm_program = np.array(base_T_tcp, float)
             return self._q_cmd.copy()
         target = np.asarray(base_T_tcp, float)
-        if target.shape != (4, 4) or not np.all(np.isfinite(target)):
+        if target.shape != (4, 4) or not np.isfinite(target).all():
             raise ValueError(f"servo_tcp needs a finite 4x4 pose, got {target!r}")
         return self.servo_joints(self._kin.track(target, self._q_cmd))
 

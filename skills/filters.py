@@ -32,21 +32,25 @@ class LowPass:
         self.a = np.array([1.0, 2.0 * (k2 - 1.0) / a0, (1.0 - k1 + k2) / a0])
         self._a1, self._a2 = float(self.a[1]), float(self.a[2])
         self.b = tuple(float(v) for v in self.b)  # type: ignore[assignment]
-        self._s1 = np.zeros(channels)
-        self._s2 = np.zeros(channels)
+        # the state as Python floats: for a handful of channels, list arithmetic costs a third
+        # of a numpy expression's dispatch, with the same IEEE operations
+        self._channels = int(channels)
+        self._s1 = [0.0] * self._channels
+        self._s2 = [0.0] * self._channels
         self._primed = False
 
     def reset(self, value: np.ndarray | None = None) -> None:
         """Reset the state; with a value, start at steady state on it."""
         if value is None:
-            self._s1[:] = 0.0
-            self._s2[:] = 0.0
+            self._s1 = [0.0] * self._channels
+            self._s2 = [0.0] * self._channels
             self._primed = False
         else:
             # transposed direct form II at rest on y = x = value
-            v = np.asarray(value, float)
-            self._s2[:] = (self.b[2] - self.a[2]) * v
-            self._s1[:] = (self.b[1] - self.a[1]) * v + self._s2
+            v = np.broadcast_to(np.asarray(value, float), (self._channels,))
+            s2 = (self.b[2] - self.a[2]) * v
+            self._s1 = ((self.b[1] - self.a[1]) * v + s2).tolist()
+            self._s2 = s2.tolist()
             self._primed = True
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -54,7 +58,9 @@ class LowPass:
         if not self._primed:
             self.reset(x)
         b0, b1, b2 = self.b
-        y = b0 * x + self._s1
-        self._s1 = b1 * x - self._a1 * y + self._s2
-        self._s2 = b2 * x - self._a2 * y
-        return y
+        a1, a2 = self._a1, self._a2
+        xs = np.asarray(x, float).tolist()
+        y = [b0 * xi + s1 for xi, s1 in zip(xs, self._s1, strict=True)]
+        self._s1 = [b1 * xi - a1 * yi + s2 for xi, yi, s2 in zip(xs, y, self._s2, strict=True)]
+        self._s2 = [b2 * xi - a2 * yi for xi, yi in zip(xs, y, strict=True)]
+        return np.array(y)

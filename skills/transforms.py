@@ -106,10 +106,11 @@ def wrench_transform(T: Array, wrench_b: Array) -> Array:
 
 
 def cross3(a: Array, b: Array) -> Array:
-    """Cross product of two 3-vectors (several times faster than np.cross for single vectors)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+    """Cross product of two 3-vectors (tens of times faster than np.cross for single vectors:
+    the arithmetic runs on Python floats, the same IEEE operations as numpy's elementwise ones)."""
+    a0, a1, a2 = np.asarray(a, dtype=float).tolist()
+    b0, b1, b2 = np.asarray(b, dtype=float).tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def skew(v: Array) -> Array:
