@@ -50,6 +50,17 @@ class Progress:
         sys.stderr.write(f"\r{self.label} [{bar}] {pct:3d}% {extra}")
         sys.stderr.flush()
 
+    def tick_hook(self, horizon_s: float = 30.0) -> Any:
+        """A post-tick hook showing the robot time and the running leaf; the bar fills over
+        ``horizon_s`` of robot time (an episode's length is not known beforehand)."""
+
+        def tick(tree: Any, robot: Any) -> None:
+            tip = tree.tip()
+            text = f"t={robot.time:5.1f}s {tip.name if tip else ''}"
+            self.update(min(0.99, robot.time / horizon_s), text[:60])
+
+        return tick
+
     def close(self, extra: str = "") -> None:
         if self.tty:
             sys.stderr.write("\r" + " " * 100 + "\r")

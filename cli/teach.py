@@ -50,11 +50,7 @@ def run(args: argparse.Namespace) -> int:
         cfg, timeout_s=TIMEOUT_S, occlude=occlude, correct_residual=args.correct_residual
     )
     bar = Progress("teach", 1.0)
-
-    def tick(tree, robot) -> None:  # noqa: ANN001
-        tip = tree.tip()
-        text = f"t={robot.time:5.1f}s {tip.name if tip else ''}"
-        bar.update(min(0.99, robot.time / 30.0), text[:60])
+    tick = bar.tick_hook()
 
     with observe(args, spec, "teach") as obs:
         res = teach_in_sim(

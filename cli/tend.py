@@ -57,11 +57,7 @@ def run(args: argparse.Namespace) -> int:
         cfg, args.skill, insertion=args.insertion, timeout_s=TIMEOUT_S, namespace=NAMESPACE
     )
     bar = Progress("tend", 1.0)
-
-    def tick(tree, robot) -> None:  # noqa: ANN001
-        tip = tree.tip()
-        text = f"t={robot.time:5.1f}s {tip.name if tip else ''}"
-        bar.update(min(0.99, robot.time / 30.0), text[:60])
+    tick = bar.tick_hook()
 
     with observe(args, spec, f"tend-{args.insertion}", namespace=NAMESPACE) as obs:
         res = tend_in_sim(

@@ -23,7 +23,7 @@ from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.taught_skill import TaughtSkill
-from tendtree.trees.runner import TickHook, run_tree
+from tendtree.trees.runner import RunResult, TickHook, run_tree
 from tendtree.trees.tending import TendingConfig, tending_tree
 
 #: Ground truth: a part whose bottom centre is this close to the bore axis is in the bore [m]
@@ -36,6 +36,30 @@ def judge(
 ) -> bool:
     """The ground-truth verdict of a tending episode (see the module docstring)."""
     return bool(seated_depth_m >= min_depth_m and offset_from_bore_m < IN_BORE_M and released)
+
+
+def trial_fields(
+    run: RunResult, cell_cfg: CellConfig, insertion: str | py_trees.behaviour.Behaviour
+) -> dict[str, Any]:
+    """The fields of a :class:`TrialResult` that the run and the cell's configuration give
+    (the same for every backend): the tree's verdict, the insertion's record, the displacement."""
+    bb = run.blackboard
+    ins = bb.get(keys.INSERTION) or {}
+    return {
+        "tree_success": run.success,
+        "reason": run.reason,
+        "insertion": insertion_name(insertion),
+        "max_wrist_force_n": float(ins.get("max_wrench_n", float("nan"))),
+        "insert_time_s": float(ins.get("time_s", float("nan"))),
+        "episode_time_s": run.duration_s,
+        "guard_tripped": str(bb.get(keys.GUARD_TRIPPED, "") or ""),
+        "offset_mm": (
+            float(cell_cfg.base_error.offset_mm[0]),
+            float(cell_cfg.base_error.offset_mm[1]),
+        ),
+        "seed": int(cell_cfg.seed),
+        "replay": dict(bb.get(keys.REPLAY) or {}),
+    }
 
 
 def insertion_name(insertion: str | py_trees.behaviour.Behaviour) -> str:
@@ -165,8 +189,7 @@ def tend_in_sim(
     finally:
         clear_namespace(namespace)
         robot.close()
-    bb = run.blackboard
-    ins = bb.get(keys.INSERTION) or {}
+    ins = run.blackboard.get(keys.INSERTION) or {}
     seated = cell.seated_depth()
     min_depth = cfg.insert.success_fraction * depth
     released = not robot.suction_on() and not robot.suction_sealed()
@@ -178,23 +201,11 @@ def tend_in_sim(
     else:
         force_t, force_n = np.zeros(0), np.zeros(0)
     return TrialResult(
+        **trial_fields(run, cell_cfg, insertion),
         success=judge(seated, cell.part_offset_from_bore(), released, min_depth),
         seated_depth_m=seated,
         released=released,
-        tree_success=run.success,
-        reason=run.reason,
-        insertion=insertion_name(insertion),
         max_holder_force_n=float(cell.max_holder_force),
-        max_wrist_force_n=float(ins.get("max_wrench_n", float("nan"))),
-        insert_time_s=float(ins.get("time_s", float("nan"))),
-        episode_time_s=run.duration_s,
-        guard_tripped=str(bb.get(keys.GUARD_TRIPPED, "") or ""),
-        offset_mm=(
-            float(cell_cfg.base_error.offset_mm[0]),
-            float(cell_cfg.base_error.offset_mm[1]),
-        ),
-        seed=int(cell_cfg.seed),
-        replay=dict(bb.get(keys.REPLAY) or {}),
         force_t=force_t,
         force_n=force_n,
         ticks=run.ticks,

@@ -35,7 +35,7 @@ from tendtree.behaviours.insertion import InsertionConfig
 from tendtree.behaviours.namespace import clear_namespace
 from tendtree.experiments.teach_sim import TeachResult, cell_summary, marker_of_cell
 from tendtree.experiments.teaching_metrics import TeachingTruth, teaching_metrics
-from tendtree.experiments.tend_sim import TrialResult, insertion_name, judge
+from tendtree.experiments.tend_sim import TrialResult, judge, trial_fields
 from tendtree.experiments.ursim_session import (
     UrsimOptions,
     idle_speed,
@@ -282,12 +282,11 @@ def tend_via_ursim(
         stopped = idle_speed(robot)
         truth1 = s.truth()
         sm = session_metrics(s, truth0, truth1, w0)
-    bb = run.blackboard
-    ins = bb.get(keys.INSERTION) or {}
     seated = float(truth1["seated_depth_m"])
     released = not truth1["suction_on"] and not truth1["sealed"]
     t_inj = ev.get("inject", math.nan)
     return URTrialResult(
+        **trial_fields(run, cell_cfg, insertion),
         success=judge(
             seated,
             float(truth1["offset_from_bore_m"]),
@@ -296,20 +295,7 @@ def tend_via_ursim(
         ),
         seated_depth_m=seated,
         released=released,
-        tree_success=run.success,
-        reason=run.reason,
-        insertion=insertion_name(insertion),
         max_holder_force_n=float(truth1["max_holder_force_n"]),
-        max_wrist_force_n=float(ins.get("max_wrench_n", math.nan)),
-        insert_time_s=float(ins.get("time_s", math.nan)),
-        episode_time_s=run.duration_s,
-        guard_tripped=str(bb.get(keys.GUARD_TRIPPED, "") or ""),
-        offset_mm=(
-            float(cell_cfg.base_error.offset_mm[0]),
-            float(cell_cfg.base_error.offset_mm[1]),
-        ),
-        seed=int(cell_cfg.seed),
-        replay=dict(bb.get(keys.REPLAY) or {}),
         wall_time_s=time.monotonic() - w0,
         cell_time_s=sm["cell_time_s"],
         client_overruns=sm["client_overruns"],

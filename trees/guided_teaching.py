@@ -43,7 +43,7 @@ from tendtree.behaviours.save_skill import SaveTaughtSkill
 from tendtree.skills.config_io import Config, field
 from tendtree.skills.reference_pose import DVSP_LIFT_M
 from tendtree.trees.structure import mark_slot
-from tendtree.trees.teaching import MarkerSpec, move_and_record, skill_metadata
+from tendtree.trees.teaching import MarkerSpec, move_and_record, move_up_to_dvsp, skill_metadata
 
 
 @dataclass(frozen=True)
@@ -95,13 +95,7 @@ def guided_teaching_tree(
         memory=True,
         children=[
             DefineGrasp(namespace=ns),
-            MoveToPose(
-                keys.BASE_T_DGP,
-                tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
-                write_key=keys.BASE_T_DVSP,
-                name="Move up to DVSP",
-                namespace=ns,
-            ),
+            move_up_to_dvsp(cfg.dvsp_lift_m, ns),
             CaptureReference("rf1", marker_id=mid, marker_side_m=side, namespace=ns),
             MoveToPose(
                 keys.BASE_T_DGP,

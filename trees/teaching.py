@@ -79,6 +79,17 @@ def skill_metadata(method: str, metadata: dict[str, Any] | None = None) -> dict[
     return base | dict(metadata or {}) | {"teaching_method": method}
 
 
+def move_up_to_dvsp(lift_m: float, namespace: str) -> py_trees.behaviour.Behaviour:
+    """The move from the DGP ``lift_m`` back along the tool to the DVSP, which it writes."""
+    return MoveToPose(
+        keys.BASE_T_DGP,
+        tool_offset=(0.0, 0.0, -lift_m),
+        write_key=keys.BASE_T_DVSP,
+        name="Move up to DVSP",
+        namespace=namespace,
+    )
+
+
 def move_and_record(
     name: str, mover: py_trees.behaviour.Behaviour, namespace: str
 ) -> py_trees.composites.Parallel:
@@ -121,13 +132,7 @@ def teaching_tree(
                 name="Move to DGP",
                 namespace=ns,
             ),
-            MoveToPose(
-                keys.BASE_T_DGP,
-                tool_offset=(0.0, 0.0, -cfg.dvsp_lift_m),
-                write_key=keys.BASE_T_DVSP,
-                name="Move up to DVSP",
-                namespace=ns,
-            ),
+            move_up_to_dvsp(cfg.dvsp_lift_m, ns),
             CaptureReference(
                 "rf1", marker_id=marker.marker_id, marker_side_m=marker.side_m, namespace=ns
             ),
