@@ -15,7 +15,8 @@ import time
 
 def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from tendtree.experiments.bench import run_bench, summarize
+    from tendtree.experiments.bench import run_bench
+    from tendtree.experiments.bench_report import summarize
     from tendtree.sim.cell import SimCell
     from tendtree.sim.config import CellConfig
     from tendtree.sim.oracle import oracle_skill

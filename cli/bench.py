@@ -146,7 +146,8 @@ def run_execution(args: argparse.Namespace) -> int:
     """The execution bench (Table II), with Table I for ``--teaching``."""
     from tendtree.episodes.observe import bench_trial_log
     from tendtree.experiments import table1
-    from tendtree.experiments.bench import run_bench, teach_skills, write_outputs
+    from tendtree.experiments.bench import run_bench, teach_skills
+    from tendtree.experiments.bench_report import write_outputs
     from tendtree.experiments.table2 import markdown_table
     from tendtree.skills.errors import TendtreeError
     from tendtree.trees.teaching_methods import TEACHING_METHODS

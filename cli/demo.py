@@ -47,7 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from tendtree.behaviours.insertion_leaves import insertion_names
-    from tendtree.experiments.bench import run_bench, teach_skills, write_outputs
+    from tendtree.experiments.bench import run_bench, teach_skills
+    from tendtree.experiments.bench_report import write_outputs
     from tendtree.experiments.table2 import GROUPS, markdown_table
     from tendtree.skills.errors import ConfigError
 

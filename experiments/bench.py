@@ -20,17 +20,17 @@ episode log per trial, named by the trial's label ``spiral-uncertainty-007``, pr
 teaching method when there are several, which ``tendtree log replay`` re-runs); this module
 knows nothing of logs.
 
-Outputs (:func:`write_outputs`): ``table.md`` (Table II layout: successes per group and the
-maximum holder-side contact force, the paper's figures beside its rows), ``trials.csv`` (one row
-per trial), ``forces.png`` (holder-side contact force during the insertion, like the paper's
-Figs. 7-8) and ``bench.json`` (``{"rows": [{"teaching", "insertion", "group", "successes",
-"trials", "max_force_n", "mean_insert_time_s"}, ...], ...}``; the mean insertion time is over
-successful trials; ``teaching`` is ``"skill"`` for a skill given as is).
+Outputs (:func:`tendtree.experiments.bench_report.write_outputs`): ``table.md`` (Table II layout:
+successes per group and the maximum holder-side contact force, the paper's figures beside its
+rows), ``trials.csv`` (one row per trial), ``forces.png`` (holder-side contact force during the
+insertion, like the paper's Figs. 7-8) and ``bench.json`` (``{"rows": [{"teaching",
+"insertion", "group", "successes", "trials", "max_force_n", "mean_insert_time_s"}, ...],
+...}``; the mean insertion time is over successful trials; ``teaching`` is ``"skill"`` for a
+skill given as is).
 """
 
 from __future__ import annotations
 
-import csv
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -42,13 +42,12 @@ import numpy as np
 import py_trees
 
 from tendtree.behaviours.insertion_leaves import insertion_names
-from tendtree.experiments.table2 import GROUPS, LOADED_SKILL, markdown_table, row_label
+from tendtree.experiments.table2 import GROUPS, LOADED_SKILL
 from tendtree.experiments.teach_sim import teach
 from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
 from tendtree.sim.config import BaseErrorConfig, CellConfig
 from tendtree.skills import taught_skill
 from tendtree.skills.errors import ConfigError
-from tendtree.skills.jsonio import write_json
 from tendtree.skills.taught_skill import TaughtSkill
 from tendtree.trees.teaching_methods import TEACHING_METHODS
 
@@ -294,145 +293,3 @@ def teach_skills(
         if on_taught is not None:
             on_taught(method, res)
     return dirs, runs
-
-
-def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any]]:
-    """One row per (teaching, insertion, group) in first-seen order: successes, trials, the
-    maximum holder-side contact force [N] and the mean insertion time of successful trials [s]."""
-    rows: dict[tuple[str, str, str], list[TrialResult]] = {}
-    for task, res in results:
-        rows.setdefault((task.teaching, task.insertion, task.group), []).append(res)
-    table = []
-    for (teaching, ins, grp), rs in rows.items():
-        times = [r.insert_time_s for r in rs if r.success]
-        table.append(
-            {
-                "teaching": teaching,
-                "insertion": ins,
-                "group": grp,
-                "successes": int(sum(r.success for r in rs)),
-                "trials": len(rs),
-                "max_force_n": float(max(r.max_holder_force_n for r in rs)),
-                "mean_insert_time_s": float(np.mean(times)) if times else None,
-            }
-        )
-    return table
-
-
-_CSV_FIELDS = (
-    "teaching",
-    "insertion",
-    "group",
-    "index",
-    "seed",
-    "offset_x_mm",
-    "offset_y_mm",
-    "success",
-    "seated_depth_mm",
-    "released",
-    "tree_success",
-    "max_holder_force_n",
-    "max_wrist_force_n",
-    "insert_time_s",
-    "episode_time_s",
-    "replay_ratio",
-    "guard_tripped",
-    "reason",
-)
-
-
-def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
-    return {
-        "teaching": task.teaching,
-        "insertion": task.insertion,
-        "group": task.group,
-        "index": task.index,
-        "seed": r.seed,
-        "offset_x_mm": f"{r.offset_mm[0]:.3f}",
-        "offset_y_mm": f"{r.offset_mm[1]:.3f}",
-        "success": int(r.success),
-        "seated_depth_mm": f"{r.seated_depth_m * 1e3:.3f}",
-        "released": int(r.released),
-        "tree_success": int(r.tree_success),
-        "max_holder_force_n": f"{r.max_holder_force_n:.3f}",
-        "max_wrist_force_n": f"{r.max_wrist_force_n:.3f}",
-        "insert_time_s": f"{r.insert_time_s:.3f}",
-        "episode_time_s": f"{r.episode_time_s:.3f}",
-        "replay_ratio": f"{r.replay.get('ratio', float('nan')):.4f}",
-        "guard_tripped": r.guard_tripped,
-        "reason": r.reason,
-    }
-
-
-def plot_forces(
-    results: Sequence[tuple[Task, TrialResult]], path: Path, max_curves: int = 10
-) -> None:
-    """Holder-side contact force during the insertion, one panel per (teaching, leaf) and
-    group."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    keys = list(dict.fromkeys(((t.teaching, t.insertion), t.group) for t, _ in results))
-    leaves = list(dict.fromkeys(k[0] for k in keys))
-    groups = [g for g in GROUPS if any(k[1] == g for k in keys)]
-    fig, axes = plt.subplots(
-        len(groups),
-        len(leaves),
-        squeeze=False,
-        sharey=True,
-        figsize=(4.0 * len(leaves), 2.8 * len(groups)),
-    )
-    for i, g in enumerate(groups):
-        for j, leaf in enumerate(leaves):
-            ax = axes[i][j]
-            curves = [r for t, r in results if (t.teaching, t.insertion) == leaf and t.group == g][
-                :max_curves
-            ]
-            for r in curves:
-                ax.plot(
-                    r.force_t * 1e3,
-                    r.force_n,
-                    lw=0.8,
-                    color="tab:green" if r.success else "tab:red",
-                    alpha=0.8,
-                )
-            ax.set_title(f"{row_label(*leaf)}\n{g}", fontsize=9)
-            ax.set_xlabel("time since insertion start [ms]")
-            if j == 0:
-                ax.set_ylabel("holder contact force [N]")
-            ax.grid(alpha=0.3)
-    fig.suptitle("Contact force during execution (green: success, red: failure)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def write_outputs(
-    results: Sequence[tuple[Task, TrialResult]],
-    out_dir: str | Path,
-    json_path: str | None = None,
-    extra: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Write table.md, trials.csv, forces.png and bench.json into ``out_dir`` (and the JSON
-    summary also to ``json_path``); returns the summary."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    rows = summarize(results)
-    (out / "table.md").write_text(markdown_table(rows))
-    with open(out / "trials.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=_CSV_FIELDS)
-        w.writeheader()
-        for task, r in results:
-            w.writerow(_csv_row(task, r))
-    plot_forces(results, out / "forces.png")
-    ratios = [r.replay["ratio"] for _, r in results if "ratio" in r.replay]
-    summary: dict[str, Any] = {
-        "rows": rows,
-        "replay_ratio_mean": float(np.mean(ratios)) if ratios else None,
-        **(extra or {}),
-    }
-    write_json(str(out / "bench.json"), summary)
-    write_json(json_path, summary)
-    return summary

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from tendtree.cli.main import main
-from tendtree.experiments.bench import run_bench, summarize, trial_cell
+from tendtree.experiments.bench import run_bench, trial_cell
+from tendtree.experiments.bench_report import summarize
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.oracle import oracle_skill
