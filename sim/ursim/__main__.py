@@ -7,6 +7,7 @@ listens, then runs until SIGINT/SIGTERM. See :func:`main` for the options.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import os
@@ -14,21 +15,55 @@ import signal
 import sys
 import tempfile
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from tendtree.sim.ursim.controller import ControllerOptions, URController
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
+SWITCH_INTERVAL_S = 0.0005
+
+
+def _port(allow_zero: bool = False) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+        lo = 0 if allow_zero else 1
+        if not lo <= v <= 65535:
+            raise argparse.ArgumentTypeError(f"port {v} is outside [{lo}, 65535]")
+        return v
+
+    return parse
+
+
+def _number(lo: float, hi: float) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not lo <= v <= hi:  # refuses nan and inf
+            raise argparse.ArgumentTypeError(f"{text} is outside [{lo:g}, {hi:g}]")
+        return v
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tendtree ursim", description=__doc__.split("\n")[0])
     p.add_argument("--cell", type=Path, help="cell configuration TOML (default: the default cell)")
     p.add_argument("--host", default="127.0.0.1", help="loopback address to bind")
-    p.add_argument("--rtde-port", type=int, default=30004)
-    p.add_argument("--dashboard-port", type=int, default=29999)
-    p.add_argument("--script-port", type=int, default=30003)
-    p.add_argument("--camera-port", type=int, default=8765, help="MJPEG camera port (0: no camera)")
+    p.add_argument("--rtde-port", type=_port(), default=30004)
+    p.add_argument("--dashboard-port", type=_port(), default=29999)
+    p.add_argument("--script-port", type=_port(), default=30003)
+    p.add_argument(
+        "--camera-port",
+        type=_port(allow_zero=True),
+        default=8765,
+        help="MJPEG camera port (0: no camera)",
+    )
     p.add_argument(
         "--calibration-out",
         type=Path,
@@ -41,13 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--unlock-delay",
-        type=float,
+        type=_number(0.0, 3600.0),
         default=5.0,
         help="seconds before a protective stop may be unlocked [s]",
     )
     p.add_argument(
         "--force-limit",
-        type=float,
+        type=_number(0.0, 10000.0),
         default=150.0,
         help="TCP force that triggers a protective stop [N] (0: off)",
     )
@@ -71,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # the 500 Hz loop shares the interpreter with the servers' threads: a thread that wants the
+    # GIL waits at most one switch interval (default 5 ms, as long as two periods)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stream = None
     if args.kinematic:
         from tendtree.sim.ursim.kinematic_arm import KinematicArm
@@ -132,6 +170,9 @@ def main(argv: list[str] | None = None) -> int:
         if stream is not None:
             stream.start()
         ctrl.start()
+        # everything built so far lives for the whole run: keep it out of the cyclic collector,
+        # whose full passes over it (several ms, holding the GIL) were the loop's worst lateness
+        gc.freeze()
     except OSError as e:
         print(f"ursim: cannot listen: {e}", file=sys.stderr)
         if stream is not None:

@@ -164,6 +164,9 @@ class CameraStream(TcpServer):
             if not chunk:
                 return
             req += chunk
+            if len(req) > 8192:  # no HTTP request of this stream is longer
+                c.sendall(b"HTTP/1.0 431 Request Header Fields Too Large\r\n\r\n")
+                return
         path = req.split(b" ", 2)[1] if req.count(b" ") >= 2 else b"/"
         if path.startswith(b"/frame.jpg"):
             _, jpeg = self._wait_frame(0)

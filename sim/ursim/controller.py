@@ -40,6 +40,8 @@ log = logging.getLogger(__name__)
 CELL_REQUESTS = frozenset(
     {"grasp_pose", "demonstrate", "demo_status", "release", "truth", "reset_max_force"}
 )
+#: Longest ``sim stall`` [s].
+MAX_STALL_S = 3600.0
 #: Bit offsets of the output groups in ``actual_digital_output_bits`` / input bits.
 _DO_GROUPS = {
     "standard_digital_output": 0,
@@ -205,6 +207,7 @@ class URController:
         self._drop_pending = False
         self.messages: list[str] = []
         self.control_script = ControlScript(self)
+        self._sim_requests = self._sim_requests_table()
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -467,40 +470,67 @@ class URController:
 
     def inject(self, words: list[str]) -> str:
         """Fault injection through the dashboard's ``sim ...`` requests (see dashboard module)."""
+        what, args = (words[0], words[1:]) if words else ("", [])
         with self._lock:
-            what = words[0] if words else ""
-            reason = " ".join(words[1:]) or "injected"
-            if what == "protective_stop":
-                self.protective_stop(reason)
-                return "protective stop"
-            if what == "emergency_stop":
-                self.emergency_stop(reason)
-                return "emergency stop"
-            if what == "release_estop":
-                self._estop_pressed = False
-                return "emergency stop released"
-            if what == "drop":
-                self._drop_pending = True
-                return "dropping connections"
-            if what == "stall":
-                secs = float(words[1]) if len(words) > 1 else 1.0
-                self._stall_until = time.monotonic() + secs
-                self.rtde.stalled.set()
-                return f"stalling RTDE for {secs:g} s"
-            if what == "status":
-                return (
-                    f"safety={self.safety_mode.name} program={self.program_running} "
-                    f"mode={self.control_script.mode} conns={self.rtde.connection_count()} "
-                    f"{self.stats.summary()}"
-                )
-            if what == "reset_stats":
-                self.stats = LoopStats()
-                return "statistics reset"
-            if what == "messages":
-                return " | ".join(self.messages[-10:])
             if what in CELL_REQUESTS:
                 return self._cell_request(what)
-            return f"unknown sim request {what!r}"
+            handler = self._sim_requests.get(what)
+            if handler is None:
+                return f"unknown sim request {what!r}"
+            return handler(args)
+
+    def _sim_stall(self, args: list[str]) -> str:
+        try:
+            secs = float(args[0]) if args else 1.0
+        except ValueError:
+            secs = float("nan")
+        if not 0.0 <= secs <= MAX_STALL_S:  # also refuses nan
+            return f"error: sim stall takes seconds in [0, {MAX_STALL_S:g}], got {' '.join(args)!r}"
+        self._stall_until = time.monotonic() + secs
+        self.rtde.stalled.set()
+        return f"stalling RTDE for {secs:g} s"
+
+    def _sim_requests_table(self) -> dict[str, Callable[[list[str]], str]]:
+        def reason(args: list[str]) -> str:
+            return " ".join(args) or "injected"
+
+        def protective(args: list[str]) -> str:
+            self.protective_stop(reason(args))
+            return "protective stop"
+
+        def emergency(args: list[str]) -> str:
+            self.emergency_stop(reason(args))
+            return "emergency stop"
+
+        def release_estop(args: list[str]) -> str:
+            self._estop_pressed = False
+            return "emergency stop released"
+
+        def drop(args: list[str]) -> str:
+            self._drop_pending = True
+            return "dropping connections"
+
+        def status(args: list[str]) -> str:
+            return (
+                f"safety={self.safety_mode.name} program={self.program_running} "
+                f"mode={self.control_script.mode} conns={self.rtde.connection_count()} "
+                f"{self.stats.summary()}"
+            )
+
+        def reset_stats(args: list[str]) -> str:
+            self.stats = LoopStats()
+            return "statistics reset"
+
+        return {
+            "protective_stop": protective,
+            "emergency_stop": emergency,
+            "release_estop": release_estop,
+            "drop": drop,
+            "stall": self._sim_stall,
+            "status": status,
+            "reset_stats": reset_stats,
+            "messages": lambda args: " | ".join(self.messages[-10:]),
+        }
 
     # --- the simulated person and the ground truth (dashboard side channel) --------------------
     def _cell_request(self, what: str) -> str:

@@ -1,9 +1,9 @@
 """The dashboard server (port 29999): UR's line-based text protocol, plus fault injection.
 
-Each request is one line; each reply is one line. The replies are the texts PolyScope 5 sends
-(ur_rtde parses some of them, e.g. ``PolyscopeVersion`` and ``get serial number``). Requests
-starting with ``sim `` are this simulator's side channel for fault injection; a real controller
-answers them with ``could not understand``:
+Each request is one line (at most :data:`MAX_LINE` bytes); each reply is one line. The replies
+are the texts PolyScope 5 sends (ur_rtde parses some of them, e.g. ``PolyscopeVersion`` and
+``get serial number``). Requests starting with ``sim `` are this simulator's side channel for
+fault injection; a real controller answers them with ``could not understand``:
 
 - ``sim protective_stop [reason]`` - protective stop now (the program stops, motion halts).
 - ``sim emergency_stop [reason]`` - emergency stop.
@@ -29,11 +29,15 @@ import logging
 import socket
 from typing import Protocol
 
-from tendtree.sim.ursim.tcp_server import TcpServer
+from tendtree.sim.ursim.tcp_server import LineTooLong, TcpServer, read_lines
 
 log = logging.getLogger(__name__)
 
 WELCOME = "Connected: Universal Robots Dashboard Server"
+#: Longest request line [bytes]; a longer one is answered with an error and the client closed.
+MAX_LINE = 4096
+#: A dashboard client that sends nothing for this long is closed [s].
+IDLE_TIMEOUT_S = 300.0
 
 
 class DashboardBackend(Protocol):
@@ -67,7 +71,7 @@ class DashboardServer(TcpServer):
         polyscope_version: str = "5.15.0.1234",
         serial: str = "20235500042",
     ) -> None:
-        super().__init__(host, port, "dashboard")
+        super().__init__(host, port, "dashboard", idle_timeout_s=IDLE_TIMEOUT_S)
         self.backend = backend
         self.polyscope_version = polyscope_version
         self.serial = serial
@@ -75,19 +79,16 @@ class DashboardServer(TcpServer):
 
     def _serve(self, c: socket.socket) -> None:
         c.sendall((WELCOME + "\n").encode())
-        buf = b""
-        while self._running.is_set():
-            chunk = c.recv(4096)
-            if not chunk:
-                break
-            buf += chunk
-            while b"\n" in buf:
-                line, buf = buf.split(b"\n", 1)
+        try:
+            for line in read_lines(c.recv, MAX_LINE):
+                if not self._running.is_set():
+                    return
                 req = line.decode(errors="replace").strip()
-                reply = self.answer(req)
-                c.sendall((reply + "\n").encode())
+                c.sendall((self.answer(req) + "\n").encode())
                 if req == "quit":
                     return
+        except LineTooLong as e:
+            c.sendall(f"could not understand: {e}\n".encode())
 
     def answer(self, req: str) -> str:
         """The reply line to one request line."""

@@ -23,12 +23,15 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from tendtree.sim.ursim.tcp_server import MAX_CLIENTS, listen
+
 log = logging.getLogger(__name__)
 
 # Package types (ASCII letters), RTDE guide "Protocol".
 REQUEST_PROTOCOL_VERSION = 86  # V
 GET_URCONTROL_VERSION = 118  # v
 TEXT_MESSAGE = 77  # M
+TEXT_ERROR = 1  # warning level of a text message: 0 exception, 1 error, 2 warning, 3 info
 DATA_PACKAGE = 85  # U
 SETUP_OUTPUTS = 79  # O
 SETUP_INPUTS = 73  # I
@@ -291,6 +294,7 @@ class _Connection:
         self.output: Recipe | None = None
         self.inputs: dict[int, Recipe] = {}
         self.started = False
+        self._streaming = threading.Event()  # started with an output recipe: send every cycle
         self.closed = threading.Event()
         self._send_lock = threading.Lock()
         self.reader = threading.Thread(
@@ -327,7 +331,10 @@ class _Connection:
             while not self.closed.is_set():
                 size, ptype = struct.unpack(">HB", _recv_exact(self.sock, 3))
                 payload = _recv_exact(self.sock, size - 3) if size > 3 else b""
-                self._handle(ptype, payload)
+                try:
+                    self._handle(ptype, payload)
+                except (struct.error, IndexError, ValueError) as e:  # UnicodeDecodeError too
+                    self._protocol_error(ptype, e)
         except (ConnectionError, OSError, struct.error) as e:
             if not self.closed.is_set():
                 log.debug("rtde connection %s ended: %s", self.addr, e)
@@ -366,8 +373,11 @@ class _Connection:
         elif ptype == START:
             self.started = self.output is not None or bool(self.inputs)
             self._send(_package(ptype, bytes([1 if self.started else 0])))
+            if self.started and self.output is not None:
+                self._streaming.set()
         elif ptype == PAUSE:
             self.started = False
+            self._streaming.clear()
             self._send(_package(ptype, bytes([1])))
         elif ptype == DATA_PACKAGE:
             recipe = self.inputs.get(payload[0])
@@ -380,12 +390,26 @@ class _Connection:
         else:
             log.warning("rtde: unsupported package type %d", ptype)
 
+    def _protocol_error(self, ptype: int, e: Exception) -> None:
+        """A malformed package: answer with an RTDE text message (level error), keep serving."""
+        text = f"malformed package {chr(ptype) if 32 < ptype < 127 else ptype}: {e}"
+        log.warning("rtde %s: %s", self.addr, text)
+        msg, source = text.encode()[:255], b"ursim"
+        self._send(
+            _package(
+                TEXT_MESSAGE, bytes([len(msg)]) + msg + bytes([len(source)]) + source + b"\x03"
+            )
+        )
+
     # --- outputs ----------------------------------------------------------------------------
     def _send_loop(self) -> None:
         last = 0
         sent_at = 0
         try:
             while not self.closed.is_set():
+                # a client that has not started an output stream costs no wake-up per cycle
+                if not self._streaming.wait(0.1):
+                    continue
                 cycle, outputs = self.server.board.wait_cycle(last, timeout=0.1)
                 if cycle == last:
                     continue
@@ -436,12 +460,7 @@ class RTDEServer:
 
     def start(self) -> None:
         """Bind and start accepting clients (raises OSError when the port is taken)."""
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind((self.host, self.port))
-        s.listen(8)
-        s.settimeout(0.1)
-        self._sock = s
+        self._sock = listen(self.host, self.port)
         self._accepting.set()
         self._thread = threading.Thread(target=self._accept_loop, name="rtde-accept", daemon=True)
         self._thread.start()
@@ -455,6 +474,12 @@ class RTDEServer:
                 continue
             except OSError:
                 break
+            with self._lock:
+                full = len(self._conns) >= MAX_CLIENTS
+            if full:
+                log.warning("rtde: %d clients already, closing a new one", MAX_CLIENTS)
+                c.close()
+                continue
             c.settimeout(None)
             c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             conn = _Connection(self, c, addr)

@@ -12,9 +12,14 @@ import logging
 import socket
 from collections.abc import Callable
 
-from tendtree.sim.ursim.tcp_server import TcpServer
+from tendtree.sim.ursim.tcp_server import LineTooLong, TcpServer, read_lines
 
 log = logging.getLogger(__name__)
+
+#: Longest URScript line and program the port accepts [bytes] (ur_rtde's control script is
+#: ~60 kB); a client that sends more is closed.
+MAX_LINE = 65536
+MAX_PROGRAM = 4 * 1024 * 1024
 
 
 class ProgramSplitter:
@@ -24,6 +29,7 @@ class ProgramSplitter:
         self._buf = ""
         self._lines: list[str] = []
         self._in_block = False
+        self.pending_bytes = 0  # size of the unfinished program
 
     def feed(self, text: str) -> list[str]:
         """Add received text; return the programs it completed."""
@@ -39,14 +45,17 @@ class ProgramSplitter:
                 if top_level and (stripped.startswith("def ") or stripped.startswith("sec ")):
                     self._in_block = True
                     self._lines = [line]
+                    self.pending_bytes = len(line) + 1
                 else:
                     done.append(line + "\n")
                 continue
             self._lines.append(line)
+            self.pending_bytes += len(line) + 1
             if top_level and stripped == "end":
                 self._in_block = False
                 done.append("\n".join(self._lines) + "\n")
                 self._lines = []
+                self.pending_bytes = 0
         return done
 
 
@@ -61,9 +70,13 @@ class ScriptServer(TcpServer):
 
     def _serve(self, c: socket.socket) -> None:
         splitter = ProgramSplitter()
-        while self._running.is_set():
-            chunk = c.recv(65536)
-            if not chunk:
-                break
-            for program in splitter.feed(chunk.decode(errors="replace")):
-                self.on_program(program)
+        try:
+            for line in read_lines(c.recv, MAX_LINE):
+                if not self._running.is_set():
+                    return
+                for program in splitter.feed(line.decode(errors="replace") + "\n"):
+                    self.on_program(program)
+                if splitter.pending_bytes > MAX_PROGRAM:
+                    raise LineTooLong(f"a program of more than {MAX_PROGRAM} bytes")
+        except LineTooLong as e:
+            log.warning("script port: closing a client: %s", e)

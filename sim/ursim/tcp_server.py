@@ -1,13 +1,73 @@
-"""A small threaded TCP server on loopback: one accept thread, one thread per client.
+"""A small threaded TCP server on loopback: one accept thread, one thread per client, bounded.
 
 The dashboard, the script port and the camera stream are this server with their own
 ``_serve(client)``; clients are tracked so that ``drop_connections`` and ``stop`` can cut them.
+A local client must not be able to exhaust the controller's process: the number of clients is
+capped (a client beyond the cap is closed at once), a client that sends nothing for
+``idle_timeout_s`` is closed, and line-based servers bound the length of a line
+(:func:`read_lines`). IPv6 loopback (``::1``) binds an IPv6 socket.
 """
 
 from __future__ import annotations
 
+import logging
 import socket
 import threading
+from collections.abc import Callable, Iterator
+
+log = logging.getLogger(__name__)
+
+#: Clients served at once per server (UR's own servers admit a handful).
+MAX_CLIENTS = 16
+
+
+class LineTooLong(OSError):
+    """A client sent more than the allowed bytes without a newline."""
+
+
+def address_family(host: str) -> socket.AddressFamily:
+    """``AF_INET6`` for an IPv6 address (``::1``), ``AF_INET`` otherwise."""
+    return socket.AF_INET6 if ":" in host else socket.AF_INET
+
+
+def listen(host: str, port: int, backlog: int = 64) -> socket.socket:
+    """A listening socket on ``host:port`` (IPv4 or IPv6), with a 0.1 s accept time-out."""
+    s = socket.socket(address_family(host), socket.SOCK_STREAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        s.bind((host, port))
+        s.listen(backlog)
+    except OSError:
+        s.close()
+        raise
+    s.settimeout(0.1)  # lets the accept loop notice stop()
+    return s
+
+
+def read_lines(recv: Callable[[int], bytes], max_line: int) -> Iterator[bytes]:
+    """Lines (without the newline) from a byte stream, each at most ``max_line`` bytes.
+
+    Only the newly received bytes are searched for a newline, so a long partial line costs
+    its length once, not once per packet.
+
+    Raises:
+        LineTooLong: more than ``max_line`` bytes arrived without a newline.
+    """
+    buf = b""
+    while True:
+        chunk = recv(4096)
+        if not chunk:
+            return
+        start = len(buf)
+        buf += chunk
+        while (i := buf.find(b"\n", start)) >= 0:
+            line, buf = buf[:i], buf[i + 1 :]
+            start = 0
+            if len(line) > max_line:
+                raise LineTooLong(f"line of {len(line)} bytes (limit {max_line})")
+            yield line
+        if len(buf) > max_line:
+            raise LineTooLong(f"more than {max_line} bytes without a newline")
 
 
 class TcpServer:
@@ -18,34 +78,44 @@ class TcpServer:
         port: TCP port.
         name: thread-name prefix.
         backlog: listen backlog.
+        max_clients: clients served at once; further ones are closed on accept.
+        idle_timeout_s: a client silent for this long is closed [s] (None: never, for clients
+            that only receive, such as a camera viewer).
     """
 
-    def __init__(self, host: str, port: int, name: str, backlog: int = 8) -> None:
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        name: str,
+        backlog: int = 64,
+        max_clients: int = MAX_CLIENTS,
+        idle_timeout_s: float | None = None,
+    ) -> None:
         self.host = host
         self.port = port
         self._name = name
         self._backlog = backlog
+        self.max_clients = max_clients
+        self.idle_timeout_s = idle_timeout_s
         self._sock: socket.socket | None = None
         self._running = threading.Event()
         self._threads: list[threading.Thread] = []
         self._clients: list[socket.socket] = []
         self._lock = threading.Lock()
+        self.refused = 0
 
     def start(self) -> None:
         """Bind, listen and start accepting."""
-        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind((self.host, self.port))
-        s.listen(self._backlog)
-        s.settimeout(0.1)  # lets the accept loop notice stop()
-        self._sock = s
+        self._sock = listen(self.host, self.port, self._backlog)
         self._running.set()
         self._spawn(self._accept_loop, f"{self._name}-accept")
 
-    def _spawn(self, target, name: str, *args: object) -> None:  # noqa: ANN001
+    def _spawn(self, target: Callable[..., None], name: str, *args: object) -> None:
         t = threading.Thread(target=target, args=args, name=name, daemon=True)
         t.start()
-        self._threads.append(t)
+        with self._lock:
+            self._threads = [x for x in self._threads if x.is_alive()] + [t]
 
     def _accept_loop(self) -> None:
         assert self._sock is not None
@@ -56,14 +126,25 @@ class TcpServer:
                 continue
             except OSError:
                 break
-            c.settimeout(None)
             with self._lock:
-                self._clients.append(c)
+                full = len(self._clients) >= self.max_clients
+                if not full:
+                    self._clients.append(c)
+            if full:
+                self.refused += 1
+                log.warning(
+                    "%s: %d clients already, closing a new one", self._name, self.max_clients
+                )
+                c.close()
+                continue
+            c.settimeout(self.idle_timeout_s)
             self._spawn(self._serve_client, f"{self._name}-client", c)
 
     def _serve_client(self, c: socket.socket) -> None:
         try:
             self._serve(c)
+        except TimeoutError:
+            log.info("%s: closing a client idle for %s s", self._name, self.idle_timeout_s)
         except OSError:
             pass
         finally:
@@ -75,6 +156,10 @@ class TcpServer:
     def _serve(self, c: socket.socket) -> None:
         """Talk to one client until it leaves (OSError ends it quietly)."""
         raise NotImplementedError
+
+    def client_count(self) -> int:
+        with self._lock:
+            return len(self._clients)
 
     def drop_connections(self) -> None:
         """Cut every client (the server keeps listening)."""
@@ -92,6 +177,8 @@ class TcpServer:
         if self._sock is not None:
             self._sock.close()
         self.drop_connections()
-        for t in self._threads:
+        with self._lock:
+            threads = list(self._threads)
+        for t in threads:
             if t.is_alive():
                 t.join(join_timeout)
