@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
 
 #: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
@@ -51,9 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cell", metavar="F", help="cell configuration TOML")
     p.add_argument(
         "--insertion",
-        default="none,spiral,rrrl",
+        default=",".join(insertion_names()),
         metavar="LIST",
-        help="comma-separated insertion leaves (none,spiral,rrrl)",
+        help=f"comma-separated insertion leaves ({','.join(insertion_names())})",
     )
     p.add_argument(
         "--groups",

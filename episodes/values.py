@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tendtree.skills.jsonio import json_native
 
 #: Arrays with at most this many elements are logged in full.
 FULL_ARRAY_MAX = 16
@@ -16,7 +17,8 @@ _STR_MAX = 300
 
 
 def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+    number: float | None = json_native(float(x))  # NaN and inf are null in JSON
+    return number
 
 
 def summarise(value: Any, depth: int = 0) -> Any:

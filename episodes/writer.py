@@ -265,11 +265,14 @@ class EpisodeLogger:
             )
 
     def _log_steps(self, i: int, t: float) -> None:
-        storage = py_trees.blackboard.Blackboard.storage
-        steps = storage.get(self._step_key) if self._step_key else None
-        if steps is None:
-            self._step_key = next((k for k in storage if k.endswith("/" + keys.STEP_LOG)), "")
-            steps = storage.get(self._step_key) if self._step_key else None
+        bb = py_trees.blackboard.Blackboard
+        steps = bb.get(self._step_key) if self._step_key and bb.exists(self._step_key) else None
+        if steps is None:  # the learned leaf's list, in whichever namespace holds one now
+            suffix = "/" + keys.STEP_LOG
+            self._step_key = next(
+                (k for k in sorted(bb.keys()) if k.endswith(suffix) and bb.exists(k)), ""
+            )
+            steps = bb.get(self._step_key) if self._step_key else None
         if not isinstance(steps, (list, tuple)):
             return
         if len(steps) < self._steps_seen:  # a new list (a new episode of the leaf)
