@@ -47,7 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--out",
         metavar="FILE",
         default="rrrl_policy.pt",
-        help="checkpoint to write (default rrrl_policy.pt); the curve goes to FILE.png",
+        help="checkpoint to write (default rrrl_policy.pt); the curve goes to FILE.png. The "
+        "shipped policy is skills/rrrl/data/rrrl_default.pt: --out there rewrites it",
     )
     p.add_argument(
         "--eval",
