@@ -13,9 +13,10 @@ import math
 import mujoco
 import numpy as np
 
+from tendtree.sim.bore_contacts import BoreContacts
 from tendtree.sim.config import CellConfig
 from tendtree.sim.demonstrator import Demonstrator
-from tendtree.sim.scene import build
+from tendtree.sim.scene import ENV, FAR_FROM_PART, build
 from tendtree.skills import ur5e
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.transforms import inv_T, make_T, rot_x
@@ -51,6 +52,7 @@ class SimCell:
         self.cfg = cfg or CellConfig()
         self.model, self.geometry = build(self.cfg)
         self.data = mujoco.MjData(self.model)
+        self.bore_contacts = BoreContacts(self.model, self.geometry)
         self.dt = float(self.model.opt.timestep)
         self.rng = np.random.default_rng(self.cfg.seed)
         m = self.model
@@ -116,6 +118,7 @@ class SimCell:
         self.sealed = False
         self.demonstrator = None
         self.time = 0.0
+        self.bore_contacts.reset()
         mujoco.mj_forward(m, d)
         # let the part settle on the table, robot held by its servo
         for _ in range(50):
@@ -136,6 +139,7 @@ class SimCell:
             q = np.zeros(4)
             mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
             d.mocap_quat[self._hand_mocap] = q
+        self.bore_contacts.update(d)
         mujoco.mj_step(m, d)
         self.time += self.dt
         self._update_seal()
@@ -176,7 +180,7 @@ class SimCell:
             m.geom_conaffinity[self._cup_geoms] = self._cup_conaffinity
         else:
             m.geom_contype[self._cup_geoms] = 0
-            m.geom_conaffinity[self._cup_geoms] = 1  # the environment only
+            m.geom_conaffinity[self._cup_geoms] = ENV | FAR_FROM_PART  # the environment only
 
     def _lip_vs_top(self) -> tuple[float, float, float]:
         """(axial gap [m], lateral offset [m], tilt [rad]) of the cup lip against the part's top."""

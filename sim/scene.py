@@ -21,8 +21,12 @@ from tendtree.skills.markers import marker_texture
 from tendtree.skills.reference_pose import DVSP_LIFT_M
 from tendtree.skills.transforms import make_T, rot_z
 
-# Collision groups (contype/conaffinity bits): environment, robot, part, table.
-ENV, ROBOT, PART, TABLE = 1, 2, 4, 8
+# Collision groups (contype/conaffinity bits): environment, robot, part, table. A bore piece
+# that the part cannot reach this period is moved from ENV to FAR_FROM_PART
+# (:mod:`tendtree.sim.bore_contacts`): the robot still collides with it, the part does not.
+ENV, ROBOT, PART, TABLE, FAR_FROM_PART = 1, 2, 4, 8, 16
+#: Name prefixes of the holder's boxes that bound the bore (the ring, the mouth, the chamfer).
+BORE_PIECES = ("bore", "mouth", "chamfer")
 
 #: Tool geometry in the flange frame [m]: adapter (camera bracket) then the cup bellows.
 ADAPTER_LEN = 0.015
@@ -61,6 +65,7 @@ class CellGeometry:
     base_T_part_pick: np.ndarray
     tool_capsules: tuple[Capsule, ...]
     obstacles: tuple[BoxObstacle, ...]  # where the robot believes them (holder's believed pose)
+    part_rims: tuple[tuple[float, float], ...]  # (height [m], radius [m]): see part_rims()
 
 
 def _f(v: Any) -> str:
@@ -107,7 +112,10 @@ def _ring(
     extra_r: float = 0.0,
     rgba: str = "0.55 0.55 0.6 1",
 ) -> list[str]:
-    """n boxes whose inner faces are tangent to a circle of radius r_in, from z0 to z1."""
+    """n boxes whose inner faces are tangent to a circle of radius r_in, from z0 to z1.
+
+    Like every bore piece, each box's x axis points away from the bore and its −x face is the
+    face the part may touch (:mod:`tendtree.sim.bore_contacts` relies on it)."""
     out = []
     half_w = (r_in + thick + extra_r) * np.tan(np.pi / n) * 1.02
     for k in range(n):
@@ -122,7 +130,8 @@ def _ring(
 
 
 def _chamfer(n: int, r_in: float, c: float, top: float, thick: float = 0.004) -> list[str]:
-    """n boxes tilted 45° whose inner faces form the cone from (r_in, top - c) to (r_in + c, top)."""
+    """n boxes tilted 45° whose inner faces form the cone from (r_in, top - c) to (r_in + c, top)
+    (box x along the face normal into the solid, as for :func:`_ring`)."""
     out = []
     slant = c * np.sqrt(2.0)
     half_w = (r_in + c + thick) * np.tan(np.pi / n) * 1.02
@@ -143,18 +152,22 @@ def _chamfer(n: int, r_in: float, c: float, top: float, thick: float = 0.004) ->
     return out
 
 
+def part_rims(radius: float, height: float, chamfer: float) -> tuple[tuple[float, float], ...]:
+    """The circles (height above the bottom [m], radius [m]) whose convex hull is the part: a
+    cylinder whose bottom edge has a 45° chamfer. The part frame is its bottom centre, z up."""
+    if chamfer > 0:
+        return ((0.0, radius - chamfer), (chamfer, radius), (height, radius))
+    return ((0.0, radius), (height, radius))
+
+
 def part_mesh_vertices(radius: float, height: float, chamfer: float, n: int = 48) -> np.ndarray:
-    """Vertices (k, 3) of the part: a cylinder whose bottom edge has a 45° chamfer (convex, so
-    MuJoCo's convex-hull collision is exact). The part frame is its bottom centre, z up."""
+    """Vertices (k, 3) of the part: n points on each of its rims (convex, so MuJoCo's convex-hull
+    collision is exact; the hull lies inside the rims' hull)."""
     a = 2 * np.pi * np.arange(n) / n
     ring = np.column_stack([np.cos(a), np.sin(a)])
-    rows = []
-    if chamfer > 0:
-        rows.append(np.column_stack([ring * (radius - chamfer), np.zeros(n)]))
-        rows.append(np.column_stack([ring * radius, np.full(n, chamfer)]))
-    else:
-        rows.append(np.column_stack([ring * radius, np.zeros(n)]))
-    rows.append(np.column_stack([ring * radius, np.full(n, height)]))
+    rows = [
+        np.column_stack([ring * r, np.full(n, z)]) for z, r in part_rims(radius, height, chamfer)
+    ]
     return np.vstack(rows)
 
 
@@ -352,5 +365,6 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
         base_T_part_pick=pick,
         tool_capsules=tool_caps,
         obstacles=tuple(obstacles),
+        part_rims=part_rims(rp, hp, cfg.part.chamfer_mm / 1e3),
     )
     return model, geom
