@@ -11,14 +11,18 @@ share one blackboard contract:
 - **succeeds** when the TCP has been at least ``success_fraction`` of ``bore_depth_m`` deep for
   ``settle_s``, depth = ``bore_depth_m - (DFP - TCP) · z_DFP`` (0 at the bore mouth for a TCP at
   the DFP height minus the bore depth, ``bore_depth_m`` at the DFP);
-- **writes** ``INSERTION``: a dict with ``success`` (bool), ``reason`` (str, "" on success),
+- **writes** ``INSERTION``: a dict with ``leaf`` (the registry name, :attr:`InsertionLeaf
+  .leaf_name`), ``success`` (bool), ``reason`` (str, "" on success),
   ``time_s`` (robot-clock duration [s]), ``t_start``/``t_end`` (robot clock [s]),
   ``max_wrench_n`` (largest wrist force magnitude [N]), ``depth_m`` (final depth [m]) and
   ``max_depth_m`` [m], also when it fails or is pre-empted;
 - **stops force mode** when it ends, also when pre-empted (``terminate(INVALID)``).
 
 :class:`InsertionLeaf` implements all of that; a subclass starts its motion in :meth:`begin`
-and does one control step in :meth:`control`.
+and does one control step in :meth:`control`; it may set up per-episode state in
+:meth:`prepare` and change :meth:`settle_s`, :meth:`budget_s`, :meth:`depth` and
+:meth:`stop_motion` (the RRRL leaf ends at the depth threshold, as in training). The leaves by
+name: :mod:`tendtree.behaviours.insertion_leaves`.
 """
 
 from __future__ import annotations
