@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from tendtree.sim.cell import SimCell
+from tendtree.sim.pixel_noise import PixelNoise
 from tendtree.sim.scene import SERVO_KP, SERVO_KV
 from tendtree.skills.errors import SensorError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
@@ -46,9 +47,8 @@ class SimRobot:
         m = self.cell.model
         cfg = self.cell.cfg
         self._rng = np.random.default_rng(cfg.seed + 1)  # F/T noise
-        self._cam_rng = np.random.default_rng(
-            cfg.seed + 2
-        )  # pixel noise: reading the camera must not change the physics
+        # pixel noise from its own generator: reading the camera must not change the physics
+        self._pixel_noise = PixelNoise(cfg.camera.noise_px, np.random.default_rng(cfg.seed + 2))
         self._bias = np.concatenate(
             [self._rng.normal(0, cfg.ft.bias_n, 3), self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)]
         )
@@ -312,13 +312,7 @@ class SimRobot:
             if self._renderer is None:
                 self._renderer = mujoco.Renderer(self.cell.model, cfg.height, cfg.width)
             self._renderer.update_scene(self.cell.data, camera="wrist_cam")
-            img = self._renderer.render()
-            if cfg.noise_px > 0:
-                noise = self._cam_rng.standard_normal(img.shape, dtype=np.float32)
-                noise *= cfg.noise_px
-                noise += img
-                img = np.clip(noise, 0, 255, out=noise).astype(np.uint8)
-            self._frame = img
+            self._frame = self._pixel_noise(self._renderer.render())
             self._frame_index = idx
         return self._frame.copy()
 
