@@ -31,7 +31,7 @@ class LowPass:
         self.b = np.array([k2, 2 * k2, k2]) / a0
         self.a = np.array([1.0, 2.0 * (k2 - 1.0) / a0, (1.0 - k1 + k2) / a0])
         self._a1, self._a2 = float(self.a[1]), float(self.a[2])
-        self.b = tuple(float(v) for v in self.b)  # type: ignore[assignment]
+        self.b = tuple(float(v) for v in self.b)
         # the state as Python floats: for a handful of channels, list arithmetic costs a third
         # of a numpy expression's dispatch, with the same IEEE operations
         self._channels = int(channels)
