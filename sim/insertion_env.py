@@ -26,6 +26,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from tendtree.sim.bore_contacts import BoreContacts
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import BaseErrorConfig, CellConfig
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, true_dfp
@@ -91,10 +92,13 @@ class _SimState:
     Python-side state of both (filters, tare, force mode, seal, clock).
 
     Heavy shared objects (model, geometry, kinematics, renderer, config) are referenced, not
-    copied: they do not change during an episode.
+    copied: they do not change during an episode. The bore's contact filter holds the model it
+    switches, so it is shared too and reset on restore (every piece collides until its next
+    update narrows them again: always correct).
     """
 
     _SHARED = (
+        BoreContacts,
         mujoco.MjModel,
         mujoco.MjData,
         mujoco.Renderer,
@@ -132,6 +136,7 @@ class _SimState:
             setattr(cell, name, copy.deepcopy(value))
         for name, value in self.robot_vars.items():
             setattr(robot, name, copy.deepcopy(value))
+        cell.bore_contacts.reset()
 
 
 class InsertionEnv(gym.Env[np.ndarray, np.int64]):

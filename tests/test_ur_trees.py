@@ -15,13 +15,13 @@ import time
 import numpy as np
 import pytest
 
+from tendtree.experiments.teach_sim import teach_in_sim
+from tendtree.experiments.ur_e2e import FaultInjection, teach_via_ursim, tend_via_ursim
 from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.sim.ursim.process import UrsimProcess
 from tendtree.sim.ursim.remote_operator import DashboardClient, RemoteOperator
 from tendtree.skills import operator as op
 from tendtree.skills.errors import RobotFaultError
-from tendtree.experiments.teach_sim import teach_in_sim
-from tendtree.experiments.ur_e2e import FaultInjection, teach_via_ursim, tend_via_ursim
 
 pytest.importorskip("rtde_control")
 
