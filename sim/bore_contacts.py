@@ -5,17 +5,24 @@ them whenever the part is in or over the bore (their bounding boxes overlap the 
 mesh-box test costs a few microseconds: three quarters of a contact period went into proving
 that boxes the part does not touch are not touched.
 
-Each piece is a box whose −x face bounds the bore (the scene's convention), so the piece lies in
-the half-space ``{x : n·x ≥ o}`` of that face and below its top ``z_top`` (holder frame). The
-part is the convex hull of its rims (circles, :func:`tendtree.sim.scene.part_rims`); the
-support of a circle with centre c, unit axis a and radius ρ in a unit direction n is
-``n·c + ρ·sqrt(1 − (n·a)²)``. A piece whose half-space the part's support does not reach, or
-whose top lies below the part's lowest point, cannot touch the part: with margin 0 MuJoCo would
-make no contact there, so leaving the pair out changes nothing in the physics. Such a piece is
+A piece and the part are disjoint when some direction u separates them: the part's support
+along u (its largest u·x) stays below the piece's smallest u·x. The part is the convex hull of
+its rims (circles, :func:`tendtree.sim.scene.part_rims`); the support of a circle with centre c,
+unit axis a and radius ρ along a unit u is ``u·c + ρ·sqrt(1 − (u·a)²)``. Each piece is tried
+along three directions, its smallest u·x taken from its corners (holder frame): the normal of
+its bore-side face (the −x face, the scene's convention), the horizontal direction from the
+bore axis to the piece (the one that separates a chamfer piece from a part deep in the bore,
+where the chamfer's plane would not), and straight down (the part above the piece). A piece
+that one of them separates by more than ``REACH_M`` cannot touch the part: with margin 0 MuJoCo
+would make no contact there, so leaving the pair out changes nothing in the physics. Such a piece is
 moved to the ``FAR_FROM_PART`` collision bit, which the robot's geoms (and the sealed cup's)
 still collide with and the part does not.
 
 The test runs on the part's pose in ``qpos``, the pose the next step's collision detection uses.
+It is repeated only when the part may have closed the smallest gap found: the part is
+symmetric about its axis, so between two poses no point of it moves more than ``|Δp| + θ·L``
+(Δp of its bottom centre, θ the angle between the axes, L its largest distance from the bottom
+centre), and a resting or slowly moving part costs a few float operations per period.
 """
 
 from __future__ import annotations
@@ -44,7 +51,8 @@ class BoreContacts:
     def __init__(self, model: mujoco.MjModel, geometry: CellGeometry) -> None:
         self._model = model
         holder = model.body("holder").id
-        ids, normal, offset, top, reach = [], [], [], [], 0.0
+        signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+        ids, axes, low, top, reach = [], [], [], [], 0.0
         for g in range(model.ngeom):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
             prefix = name.rstrip("0123456789")
@@ -54,14 +62,17 @@ class BoreContacts:
             mujoco.mju_quat2Mat(flat, model.geom_quat[g])
             R = flat.reshape(3, 3)
             c, h = model.geom_pos[g], model.geom_size[g]
+            corners = c + (signs * h) @ R.T  # (8, 3) holder frame
+            outward = np.array([c[0], c[1], 0.0]) / np.hypot(c[0], c[1])
+            u = np.array([R[:, 0], outward])  # (2, 3): the bore-side face's normal, outward
             ids.append(g)
-            normal.append(R[:, 0])
-            offset.append(float(R[:, 0] @ c) - h[0])  # the −x face
-            top.append(float(c[2] + np.abs(R[2]) @ h))
-            reach = max(reach, float(np.linalg.norm(c[:2])) + float(np.linalg.norm(h)))
+            axes.append(u)
+            low.append((corners @ u.T).min(axis=0))
+            top.append(float(corners[:, 2].max()))
+            reach = max(reach, float(np.hypot(corners[:, 0], corners[:, 1]).max()))
         self._ids = np.array(ids, dtype=int)
-        self._normal = np.array(normal).reshape(-1, 3)  # (k, 3) holder frame
-        self._offset = np.array(offset)  # (k,)
+        self._axes = np.array(axes).reshape(-1, 3)  # (2k, 3): two per piece, holder frame
+        self._low = np.array(low).reshape(-1)  # (2k,) the piece's smallest u·x
         self._top = np.array(top)  # (k,)
         self._pieces_radius = reach  # every piece lies within this of the holder's axis [m]
         self._pieces_top = float(self._top.max()) if ids else 0.0
@@ -73,11 +84,15 @@ class BoreContacts:
         self._holder_p = model.body_pos[holder].copy()
         self._part_qpos = model.jnt_qposadr[model.joint("part_free").id]
         self._reachable = np.ones(len(ids), bool)
+        # the pose of the last test and the smallest gap it found to a piece left out [m]
+        self._tested: tuple[float, ...] = ()
+        self._gap = 0.0
         self.reset()
 
     def reset(self) -> None:
         """Every piece collides with the part (always correct; the next update narrows it)."""
         self._set(np.ones(len(self._ids), bool))
+        self._tested, self._gap = (), 0.0
 
     def reachable(self) -> np.ndarray:
         """Which pieces (in model order) the part may touch in the coming step (a copy)."""
@@ -87,34 +102,43 @@ class BoreContacts:
         """Narrow the part's contacts to the pieces it can reach at ``data.qpos``."""
         if not len(self._ids):
             return
-        qp = data.qpos[self._part_qpos : self._part_qpos + 7]
-        w, x, y, z = qp[3:].tolist()
+        x0, y0, z0, w, x, y, z = data.qpos[self._part_qpos : self._part_qpos + 7].tolist()
         s = 1.0 / (w * w + x * x + y * y + z * z)
-        axis = np.array(
-            [2 * (x * z + w * y) * s, 2 * (y * z - w * x) * s, 1 - 2 * (x * x + y * y) * s]
+        pose = (
+            x0,
+            y0,
+            z0,
+            2 * (x * z + w * y) * s,
+            2 * (y * z - w * x) * s,
+            1 - 2 * (x * x + y * y) * s,
         )
+        if self._tested:
+            dp = math.dist(pose[:3], self._tested[:3])
+            da = math.dist(pose[3:], self._tested[3:])  # chord: the angle is at most π/2 of it
+            if dp + 0.5 * math.pi * da * self._part_size < self._gap:
+                return  # no point of the part can have crossed the smallest gap
         # the part's bottom centre and axis in the holder frame
-        p = (qp[:3] - self._holder_p) @ self._holder_R
-        a = axis @ self._holder_R
+        p = (np.array(pose[:3]) - self._holder_p) @ self._holder_R
+        a = np.array(pose[3:]) @ self._holder_R
         px, py, pz = p.tolist()
         if (
             math.hypot(px, py) > self._pieces_radius + self._part_size
             or pz > self._pieces_top + self._part_size
         ):
             return  # out of reach of every piece: any choice is exact, keep the last one
-        na = self._normal @ a  # (k,)
-        lateral = np.sqrt(np.maximum(1.0 - na * na, 0.0))
-        base = self._normal @ p
-        support = np.max(
-            base + np.outer(self._rims[:, 0], na) + np.outer(self._rims[:, 1], lateral), axis=0
-        )
+        ua = self._axes @ a  # (2k,)
+        lateral = np.sqrt(np.maximum(1.0 - ua * ua, 0.0))
+        rz, rr = self._rims[:, :1], self._rims[:, 1:]
+        support = self._axes @ p + (rz * ua + rr * lateral).max(axis=0)
+        gap_axes = (self._low - support).reshape(-1, 2).max(axis=1)  # (k,) along the best axis
         az = float(a[2])
-        lowest = pz + float(
-            np.min(self._rims[:, 0] * az - self._rims[:, 1] * math.sqrt(max(1.0 - az * az, 0.0)))
-        )
-        reachable = (support > self._offset - REACH_M) & (lowest < self._top + REACH_M)
+        lowest = pz + float((rz[:, 0] * az - rr[:, 0] * math.sqrt(max(1.0 - az * az, 0.0))).min())
+        gap = np.maximum(gap_axes, lowest - self._top)  # (k,) separation of each piece [m]
+        reachable = gap <= REACH_M
         if not np.array_equal(reachable, self._reachable):
             self._set(reachable)
+        self._tested = pose
+        self._gap = float(gap[~reachable].min()) - REACH_M if not reachable.all() else 0.0
 
     def _set(self, reachable: np.ndarray) -> None:
         m = self._model

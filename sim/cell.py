@@ -184,16 +184,15 @@ class SimCell:
 
     def _lip_vs_top(self) -> tuple[float, float, float]:
         """(axial gap [m], lateral offset [m], tilt [rad]) of the cup lip against the part's top."""
+        # on floats: a dozen numpy calls on 3-vectors cost more than the arithmetic (every period)
         d = self.data
-        R_lip = d.site_xmat[self._site_lip].reshape(3, 3)
-        R_top = d.site_xmat[self._site_top].reshape(3, 3)
-        dp = d.site_xpos[self._site_lip] - d.site_xpos[self._site_top]
-        n = R_top[:, 2]
-        gap = float(dp @ n)
-        v = dp - gap * n
-        lateral = math.sqrt(v.dot(v))
-        tilt = math.acos(min(max(-float(R_lip[:, 2] @ n), -1.0), 1.0))
-        return gap, lateral, tilt
+        zl = d.site_xmat[self._site_lip, 2::3].tolist()  # z axes: column 2 of the row-major 3x3
+        n = d.site_xmat[self._site_top, 2::3].tolist()
+        dp = (d.site_xpos[self._site_lip] - d.site_xpos[self._site_top]).tolist()
+        gap = dp[0] * n[0] + dp[1] * n[1] + dp[2] * n[2]
+        lateral = math.hypot(dp[0] - gap * n[0], dp[1] - gap * n[1], dp[2] - gap * n[2])
+        cos_tilt = -(zl[0] * n[0] + zl[1] * n[1] + zl[2] * n[2])
+        return gap, lateral, math.acos(min(max(cos_tilt, -1.0), 1.0))
 
     def _update_seal(self) -> None:
         if not self.suction_cmd:
@@ -235,14 +234,14 @@ class SimCell:
     def _suction_pull(self) -> float:
         """Force of the suction weld pulling the part along the cup axis [N] (0 when pushing)."""
         d = self.data
-        rows = np.nonzero(
-            (d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == self._eq_suction)
-        )[0]
-        if rows.size < 3:
+        # equality rows come first in efc (MuJoCo's order), the weld's three translational first
+        ids = d.efc_id[: d.ne].tolist()
+        if self._eq_suction not in ids:
             return 0.0
-        f_cup = d.efc_force[rows[:3]]  # weld translational force, world frame, on body1
-        axis = d.xmat[self._cup_body].reshape(3, 3)[:, 2]
-        return float(max(0.0, f_cup @ axis))
+        k = ids.index(self._eq_suction)
+        fx, fy, fz = d.efc_force[k : k + 3].tolist()  # weld force, world frame, on body1
+        ax, ay, az = d.xmat[self._cup_body, 2::3].tolist()
+        return max(0.0, fx * ax + fy * ay + fz * az)
 
     # --- the demonstrator -----------------------------------------------------------------
     def start_demonstration(self, goal_part: np.ndarray | None = None) -> Demonstrator:

@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -25,7 +27,7 @@ from tendtree.skills.errors import SensorError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
-from tendtree.skills.transforms import R_to_rotvec, cross3, inv_T, rotvec_to_R, wrench_transform
+from tendtree.skills.transforms import R_to_rotvec, inv_T, rotvec_to_R, skew, wrench_matrix
 
 #: Admittance gains of the emulated force mode at gain_scaling 1 [m/(s·N)], [rad/(s·N·m)].
 FORCE_MODE_K_LIN = 0.004
@@ -54,6 +56,7 @@ class SimRobot:
         )
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
         self._tare = np.zeros(6)
+        self._ft_offset = self._bias - self._tare  # what the reading adds to the true wrench
         self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
         self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
         tool = m.body("tool").id
@@ -65,7 +68,11 @@ class SimRobot:
         R_f = d0.xmat[tool].reshape(3, 3)
         self._payload_com = R_f.T @ (d0.subtree_com[tool] - d0.xpos[tool])
         self._flange_site = m.site("flange").id
-        self._tcp_T_site = inv_T(g.flange_T_tcp)  # the sensor site sits at the flange origin
+        # The sensor (at the flange origin) reads the flange on the tool; the tool on the world
+        # is that plus the payload's weight g_f (flange frame) acting at its centre of mass, and
+        # the protocol wants it at the TCP: w_tcp = W·(raw + [g_f; com × g_f]) = W·raw + C·g_f.
+        self._site_to_tcp = wrench_matrix(inv_T(g.flange_T_tcp))  # W (6, 6)
+        self._weight_to_tcp = self._site_to_tcp @ np.vstack([np.eye(3), skew(self._payload_com)])
         self._q_cmd = self.cell.joint_positions()
         self._q_cmd_prev = self._q_cmd.copy()
         self._fm: ForceModeCommand | None = None
@@ -77,6 +84,7 @@ class SimRobot:
         self._tare_avg = np.zeros(6)  # 0.1 s running mean of the reading, what zero_ft tares
         self._tare_rate = self._dt / 0.1
         self._step_max = self._kin.qd_max * self._dt  # joint speed limit per period [rad]
+        self._ff_gain = self._kv_over_kp / self._dt
         self._fault = Fault.NONE
         self._fault_reason = ""
         self._raw_tcp = np.zeros(6)
@@ -107,9 +115,9 @@ class SimRobot:
     def sync(self) -> None:
         if self._fm is not None and self._fault is Fault.NONE:
             self._force_mode_step()
-        qd_ff = (self._q_cmd - self._q_cmd_prev) / self._dt
-        # ctrl = q + (kv/kp)·qd_ff makes the affine servo kp(q* − q) + kv(qd* − qd)
-        self.cell.data.ctrl[:] = self._q_cmd + self._kv_over_kp * qd_ff
+        # ctrl = q* + (kv/kp)·qd* makes the affine servo kp(q* − q) + kv(qd* − qd), with the
+        # feed-forward qd* = (q* − q*_prev)/dt
+        self.cell.data.ctrl[:] = self._q_cmd + self._ff_gain * (self._q_cmd - self._q_cmd_prev)
         self._q_cmd_prev = self._q_cmd  # never changed in place: every update rebinds it
         self.cell.step()
         self._update_wrench()
@@ -158,15 +166,12 @@ class SimRobot:
 
     # --- sensors --------------------------------------------------------------------------
     def _update_wrench(self) -> None:
-        raw = self.cell.wrist_raw()
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
-        g_f = R_f.T @ self._payload_weight  # payload weight, flange frame
-        # sensor: force of the flange on the tool; the tool on the world: that plus its weight
-        w_site = raw + np.concatenate([g_f, cross3(self._payload_com, g_f)])
-        w_tcp = wrench_transform(self._tcp_T_site, w_site)
-        if not np.isfinite(w_tcp).all():
+        g_f = self._payload_weight @ R_f  # R_fᵀ g: the payload's weight in the flange frame
+        w_tcp = self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f
+        if not math.isfinite(w_tcp.sum()):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
-        self._raw_tcp = w_tcp + self._bias - self._tare
+        self._raw_tcp = w_tcp + self._ft_offset
         noisy = self._raw_tcp + self._rng.standard_normal(6) * self._noise
         self._wrench = self._lp(noisy)
         self._wrench_ctrl = self._lp_ctrl(noisy)
@@ -176,6 +181,7 @@ class SimRobot:
         """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
         offset = self._tare_avg.copy()
         self._tare = self._tare + offset
+        self._ft_offset = self._bias - self._tare
         self._tare_avg -= offset
         self._wrench = self._wrench - offset
         self._wrench_ctrl = self._wrench_ctrl - offset
@@ -222,7 +228,7 @@ class SimRobot:
             self._fm_v = np.zeros(6)
         elif not np.array_equal(sel, self._fm.selection):
             self._fm_offset *= sel  # axes that stop being compliant drop their offset
-        self._fm = ForceModeCommand(
+        self._fm = fm = ForceModeCommand(
             np.array(command.task_frame, float),
             sel,
             np.array(command.wrench, float),
@@ -230,6 +236,14 @@ class SimRobot:
             float(command.damping),
             float(command.gain_scaling),
         )
+        # what the controller derives from the command once, not every period
+        self._fm_R = fm.task_frame[:3, :3].copy()
+        self._fm_Rt = self._fm_R.T.copy()
+        self._fm_k = self._fm_gain * fm.gain_scaling
+        tau = 0.002 + 0.2 * fm.damping
+        self._fm_lag = self._dt / (tau + self._dt)
+        self._fm_neg_limits = -fm.limits
+        self._fm_held = fm.selection < 0.5
 
     def force_mode_stop(self) -> None:
         if self._fm is not None:
@@ -239,35 +253,32 @@ class SimRobot:
     def _force_mode_step(self) -> None:
         fm = self._fm
         assert fm is not None
-        R_task = fm.task_frame[:3, :3]
+        R_task, R_task_t = self._fm_R, self._fm_Rt
         T_tcp = self._kin.fk(self._q_cmd)
-        w = self._wrench_ctrl
         # measured wrench (tool on environment) expressed in the task frame at the TCP
-        R = R_task.T @ T_tcp[:3, :3]
-        w_task = np.concatenate([R @ w[:3], R @ w[3:]])
-        k = self._fm_gain * fm.gain_scaling
-        v_cmd = np.clip(k * (fm.wrench - w_task), -fm.limits, fm.limits) * fm.selection
-        tau = 0.002 + 0.2 * fm.damping
-        self._fm_v += (self._dt / (tau + self._dt)) * (v_cmd - self._fm_v)
+        R = R_task_t @ T_tcp[:3, :3]
+        w_task = (self._wrench_ctrl.reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
+        v = self._fm_k * (fm.wrench - w_task)
+        v_cmd = np.minimum(np.maximum(v, self._fm_neg_limits), fm.limits) * fm.selection
+        self._fm_v += self._fm_lag * (v_cmd - self._fm_v)
         self._fm_offset += self._fm_v * self._dt
         # reference = program pose displaced by the compliant offset (task-frame axes)
-        ref = self._fm_program.copy()
-        ref[:3, 3] += R_task @ self._fm_offset[:3]
-        if np.any(self._fm_offset[3:]):
-            ref[:3, :3] = rotvec_to_R(R_task @ self._fm_offset[3:]) @ ref[:3, :3]
+        p_ref = self._fm_program[:3, 3] + R_task @ self._fm_offset[:3]
+        R_ref = self._fm_program[:3, :3]
+        if self._fm_offset[3:].any():
+            R_ref = rotvec_to_R(R_task @ self._fm_offset[3:]) @ R_ref
         self._fm_steps += 1
         if self._fm_steps % 10 == 0:
             # held axes: protective stop beyond the deviation limits (checked every 20 ms)
             actual = self.tcp_pose()
             dev = np.concatenate(
                 [
-                    R_task.T @ (actual[:3, 3] - ref[:3, 3]),
-                    R_task.T @ R_to_rotvec(ref[:3, :3] @ actual[:3, :3].T),
+                    R_task_t @ (actual[:3, 3] - p_ref),
+                    R_task_t @ R_to_rotvec(R_ref @ actual[:3, :3].T),
                 ]
             )
-            held = fm.selection < 0.5
-            over = held & (np.abs(dev) > fm.limits)
-            if np.any(over):
+            over = self._fm_held & (np.abs(dev) > fm.limits)
+            if over.any():
                 ax = int(np.argmax(over))
                 self.inject_fault(
                     Fault.PROTECTIVE_STOP,
@@ -276,7 +287,8 @@ class SimRobot:
                     f"{fm.limits[ax]:.4f}",
                 )
                 return
-        err = self._kin._pose_error_world(T_tcp, ref)
+        # one damped least-squares step toward the reference (first-order pose error, base frame)
+        err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref @ T_tcp[:3, :3].T)])
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3)
         self._q_cmd = self._clip_step(q_new)
 

@@ -142,6 +142,7 @@ class Kinematics:
             for p in self._geom.collisionPairs
         ]
         self._lever = self._lever_arms()
+        self._damping_eyes: dict[float, np.ndarray] = {}
         # the last configuration in_collision asked coal about, and coal's distance there [m]
         self._checked_q: np.ndarray | None = None
         self._checked_d = 0.0
@@ -197,8 +198,15 @@ class Kinematics:
     def dls(self, q: np.ndarray, twist: np.ndarray, damping: float = 1e-3) -> np.ndarray:
         """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares."""
         J = self.jacobian(q)
-        JJt = J @ J.T + (damping**2) * np.eye(6)
+        JJt = J @ J.T + self._damping_eye(damping)
         return J.T @ np.linalg.solve(JJt, np.asarray(twist, float))
+
+    def _damping_eye(self, damping: float) -> np.ndarray:
+        """damping² · I (6, 6), made once per damping value (streaming asks every period)."""
+        eye = self._damping_eyes.get(damping)
+        if eye is None:
+            eye = self._damping_eyes[damping] = (damping**2) * np.eye(6)
+        return eye
 
     def ik(
         self,

@@ -105,6 +105,17 @@ def wrench_transform(T: Array, wrench_b: Array) -> Array:
     return np.concatenate([f, m])
 
 
+def wrench_matrix(T: Array) -> Array:
+    """The (6, 6) matrix of :func:`wrench_transform` for T = a_T_b: [[R, 0], [p× R, R]] (for a
+    fixed T, one product instead of the steps)."""
+    R, p = T[:3, :3], T[:3, 3]
+    W = np.zeros((6, 6))
+    W[:3, :3] = R
+    W[3:, 3:] = R
+    W[3:, :3] = skew(p) @ R
+    return W
+
+
 def cross3(a: Array, b: Array) -> Array:
     """Cross product of two 3-vectors (tens of times faster than np.cross for single vectors:
     the arithmetic runs on Python floats, the same IEEE operations as numpy's elementwise ones)."""
