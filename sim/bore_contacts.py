@@ -121,11 +121,15 @@ class BoreContacts:
         p = (np.array(pose[:3]) - self._holder_p) @ self._holder_R
         a = np.array(pose[3:]) @ self._holder_R
         px, py, pz = p.tolist()
-        if (
-            math.hypot(px, py) > self._pieces_radius + self._part_size
-            or pz > self._pieces_top + self._part_size
-        ):
-            return  # out of reach of every piece: any choice is exact, keep the last one
+        far = max(
+            math.hypot(px, py) - self._pieces_radius - self._part_size,
+            pz - self._pieces_top - self._part_size,
+        )
+        if far > 0.0:
+            # out of reach of every piece, and will be until it has moved `far`: any choice of
+            # pieces is exact meanwhile, keep the last one
+            self._tested, self._gap = pose, far
+            return
         ua = self._axes @ a  # (2k,)
         lateral = np.sqrt(np.maximum(1.0 - ua * ua, 0.0))
         rz, rr = self._rims[:, :1], self._rims[:, 1:]

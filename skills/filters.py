@@ -60,7 +60,13 @@ class LowPass:
         b0, b1, b2 = self.b
         a1, a2 = self._a1, self._a2
         xs = np.asarray(x, float).tolist()
-        y = [b0 * xi + s1 for xi, s1 in zip(xs, self._s1, strict=True)]
-        self._s1 = [b1 * xi - a1 * yi + s2 for xi, yi, s2 in zip(xs, y, self._s2, strict=True)]
-        self._s2 = [b2 * xi - a2 * yi for xi, yi in zip(xs, y, strict=True)]
+        if len(xs) != self._channels:
+            raise ValueError(f"LowPass expects {self._channels} channels, got {len(xs)}")
+        y, s1, s2 = [], [], []
+        for xi, s1i, s2i in zip(xs, self._s1, self._s2, strict=False):  # length checked
+            yi = b0 * xi + s1i
+            y.append(yi)
+            s1.append(b1 * xi - a1 * yi + s2i)
+            s2.append(b2 * xi - a2 * yi)
+        self._s1, self._s2 = s1, s2
         return np.array(y)

@@ -34,34 +34,43 @@ def _collides(ct1: int, ca1: int, ct2: int, ca2: int) -> bool:
 
 @pytest.mark.parametrize("offset_mm", [(0.0, 0.0), (0.6, 0.8), (-2.1, 2.1)])
 def test_contacts_equal_those_with_every_piece(offset_mm):
-    """Aligned (straight in), 1 mm (down the chamfer), 3 mm (on the rim, tilting)."""
+    """Carried in from the pick place, then aligned (straight in), 1 mm off (down the
+    chamfer), 3 mm off (on the rim, tilting): every period's contacts, made with the pieces
+    the cell left in, are those of the same state with every piece in."""
     robot = SimRobot(SimCell(CellConfig()))
     cell = robot.cell
     bore = cell.bore_contacts
+    pieces = bore._ids
     part_T_tcp = grasp_part(robot)
-    carry_above_holder(robot, part_T_tcp, tuple(1e-3 * np.array(offset_mm)))
+    every_piece = copy.copy(cell.model)
+    holder = cell.model.body("holder").id
     sync = robot.sync
-    checked, narrowed, touched = [0], [0], [0]
+    checked, touching, left_out = 0, 0, 0
 
     def checking_sync() -> None:
-        sync()
-        probe = copy.copy(cell.data)
-        bore.update(probe)
-        filtered = _contacts(cell.model, probe)
-        reachable = bore.reachable()
-        bore.reset()  # every piece collides with the part
-        full = _contacts(cell.model, copy.copy(cell.data))
-        assert filtered == full
-        checked[0] += 1
-        narrowed[0] += int(np.sum(~reachable))
-        holder = cell.model.body("holder").id
-        touched[0] += any(holder in cell.model.geom_bodyid[[c[0], c[1]]] for c in full)
+        nonlocal checked, touching, left_out
+        before = copy.copy(cell.data)
+        every_piece.geom_contype[:] = cell.model.geom_contype  # the cup's state
+        every_piece.geom_conaffinity[:] = cell.model.geom_conaffinity
+        every_piece.geom_contype[pieces] = ENV
+        every_piece.geom_conaffinity[pieces] = ROBOT | PART
+        sync()  # the step collides as the cell narrowed it
+        made = [
+            (c.geom1, c.geom2, c.dist, tuple(c.pos), tuple(c.frame))
+            for c in (cell.data.contact[i] for i in range(cell.data.ncon))
+        ]
+        assert made == _contacts(every_piece, before)
+        checked += 1
+        if any(holder in cell.model.geom_bodyid[[c[0], c[1]]] for c in made):
+            touching += 1
+            left_out += int(np.sum(~bore.reachable()))
 
     robot.sync = checking_sync
+    carry_above_holder(robot, part_T_tcp, tuple(1e-3 * np.array(offset_mm)))
     press(robot, 10.0, 1.5)
     del robot.sync
-    assert checked[0] > 700 and touched[0] > 150  # the part touched the holder
-    assert narrowed[0] / checked[0] > 0.6 * len(bore.reachable())  # most pieces were left out
+    assert checked > 2500 and touching > 150  # carried in from afar, then on the holder
+    assert left_out / touching > 0.6 * len(pieces)  # most pieces were left out on the holder
 
 
 def test_the_robot_collides_with_every_piece_reachable_or_not():
