@@ -17,6 +17,10 @@ from tendtree.skills.config_io import Config, field
 
 #: Horizontal distance from the base axis a UR5e reaches comfortably with the tool down [m].
 REACH_M = (0.25, 0.75)
+#: Material under the bore's floor [mm] and the holder's wall around the bore [mm] (the scene's
+#: geometry: sim/scene.py builds the block from these).
+MIN_BORE_FLOOR_MM = 5.0
+HOLDER_WALL_MM = 12.0
 
 
 @dataclass(frozen=True)
@@ -241,6 +245,22 @@ class CellConfig(Config):
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
 
     def check(self) -> None:
+        floor_mm = self.holder.height_mm - MIN_BORE_FLOOR_MM
+        if self.hole.depth_mm > floor_mm:
+            raise self.error(
+                "hole.depth_mm",
+                f"= {self.hole.depth_mm!r} does not fit in the holder: holder.height_mm = "
+                f"{self.holder.height_mm!r} leaves room for {floor_mm!r} mm (the bore needs a "
+                f"{MIN_BORE_FLOOR_MM:g} mm floor)",
+            )
+        outer_mm = self.part.diameter_mm + self.hole.clearance_mm + 2 * HOLDER_WALL_MM
+        if self.holder.box and outer_mm + 2 * self.part.diameter_mm > self.holder.box_inner_mm:
+            raise self.error(
+                "holder.box_inner_mm",
+                f"= {self.holder.box_inner_mm!r} leaves no room around the holder: its "
+                f"{outer_mm:.4g} mm block plus a part's width on each side need "
+                f"{outer_mm + 2 * self.part.diameter_mm:.4g} mm",
+            )
         hi = self.part.diameter_mm + 2.0
         if self.cup.diameter_mm > hi:
             raise self.error(

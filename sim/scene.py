@@ -13,9 +13,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tendtree.sim.config import CellConfig
+from tendtree.sim.config import HOLDER_WALL_MM, CellConfig
 from tendtree.skills import ur5e
-from tendtree.skills.errors import ConfigError
 from tendtree.skills.kinematics import BoxObstacle, Capsule
 from tendtree.skills.markers import marker_texture
 from tendtree.skills.reference_pose import DVSP_LIFT_M
@@ -179,11 +178,6 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     depth = cfg.hole.depth_mm / 1e3
     H = cfg.holder.height_mm / 1e3
     chamfer = min(cfg.hole.chamfer_mm / 1e3, depth / 2)
-    if depth > H - 0.005:
-        raise ConfigError(
-            f"hole.depth_mm = {cfg.hole.depth_mm} must be at least 5 mm less than "
-            f"holder.height_mm = {cfg.holder.height_mm}"
-        )
     cup_len = cfg.cup.length_mm / 1e3
     r_cup = cfg.cup.diameter_mm / 2e3
     tcp_len = ADAPTER_LEN + cup_len
@@ -224,8 +218,9 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
 
     # --- holder (true pose) in its box ---------------------------------------------------
     floor_z = H - depth
+    wall = HOLDER_WALL_MM / 1e3
     holder_geoms = [
-        f'<geom name="bore_floor" type="cylinder" size="{R_bore + 0.012} {floor_z / 2}" '
+        f'<geom name="bore_floor" type="cylinder" size="{R_bore + wall} {floor_z / 2}" '
         f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>'
     ]
     holder_geoms += _ring("bore", cfg.hole.segments, R_bore, 0.010, floor_z, H - chamfer)
@@ -257,7 +252,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
             obstacles.append(BoxObstacle(f"box_wall{k}", believed @ make_T(p=c), (sx, sy, bh / 2)))
     obstacles.append(
         BoxObstacle(
-            "holder", believed @ make_T(p=[0, 0, H / 2]), (R_bore + 0.012, R_bore + 0.012, H / 2)
+            "holder", believed @ make_T(p=[0, 0, H / 2]), (R_bore + wall, R_bore + wall, H / 2)
         )
     )
     hpos, hquat = true[:3, 3], _quat(true[:3, :3])

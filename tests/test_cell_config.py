@@ -17,7 +17,6 @@ from tendtree.sim.config import (
     HoleConfig,
     PartConfig,
 )
-from tendtree.sim.scene import build
 from tendtree.skills.errors import ConfigError
 
 
@@ -118,10 +117,17 @@ def test_constructor_validates_too():
         HolderConfig(yaw_deg=200.0)
 
 
-def test_scene_rejects_a_bore_deeper_than_the_holder_allows():
-    cfg = CellConfig(hole=HoleConfig(depth_mm=40.0), holder=HolderConfig(height_mm=42.0))
+def test_config_rejects_a_bore_deeper_than_the_holder_allows():
+    # refused when the cell is configured (tendtree cell, doctor), not later by the scene
     with pytest.raises(ConfigError, match=r"hole\.depth_mm = 40\.0.*holder\.height_mm = 42\.0"):
-        build(cfg)
+        CellConfig(hole=HoleConfig(depth_mm=40.0), holder=HolderConfig(height_mm=42.0))
+
+
+def test_config_rejects_a_holder_that_does_not_fit_its_box():
+    big = {"part": {"diameter_mm": 40.0}, "cup": {"diameter_mm": 40.0}}
+    with pytest.raises(ConfigError, match=r"holder\.box_inner_mm = 120\.0 leaves no room"):
+        CellConfig.from_dict({**big, "holder": {"box_inner_mm": 120.0}})
+    CellConfig.from_dict({**big, "holder": {"box": False, "box_inner_mm": 120.0}})  # no box
 
 
 def test_default_is_in_range_and_differs_from_the_variant():
