@@ -21,7 +21,6 @@ import json
 import math
 import os
 import shutil
-import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,9 +29,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from tendtree.skills import atomic_dir, ur5e
 from tendtree.skills.errors import ArtefactError
 from tendtree.skills.robot import CameraIntrinsics
-from tendtree.skills.transforms import is_rigid
+from tendtree.skills.transforms import inv_T, is_rigid, pose_error
 
 #: Identifies the file format in ``skill.json``.
 SCHEMA_NAME = "tendtree.taught_skill"
@@ -47,6 +47,35 @@ REQUIRED_METADATA = ("robot", "tool", "cell", "teaching_method")
 #: Pose names in ``skill.json`` ``poses``, in the order of the dataclass fields.
 POSE_FIELDS = ("base_T_dgp", "base_T_dvsp", "cam_T_obj", "base_T_dfp", "tcp_T_cam")
 _RIGID_TOL = 1e-6
+
+# --- physical bounds (a file that breaks them is refused before anything is allocated) ---------
+#: Farthest a TCP pose can be from the base axis origin: the UR5e's 0.85 m reach plus a tool [m].
+MAX_REACH_M = 1.3
+#: Longest hand-eye and camera-to-object translations [m].
+MAX_TCP_T_CAM_M = 0.5
+MAX_CAM_T_OBJ_M = 2.0
+#: Image size [px] and focal length [px] a camera of this cell can have.
+IMAGE_SIZE_PX = (16, 8192)
+FOCAL_PX = (1.0, 1.0e5)
+#: Side of the marker's black square [m].
+MARKER_SIDE_M = (0.002, 0.5)
+#: A demonstration: at most 10 minutes, sampled at most at 2 kHz (the robot records 500 Hz).
+MAX_DURATION_S = 600.0
+MIN_SAMPLE_STEP_S = 0.5e-3
+MAX_SAMPLES = 300_000
+#: Robot-clock time stamps lie in [0, this] [s] (about four months of uptime).
+MAX_TIME_S = 1.0e7
+MAX_TIMESTAMPS = 100
+#: The TCP offset implied by q and base_T_tcp must be one rigid tool: the samples may differ by
+#: calibration (a real UR's kinematics are not the nominal DH table), not by more [m, deg].
+FK_CONSISTENCY = (0.005, 2.0)
+#: Files larger than this are refused unread [bytes].
+MAX_FILE_BYTES = {
+    "skill.json": 16 * 2**20,
+    "trajectory.npz": 256 * 2**20,
+    "rf1.png": 64 * 2**20,
+    "rf2.png": 64 * 2**20,
+}
 
 
 # --- validation helpers ------------------------------------------------------------------------
@@ -64,6 +93,16 @@ def _pose(name: str, value: Any) -> np.ndarray:
             f"{name} is not a rigid transform (rotation not orthonormal or last "
             f"row not [0, 0, 0, 1])"
         )
+    return T
+
+
+def _within(name: str, T: np.ndarray, max_m: float, what: str) -> np.ndarray:
+    p = T[:3, 3]
+    d = float(np.abs(p).max())  # a coordinate first: the norm of 1e300 overflows
+    if d <= max_m:
+        d = float(np.linalg.norm(p))
+    if d > max_m:
+        raise ArtefactError(f"{name} is {d:.4g} m from {what}, more than {max_m} m")
     return T
 
 
@@ -99,6 +138,21 @@ def _intrinsics(name: str, K: Any) -> CameraIntrinsics:
             raise ArtefactError(f"{name}.{key} must be a finite number [px], got {v!r}")
     if K.fx <= 0 or K.fy <= 0:
         raise ArtefactError(f"{name}: focal lengths must be > 0 [px], got fx={K.fx}, fy={K.fy}")
+    lo, hi = IMAGE_SIZE_PX
+    for key in ("width", "height"):
+        if not lo <= getattr(K, key) <= hi:
+            raise ArtefactError(f"{name}.{key} = {getattr(K, key)} is outside [{lo}, {hi}] px")
+    lo_f, hi_f = FOCAL_PX
+    for key in ("fx", "fy"):
+        if not lo_f <= getattr(K, key) <= hi_f:
+            raise ArtefactError(
+                f"{name}.{key} = {getattr(K, key)!r} is outside [{lo_f:g}, {hi_f:g}] px"
+            )
+    for key, size in (("cx", K.width), ("cy", K.height)):
+        if not -size <= getattr(K, key) <= 2 * size:
+            raise ArtefactError(
+                f"{name}.{key} = {getattr(K, key)!r} is far outside the {size} px image"
+            )
     return K
 
 
@@ -117,6 +171,38 @@ def _image(name: str, img: Any, K: CameraIntrinsics) -> np.ndarray:
             f"{K.width}x{K.height} px"
         )
     return img
+
+
+def _rigid_stack(T: np.ndarray) -> np.ndarray:
+    """Which of the (N, 4, 4) transforms are rigid (N,) — :func:`is_rigid`, vectorised."""
+    R = T[:, :3, :3]
+    ortho = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) < 1e-6
+    det = np.abs(np.linalg.det(R) - 1.0) < 1e-6
+    row = np.abs(T[:, 3, :] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1) < _RIGID_TOL
+    return ortho & det & row
+
+
+def _check_fk_consistency(q: np.ndarray, base_T_tcp: np.ndarray, samples: int = 256) -> None:
+    """The joints and the TCP poses must describe one arm with one rigid tool: the TCP offset
+    ``flange_T_tcp = FK(q)^-1 · base_T_tcp`` (nominal DH) may vary by calibration only."""
+    idx = np.unique(np.linspace(0, len(q) - 1, min(samples, len(q))).astype(int))
+    offsets = [inv_T(ur5e.dh_fk(q[k])) @ base_T_tcp[k] for k in idx]
+    ref = offsets[0]
+    tol_m, tol_deg = FK_CONSISTENCY
+    for k, off in zip(idx, offsets, strict=True):
+        dp, da_rad = pose_error(ref, off)
+        da = math.degrees(da_rad)
+        if dp > tol_m or da > tol_deg:
+            raise ArtefactError(
+                f"trajectory.q[{k}] contradicts trajectory.base_T_tcp[{k}]: the tool offset "
+                f"they imply differs from sample {idx[0]}'s by {dp * 1e3:.1f} mm / {da:.1f} deg "
+                f"(at most {tol_m * 1e3:g} mm / {tol_deg:g} deg)"
+            )
+    if float(np.linalg.norm(ref[:3, 3])) > MAX_TCP_T_CAM_M:
+        raise ArtefactError(
+            f"trajectory: the tool offset implied by q and base_T_tcp is "
+            f"{np.linalg.norm(ref[:3, 3]):.3g} m long, more than {MAX_TCP_T_CAM_M} m"
+        )
 
 
 # --- the artefact ------------------------------------------------------------------------------
@@ -141,6 +227,8 @@ class Trajectory:
             raise ArtefactError("trajectory is empty (t has no samples)")
         q = _array("trajectory.q", self.q, (n, 6))
         T = _array("trajectory.base_T_tcp", self.base_T_tcp, (n, 4, 4))
+        if n > MAX_SAMPLES:
+            raise ArtefactError(f"trajectory has {n} samples, more than {MAX_SAMPLES}")
         steps = np.diff(t)
         if np.any(steps <= 0.0):
             k = int(np.flatnonzero(steps <= 0.0)[0])
@@ -148,9 +236,37 @@ class Trajectory:
                 f"trajectory.t is not strictly increasing: t[{k}] = {t[k]!r}, "
                 f"t[{k + 1}] = {t[k + 1]!r}"
             )
-        for k in range(n):
-            if not is_rigid(T[k], _RIGID_TOL):
-                raise ArtefactError(f"trajectory.base_T_tcp[{k}] is not a rigid transform")
+        if not 0.0 <= t[0] <= MAX_TIME_S:
+            raise ArtefactError(f"trajectory.t[0] = {t[0]!r} is outside [0, {MAX_TIME_S:g}] s")
+        if t[-1] - t[0] > MAX_DURATION_S:
+            raise ArtefactError(
+                f"trajectory spans {t[-1] - t[0]:.4g} s, more than {MAX_DURATION_S:g} s"
+            )
+        if n > 1 and float(steps.min()) < MIN_SAMPLE_STEP_S:
+            k = int(np.argmin(steps))
+            raise ArtefactError(
+                f"trajectory.t[{k + 1}] - t[{k}] = {steps[k]:.3g} s is shorter than "
+                f"{MIN_SAMPLE_STEP_S:g} s (sampling above {1 / MIN_SAMPLE_STEP_S:g} Hz)"
+            )
+        bad = ~_rigid_stack(T)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ArtefactError(f"trajectory.base_T_tcp[{k}] is not a rigid transform")
+        far = np.linalg.norm(T[:, :3, 3], axis=1) > MAX_REACH_M
+        if far.any():
+            k = int(np.flatnonzero(far)[0])
+            raise ArtefactError(
+                f"trajectory.base_T_tcp[{k}] is {np.linalg.norm(T[k, :3, 3]):.4g} m from the "
+                f"robot base, beyond its reach ({MAX_REACH_M} m with the tool)"
+            )
+        out = (q < ur5e.Q_MIN) | (q > ur5e.Q_MAX)
+        if out.any():
+            k, j = (int(x[0]) for x in np.nonzero(out))
+            raise ArtefactError(
+                f"trajectory.q[{k}][{j}] = {float(q[k, j])!r} rad is outside the joint's range "
+                f"[{ur5e.Q_MIN[j]:.4g}, {ur5e.Q_MAX[j]:.4g}]"
+            )
+        _check_fk_consistency(q, T)
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "base_T_tcp", T)
@@ -198,7 +314,11 @@ class TaughtSkill:
     def __post_init__(self) -> None:
         for name in POSE_FIELDS:
             object.__setattr__(self, name, _pose(name, getattr(self, name)))
-        _intrinsics("intrinsics", self.intrinsics)
+        for name in ("base_T_dgp", "base_T_dvsp", "base_T_dfp"):
+            _within(name, getattr(self, name), MAX_REACH_M, "the robot base, beyond its reach")
+        _within("tcp_T_cam", self.tcp_T_cam, MAX_TCP_T_CAM_M, "the TCP")
+        _within("cam_T_obj", self.cam_T_obj, MAX_CAM_T_OBJ_M, "the camera")
+        K = _intrinsics("intrinsics", self.intrinsics)
         mid = self.marker_id
         if isinstance(mid, bool) or not isinstance(mid, (int, np.integer)) or not 0 <= mid < 50:
             raise ArtefactError(f"marker_id must be an integer in 0..49 (4X4_50), got {mid!r}")
@@ -210,11 +330,27 @@ class TaughtSkill:
             or not (math.isfinite(side) and side > 0)
         ):
             raise ArtefactError(f"marker_side_m must be a positive length [m], got {side!r}")
+        lo, hi = MARKER_SIDE_M
+        if not lo <= side <= hi:
+            raise ArtefactError(f"marker_side_m = {side!r} is outside [{lo}, {hi}] m")
         object.__setattr__(self, "marker_side_m", float(side))
         rf1 = _array("rf1_corners", self.rf1_corners, (None, 2))
         rf2 = _array("rf2_corners", self.rf2_corners, (rf1.shape[0], 2))
-        if rf1.shape[0] < 1:
-            raise ArtefactError("rf1_corners holds no features")
+        if not 1 <= rf1.shape[0] <= 64:
+            raise ArtefactError(f"rf1_corners holds {rf1.shape[0]} features (1 to 64 expected)")
+        for name, pts in (("rf1_corners", rf1), ("rf2_corners", rf2)):
+            inside = (
+                (pts[:, 0] >= -1.0)
+                & (pts[:, 0] <= K.width)
+                & (pts[:, 1] >= -1.0)
+                & (pts[:, 1] <= K.height)
+            )
+            if not inside.all():
+                i = int(np.flatnonzero(~inside)[0])
+                raise ArtefactError(
+                    f"{name}[{i}] = {pts[i].tolist()} px lies outside the "
+                    f"{K.width}x{K.height} image"
+                )
         object.__setattr__(self, "rf1_corners", rf1)
         object.__setattr__(self, "rf2_corners", rf2)
         if not isinstance(self.trajectory, Trajectory):
@@ -230,12 +366,18 @@ class TaughtSkill:
             )
         if not isinstance(self.timestamps, dict):
             raise ArtefactError(f"timestamps must be a dict, got {type(self.timestamps).__name__}")
+        if len(self.timestamps) > MAX_TIMESTAMPS:
+            raise ArtefactError(
+                f"timestamps holds {len(self.timestamps)} entries, more than {MAX_TIMESTAMPS}"
+            )
         stamps: dict[str, float] = {}
         for k, v in self.timestamps.items():
             if not isinstance(k, str):
                 raise ArtefactError(f"timestamps keys must be strings, got {k!r}")
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ArtefactError(f"timestamps.{k} must be a finite time [s], got {v!r}")
+            if not 0.0 <= v <= MAX_TIME_S:
+                raise ArtefactError(f"timestamps.{k} = {v!r} is outside [0, {MAX_TIME_S:g}] s")
             stamps[k] = float(v)
         object.__setattr__(self, "timestamps", stamps)
 
@@ -322,14 +464,6 @@ def _write_bytes(path: Path, data: bytes) -> None:
         os.fsync(f.fileno())
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _png(name: str, img: np.ndarray) -> bytes:
     ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     if not ok:
@@ -362,7 +496,7 @@ def _write_contents(skill: TaughtSkill, tmp: Path, rf1: np.ndarray, rf2: np.ndar
             "JSON-serialisable and finite)"
         ) from e
     _write_bytes(tmp / SKILL_JSON, (text + "\n").encode("utf-8"))
-    _fsync_dir(tmp)
+    atomic_dir.fsync_dir(tmp)
 
 
 def save(
@@ -370,9 +504,11 @@ def save(
 ) -> Path:
     """Write ``skill`` and its reference photos as an artefact directory, atomically.
 
-    The files go to a hidden temporary directory beside ``directory``, which is renamed into
-    place once complete. An existing artefact at ``directory`` is replaced only then; if the
-    write fails, it is left untouched and the temporary directory is removed.
+    The files go to a hidden temporary directory beside ``directory``, which is swapped into
+    place once complete (:mod:`tendtree.skills.atomic_dir`: an existing artefact is replaced in
+    one atomic exchange, or restored on any exception, a signal included). If the write fails,
+    the existing artefact is left untouched and the temporary directory is removed; what a
+    killed save left behind is cleaned up (and a lost artefact restored) by the next save.
 
     Args:
         skill: the taught skill.
@@ -398,11 +534,8 @@ def save(
                 f"refusing to replace {target}: it is not empty and holds no "
                 f"{SKILL_JSON}; choose another directory"
             )
-    parent = target.parent
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = parent / f".{target.name}.tmp-{uuid.uuid4().hex[:12]}"
-        tmp.mkdir()
+        tmp = atomic_dir.new_temporary(target)
     except OSError as e:
         raise ArtefactError(f"cannot create a directory beside {target}: {e}") from e
     try:
@@ -412,26 +545,61 @@ def save(
         if isinstance(e, OSError):
             raise ArtefactError(f"writing the artefact {target} failed: {e}") from e
         raise
-    old: Path | None = None
     try:
-        if target.exists():
-            old = parent / f".{target.name}.old-{uuid.uuid4().hex[:12]}"
-            os.rename(target, old)
-        os.rename(tmp, target)
+        atomic_dir.replace_dir(tmp, target, _is_artefact)
     except OSError as e:
-        if old is not None and not target.exists():
-            os.rename(old, target)
-            old = None
-        shutil.rmtree(tmp, ignore_errors=True)
         raise ArtefactError(f"cannot move the new artefact into {target}: {e}") from e
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-    _fsync_dir(parent)
     return target
 
 
+def _is_artefact(path: Path) -> bool:
+    return all((path / n).is_file() for n in (SKILL_JSON, TRAJECTORY_NPZ, RF1_PNG, RF2_PNG))
+
+
 # --- reading -----------------------------------------------------------------------------------
+#: Arrays of trajectory.npz and the shape of one sample of each.
+_TRAJECTORY_ARRAYS = {"t": (), "q": (6,), "base_T_tcp": (4, 4)}
+
+
+def _check_npz_headers(path: Path) -> None:
+    """Shapes and dtypes from the .npy headers, before any array is read: a file that declares
+    millions of samples (or objects) is refused without allocating them."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            for name, sample in _TRAJECTORY_ARRAYS.items():
+                if f"{name}.npy" not in z.namelist():
+                    continue  # reported below, with the other missing arrays
+                with z.open(f"{name}.npy") as f:
+                    version = np.lib.format.read_magic(f)
+                    read = (
+                        np.lib.format.read_array_header_1_0
+                        if version == (1, 0)
+                        else np.lib.format.read_array_header_2_0
+                    )
+                    shape, _, dtype = read(f)
+                if dtype.kind not in "fiu" or dtype.hasobject:
+                    raise ArtefactError(
+                        f"{TRAJECTORY_NPZ} is not a readable npz archive of numbers: {name} "
+                        f"holds {dtype} (pickled objects are refused)"
+                    )
+                if len(shape) != 1 + len(sample) or tuple(shape[1:]) != sample:
+                    want = ", ".join(["N", *map(str, sample)])
+                    raise ArtefactError(
+                        f"{TRAJECTORY_NPZ}: trajectory.{name} must have shape ({want}), got {shape}"
+                    )
+                if shape[0] > MAX_SAMPLES:
+                    raise ArtefactError(
+                        f"{TRAJECTORY_NPZ}: {name} declares {shape[0]} samples, more than "
+                        f"{MAX_SAMPLES}"
+                    )
+    except ArtefactError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
+        raise ArtefactError(f"{TRAJECTORY_NPZ} is not a readable npz archive: {e}") from e
+
+
 def _load_trajectory(path: Path) -> Trajectory:
+    _check_npz_headers(path)
     try:
         with np.load(path, allow_pickle=False) as npz:
             missing = [k for k in ("t", "q", "base_T_tcp") if k not in npz.files]
@@ -479,6 +647,9 @@ def load(directory: str | Path) -> tuple[TaughtSkill, np.ndarray, np.ndarray]:
             photos. The message names the file and the field.
     """
     root = Path(directory)
+    if not root.exists() and atomic_dir.hidden(root.absolute(), "old"):
+        # a save killed between its two renames: the previous skill is complete beside it
+        atomic_dir.recover(root.absolute(), _is_artefact)
     if not root.is_dir():
         raise ArtefactError(f"no taught-skill directory at {root}")
     missing = [
@@ -486,11 +657,17 @@ def load(directory: str | Path) -> tuple[TaughtSkill, np.ndarray, np.ndarray]:
     ]
     if missing:
         raise ArtefactError(f"{root} is incomplete: missing {', '.join(missing)}")
+    for name, limit in MAX_FILE_BYTES.items():
+        size = (root / name).stat().st_size
+        if size > limit:
+            raise ArtefactError(f"{name} is {size} bytes, more than a skill's {limit}")
     try:
         text = (root / SKILL_JSON).read_text(encoding="utf-8")
         doc = json.loads(text)
     except UnicodeDecodeError as e:
         raise ArtefactError(f"{SKILL_JSON} is not UTF-8 text: {e}") from e
+    except RecursionError:
+        raise ArtefactError(f"{SKILL_JSON} is nested too deeply to be a skill") from None
     except json.JSONDecodeError as e:
         raise ArtefactError(
             f"{SKILL_JSON} is not valid JSON (truncated?): {e.msg} at line "

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -12,6 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
+from tendtree.skills import ur5e
 from tendtree.skills.errors import ArtefactError
 from tendtree.skills.reference_pose import desired_final_pose, relative_pose
 from tendtree.skills.robot import CameraIntrinsics
@@ -27,21 +30,29 @@ from tendtree.skills.taught_skill import (
     load,
     save,
 )
-from tendtree.skills.transforms import exp6
+from tendtree.skills.transforms import exp6, make_T
 
 INTRINSICS = CameraIntrinsics(width=64, height=48, fx=62.5, fy=62.5, cx=31.5, cy=23.5)
 
 
-def random_pose(rng: np.random.Generator) -> np.ndarray:
-    return exp6(rng.normal(scale=[0.3, 0.3, 0.3, 1.0, 1.0, 1.0]))
+def random_pose(rng: np.random.Generator, scale_m: float = 0.3) -> np.ndarray:
+    return exp6(rng.normal(scale=[scale_m, scale_m, scale_m, 1.0, 1.0, 1.0]))
+
+
+#: The tool of the test skills: the TCP 10 cm out along the flange's z axis.
+FLANGE_T_TCP = make_T(p=[0.0, 0.0, 0.1])
 
 
 def make_skill(seed: int = 0, n: int = 50) -> tuple[TaughtSkill, np.ndarray, np.ndarray]:
+    """A skill with random but physically consistent contents: the trajectory's TCP poses are
+    the UR5e's forward kinematics of its joints with one tool; the poses lie within reach."""
     rng = np.random.default_rng(seed)
-    tcp_T_cam = random_pose(rng)
-    dgp, dvsp = random_pose(rng), random_pose(rng)
+    tcp_T_cam = random_pose(rng, 0.05)
+    dgp = random_pose(rng, 0.3)
+    dvsp = dgp @ random_pose(rng, 0.05)
     cam_T_obj = relative_pose(tcp_T_cam, dvsp, dgp)
-    poses = np.stack([random_pose(rng) for _ in range(n)])
+    q = rng.uniform(-3, 3, (n, 6))
+    poses = np.stack([ur5e.dh_fk(qk) @ FLANGE_T_TCP for qk in q])
     skill = TaughtSkill(
         base_T_dgp=dgp,
         base_T_dvsp=dvsp,
@@ -51,11 +62,11 @@ def make_skill(seed: int = 0, n: int = 50) -> tuple[TaughtSkill, np.ndarray, np.
         intrinsics=INTRINSICS,
         marker_id=7,
         marker_side_m=0.013,
-        rf1_corners=rng.uniform(0, 60, (4, 2)),
-        rf2_corners=rng.uniform(0, 60, (4, 2)),
+        rf1_corners=rng.uniform(0, 44, (4, 2)),
+        rf2_corners=rng.uniform(0, 44, (4, 2)),
         trajectory=Trajectory(
             t=12.0 + np.cumsum(rng.uniform(0.001, 0.05, n)),
-            q=rng.uniform(-3, 3, (n, 6)),
+            q=q,
             base_T_tcp=poses,
         ),
         metadata={
@@ -353,3 +364,130 @@ def test_refuses_to_replace_an_unrelated_directory(tmp_path: Path) -> None:
     empty.mkdir()
     save(skill, empty, rf1, rf2)
     assert_same(load(empty)[0], skill)
+
+
+# --- physical bounds (a file that breaks them is refused, naming the field) -------------------
+def _far(a: dict[str, Any]) -> None:
+    a["poses"]["base_T_dfp"][0][3] = 1e300
+
+
+def _q_out_of_range(a: dict[str, np.ndarray]) -> None:
+    a["q"][3, 2] = 4.0  # the elbow beyond ±π
+
+
+def _q_contradicts_poses(a: dict[str, np.ndarray]) -> None:
+    a["q"][10] += 0.3  # joints no longer give the recorded TCP pose
+
+
+def _long_span(a: dict[str, np.ndarray]) -> None:
+    a["t"][-1] = 1e12
+
+
+BOUNDS: dict[str, tuple[Callable[[Path], None], str]] = {
+    "dfp beyond reach": (edit_json(_far), r"base_T_dfp is 1e\+300 m from the robot base"),
+    "focal 1e308": (edit_json(lambda d: d["camera"].update(fx=1e308)), r"camera\.fx = 1e\+308"),
+    "cx far outside": (edit_json(lambda d: d["camera"].update(cx=1e6)), r"camera\.cx = "),
+    "marker 1e300": (edit_json(lambda d: d["marker"].update(side_m=1e300)), "marker_side_m"),
+    "marker 1e-300": (edit_json(lambda d: d["marker"].update(side_m=1e-300)), "marker_side_m"),
+    "corner outside": (
+        edit_json(lambda d: d["reference_features"]["rf1"][0].__setitem__(0, 1e9)),
+        r"rf1_corners\[0\]",
+    ),
+    "timestamp 1e12": (edit_json(lambda d: d["timestamps"].update(rf2=1e12)), "timestamps.rf2"),
+    "joint out of range": (edit_npz(_q_out_of_range), r"trajectory\.q\[3\]\[2\] = 4\.0"),
+    "joints contradict poses": (
+        edit_npz(_q_contradicts_poses),
+        r"trajectory\.q\[\d+\] contradicts",
+    ),
+    "span 1e12 s": (edit_npz(_long_span), "trajectory spans"),
+}
+
+
+@pytest.mark.parametrize("name", list(BOUNDS))
+def test_physically_impossible_contents_are_refused(saved, name: str) -> None:
+    path = saved[0]
+    corrupt, message = BOUNDS[name]
+    corrupt(path)
+    with pytest.raises(ArtefactError, match=message):
+        load(path)
+
+
+def test_a_trajectory_declaring_millions_of_samples_is_refused_unread(saved) -> None:
+    import zipfile
+
+    path = saved[0]
+    header = {"descr": "<f8", "fortran_order": False, "shape": (2_000_000,)}
+    npy = io.BytesIO()
+    np.lib.format.write_array_header_1_0(npy, header)
+    npy.write(b"\0" * 64)  # far fewer bytes than declared: never read
+    with zipfile.ZipFile(path / TRAJECTORY_NPZ, "w") as z:
+        z.writestr("t.npy", npy.getvalue())
+    with pytest.raises(ArtefactError, match="declares 2000000 samples"):
+        load(path)
+
+
+def test_deeply_nested_json_is_refused(saved) -> None:
+    path = saved[0]
+    (path / SKILL_JSON).write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ArtefactError, match=SKILL_JSON):
+        load(path)
+
+
+# --- saving never loses the previous artefact ----------------------------------------------------
+def test_an_interrupt_between_the_two_renames_keeps_the_old_skill(tmp_path, monkeypatch) -> None:
+    from tendtree.skills import atomic_dir
+
+    target = tmp_path / "skill"
+    old, rf1, rf2 = make_skill(1)
+    save(old, target, rf1, rf2)
+    monkeypatch.setattr(atomic_dir, "_RENAMEAT2", None)  # the two-rename path
+    real_rename = os.rename
+    calls: list[str] = []
+
+    def rename(a: Any, b: Any) -> None:
+        calls.append(str(b))
+        if len(calls) == 2:  # the new directory's rename into place: Ctrl-C arrives here
+            raise KeyboardInterrupt
+        real_rename(a, b)
+
+    monkeypatch.setattr(os, "rename", rename)
+    new, rf1b, rf2b = make_skill(2)
+    with pytest.raises(KeyboardInterrupt):
+        save(new, target, rf1b, rf2b)
+    monkeypatch.setattr(os, "rename", real_rename)
+    assert_same(load(target)[0], old)
+    assert not atomic_dir.hidden(target, "old") and not atomic_dir.hidden(target, "tmp")
+
+
+def test_the_exchange_replaces_in_one_step(tmp_path) -> None:
+    from tendtree.skills import atomic_dir
+
+    if atomic_dir._RENAMEAT2 is None:
+        pytest.skip("renameat2 is not available in this C library (the two-rename path is tested)")
+    target = tmp_path / "skill"
+    save(*_args(make_skill(1), target))
+    new = make_skill(2)
+    save(*_args(new, target))
+    assert_same(load(target)[0], new[0])
+    assert not list(tmp_path.glob(".skill.*"))
+
+
+def test_what_a_killed_save_left_is_recovered(tmp_path) -> None:
+    from tendtree.skills import atomic_dir
+
+    target = tmp_path / "skill"
+    old = make_skill(1)
+    save(*_args(old, target))
+    # SIGKILL between the renames: the old skill sits in .skill.old-*, the target is gone
+    os.rename(target, tmp_path / ".skill.old-0123456789ab")
+    stale = tmp_path / ".skill.tmp-ba9876543210"
+    stale.mkdir()
+    os.utime(stale, (0, 0))  # written long ago: a crashed save, not one in progress
+    assert_same(load(target)[0], old[0])  # restored, nothing lost
+    save(*_args(make_skill(2), target))
+    assert not atomic_dir.hidden(target, "old") and not stale.exists()
+
+
+def _args(made: tuple[TaughtSkill, np.ndarray, np.ndarray], target: Path) -> tuple[Any, ...]:
+    skill, rf1, rf2 = made
+    return skill, target, rf1, rf2
