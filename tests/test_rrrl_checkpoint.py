@@ -122,6 +122,12 @@ def _altered_wrenches(raw: dict[str, Any]) -> None:
     raw["action_set"]["wrenches"][0][2] = -1.0
 
 
+def _overflowing_weights(raw: dict[str, Any]) -> None:
+    # finite, but the forward pass overflows float32 to inf
+    for key in ("net.0.weight", "net.2.weight", "net.4.weight"):
+        raw["state_dict"][key].fill_(1e30)
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -134,6 +140,13 @@ def _altered_wrenches(raw: dict[str, Any]) -> None:
         (_set("radius_d_m", -1.0), "radius_d_m must be > 0"),
         (_set("hidden_sizes", [64, 32]), "shape"),
         (_set("normaliser", {"scale": [1.0] * 6}), "bad normaliser"),
+        (_overflowing_weights, r"Q-values reach inf .* the weights overflow"),
+        (_set("hidden_sizes", [400_000_000]), "checked before any network is built"),
+        (_set("hidden_sizes", [8] * 9), "checked before any network is built"),
+        (_set("state_size", 10**9), r"'state_size' must be an integer in \[1, 256\]"),
+        (_set("amplitude_n", 1e9), r"'amplitude_n' = 1000000000.0 is outside"),
+        (_set("radius_d_m", 3.0), r"'radius_d_m' = 3.0 is outside"),
+        (_set("k_max", 10**7), r"'k_max' must be an integer in \[1, 1000\]"),
     ],
 )
 def test_rejects_malformed_checkpoints(

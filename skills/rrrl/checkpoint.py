@@ -36,6 +36,19 @@ FORMAT_NAME = "tendtree.rrrl.policy"
 #: Bumped whenever the layout of the dict changes incompatibly.
 FORMAT_VERSION = 1
 
+#: Bounds a checkpoint's metadata must meet before anything is built from it.
+MAX_FILE_BYTES = 64 * 2**20
+MAX_STATE_SIZE = 256
+MAX_HIDDEN_LAYERS = 4
+MAX_HIDDEN_WIDTH = 2048
+#: The largest |Q| a policy may produce on states inside its normaliser's box: rewards are
+#: bounded (|r| <= a few tens), so larger values mean overflowing weights, not a policy.
+MAX_ABS_Q = 1.0e6
+#: Physical ranges of the search parameters a checkpoint records.
+AMPLITUDE_N = (0.1, 50.0)
+RADIUS_D_M = (1e-4, 0.05)
+K_MAX = (1, 1000)
+
 _KEYS = (
     "format",
     "format_version",
@@ -164,6 +177,9 @@ def load_checkpoint(
     p = Path(path)
     if not p.is_file():
         raise ArtefactError(f"no policy checkpoint at {p}")
+    size = p.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ArtefactError(f"{p} is {size} bytes, more than a policy's {MAX_FILE_BYTES}")
     try:
         raw = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises RuntimeError, UnpicklingError, EOFError, KeyError, ...
@@ -201,7 +217,7 @@ def load_checkpoint(
                 f"expected '{want}'"
             )
 
-    state_size = _read_int(p, raw, "state_size", 1)
+    state_size = _read_int(p, raw, "state_size", 1, MAX_STATE_SIZE)
     if expected_state_size is not None and state_size != expected_state_size:
         raise ArtefactError(
             f"{p}: checkpoint state size is {state_size}, expected {expected_state_size}"
@@ -211,6 +227,11 @@ def load_checkpoint(
         isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in hidden
     ):
         raise ArtefactError(f"{p}: hidden_sizes must be a list of positive ints, got {hidden!r}")
+    if not 1 <= len(hidden) <= MAX_HIDDEN_LAYERS or max(hidden) > MAX_HIDDEN_WIDTH:
+        raise ArtefactError(
+            f"{p}: hidden_sizes {hidden!r} is outside 1-{MAX_HIDDEN_LAYERS} layers of at most "
+            f"{MAX_HIDDEN_WIDTH} units (checked before any network is built)"
+        )
     try:
         normaliser = WrenchNormaliser.from_dict(raw["normaliser"])
     except ConfigError as e:
@@ -224,18 +245,39 @@ def load_checkpoint(
     for key in ("training", "cell"):
         if not isinstance(raw[key], dict):
             raise ArtefactError(f"{p}: '{key}' must be a dict, got {type(raw[key]).__name__}")
-    return Checkpoint(
+    checkpoint = Checkpoint(
         state_dict=state_dict,
         action_set=action_set,
         state_size=state_size,
         hidden_sizes=tuple(hidden),
         normaliser=normaliser,
-        amplitude_n=_read_float(p, raw, "amplitude_n"),
-        radius_d_m=_read_float(p, raw, "radius_d_m"),
-        k_max=_read_int(p, raw, "k_max", 1),
+        amplitude_n=_read_float(p, raw, "amplitude_n", AMPLITUDE_N),
+        radius_d_m=_read_float(p, raw, "radius_d_m", RADIUS_D_M),
+        k_max=_read_int(p, raw, "k_max", *K_MAX),
         training=raw["training"],
         cell=raw["cell"],
     )
+    _check_q_values(p, checkpoint)
+    return checkpoint
+
+
+def _check_q_values(p: Path, checkpoint: Checkpoint) -> None:
+    """Finite, bounded Q-values on seeded states across the normaliser's box (finite weights
+    can still overflow to inf in the forward pass)."""
+    net = QNetwork(checkpoint.state_size, checkpoint.action_set.n_actions, checkpoint.hidden_sizes)
+    net.load_state_dict(checkpoint.state_dict)
+    clip = float(checkpoint.normaliser.clip)
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-clip, clip, (256, checkpoint.state_size))
+    states[0], states[1], states[2] = 0.0, clip, -clip
+    with torch.no_grad():
+        q = net(torch.as_tensor(states, dtype=torch.float32)).numpy()
+    worst = float(np.abs(q).max()) if np.all(np.isfinite(q)) else math.inf
+    if worst > MAX_ABS_Q:
+        raise ArtefactError(
+            f"{p}: the network's Q-values reach {worst:.3g} on states within its normaliser's "
+            f"range (at most {MAX_ABS_Q:g}): the weights overflow"
+        )
 
 
 class Policy:
@@ -361,18 +403,22 @@ def _finite_positive(name: str, value: float) -> float:
     return float(value)
 
 
-def _read_int(p: Path, raw: dict[str, Any], key: str, lo: int) -> int:
+def _read_int(p: Path, raw: dict[str, Any], key: str, lo: int, hi: int) -> int:
     v = raw[key]
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise ArtefactError(f"{p}: '{key}' must be an integer >= {lo}, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ArtefactError(f"{p}: '{key}' must be an integer in [{lo}, {hi}], got {v!r}")
     return v
 
 
-def _read_float(p: Path, raw: dict[str, Any], key: str) -> float:
+def _read_float(p: Path, raw: dict[str, Any], key: str, bounds: tuple[float, float]) -> float:
     try:
-        return _finite_positive(key, raw[key])
+        v = _finite_positive(key, raw[key])
     except ArtefactError as e:
         raise ArtefactError(f"{p}: {e}") from None
+    lo, hi = bounds
+    if not lo <= v <= hi:
+        raise ArtefactError(f"{p}: '{key}' = {v!r} is outside [{lo:g}, {hi:g}]")
+    return v
 
 
 def _read_action_set(p: Path, data: Any) -> ActionSet:
