@@ -29,6 +29,11 @@ from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
 from tendtree.skills.transforms import R_to_rotvec, inv_T, rotvec_to_R, skew, wrench_matrix
 
+#: Multisampling of the wrist camera's offscreen buffer. It smooths geometry edges only; the
+#: marker is a texture, which it leaves alone (its pixels and detected corners are the same with
+#: MuJoCo's default of 4 samples), and on the CPU renderer it doubled the cost of a frame.
+WRIST_CAMERA_SAMPLES = 0
+
 #: Admittance gains of the emulated force mode at gain_scaling 1 [m/(s·N)], [rad/(s·N·m)].
 FORCE_MODE_K_LIN = 0.004
 FORCE_MODE_K_ROT = 0.4
@@ -91,6 +96,7 @@ class SimRobot:
         self._wrench = np.zeros(6)
         self._wrench_ctrl = np.zeros(6)
         self._renderer: mujoco.Renderer | None = None
+        self._render_buffer = np.empty((0, 0, 3), np.uint8)
         self._frame_index = -1
         self._frame: np.ndarray | None = None
         self._update_wrench()
@@ -322,11 +328,23 @@ class SimRobot:
         idx = int(np.floor(self.time * cfg.rate_hz + 1e-9))
         if idx != self._frame_index or self._frame is None:
             if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.cell.model, cfg.height, cfg.width)
+                self._renderer = self._wrist_renderer()
             self._renderer.update_scene(self.cell.data, camera="wrist_cam")
-            self._frame = self._pixel_noise(self._renderer.render())
+            self._frame = self._pixel_noise(self._renderer.render(out=self._render_buffer))
             self._frame_index = idx
         return self._frame.copy()
+
+    def _wrist_renderer(self) -> mujoco.Renderer:
+        """The wrist camera's renderer, made once (the context reads the samples when made)."""
+        cfg = self.cell.cfg.camera
+        quality = self.cell.model.vis.quality
+        samples, quality.offsamples = quality.offsamples, WRIST_CAMERA_SAMPLES
+        try:
+            renderer = mujoco.Renderer(self.cell.model, cfg.height, cfg.width)
+        finally:
+            quality.offsamples = samples  # other renderers of the cell (videos) keep theirs
+        self._render_buffer = np.empty((cfg.height, cfg.width, 3), np.uint8)
+        return renderer
 
     def close(self) -> None:
         """Free the offscreen renderer."""
