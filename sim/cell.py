@@ -16,7 +16,7 @@ import numpy as np
 from tendtree.sim.bore_contacts import BoreContacts
 from tendtree.sim.config import CellConfig
 from tendtree.sim.demonstrator import Demonstrator
-from tendtree.sim.scene import ENV, FAR_FROM_PART, build
+from tendtree.sim.scene import ENV, FAR_FROM_PART, ROBOT, build
 from tendtree.skills import ur5e
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.transforms import inv_T, make_T, rot_x
@@ -60,6 +60,7 @@ class SimCell:
         self._jnt_dof = _span([m.jnt_dofadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
         self._part_qpos = m.jnt_qposadr[m.joint("part_free").id]
         self._part_body = m.body("part").id
+        self._part_geom = m.geom("part").id
         self._cup_body = m.body("cup").id
         self._hand_mocap = m.body_mocapid[m.body("hand").id]
         self._eq_suction = m.equality("suction").id
@@ -349,27 +350,22 @@ class SimCell:
     def robot_contact_force(self) -> float:
         """Total normal force of all contacts on the robot's links and tool [N] (ground truth)."""
         m, d = self.model, self.data
+        if d.ncon == 0:
+            return 0.0
+        geoms = d.contact.geom  # (ncon, 2), read at once: a contact's wrapper costs a microsecond
+        robot = (m.geom_contype[geoms] & ROBOT).any(axis=1)
+        robot |= (m.geom_bodyid[geoms] == self._cup_body).any(axis=1)  # the sealed cup too
         total = 0.0
         f = np.zeros(6)
-        robot_bit = 2
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if (
-                (m.geom_contype[c.geom1] & robot_bit)
-                or (m.geom_contype[c.geom2] & robot_bit)
-                or self._cup_body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
-            ):
-                mujoco.mj_contactForce(m, d, i, f)
-                total += abs(f[0])
+        for i in np.flatnonzero(robot).tolist():
+            mujoco.mj_contactForce(m, d, i, f)
+            total += abs(f[0])
         return total
 
     def penetration(self) -> float:
         """Deepest penetration of any contact of the part (holder, table, cup) [m] (0 when none)."""
         d = self.data
-        worst = 0.0
-        part_geom = self.model.geom("part").id
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if part_geom in (c.geom1, c.geom2) and c.dist < -worst:
-                worst = -float(c.dist)
-        return worst
+        if d.ncon == 0:
+            return 0.0
+        part = (d.contact.geom == self._part_geom).any(axis=1)
+        return max(0.0, -float(d.contact.dist[part].min())) if part.any() else 0.0
