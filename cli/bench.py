@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import argparse
 import functools
+import math
+import os
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
 
 #: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
@@ -20,8 +24,16 @@ ACTION_TRIALS = 200
 ACTION_SEED = 2021
 
 
-def _names(text: str) -> list[str]:
-    return [s.strip() for s in text.split(",") if s.strip()]
+def _groups() -> tuple[str, ...]:
+    from tendtree.experiments.table2 import GROUPS
+
+    return GROUPS
+
+
+def _teaching_methods() -> list[str]:
+    from tendtree.trees.teaching_methods import TEACHING_METHODS
+
+    return list(TEACHING_METHODS)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,14 +49,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--trials",
-        type=int,
+        type=options.integer(1, options.MAX_TRIALS),
         default=None,
         metavar="N",
         help=f"trials per row ({TRIALS}; with --actions: per action set, {ACTION_TRIALS})",
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=options.seed,
         default=None,
         metavar="S",
         help=f"bench and teaching seed (0; with --actions: {ACTION_SEED})",
@@ -52,28 +64,44 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cell", metavar="F", help="cell configuration TOML")
     p.add_argument(
         "--insertion",
-        default=",".join(insertion_names()),
+        type=options.names(insertion_names),
+        default=list(insertion_names()),
         metavar="LIST",
         help=f"comma-separated insertion leaves ({','.join(insertion_names())})",
     )
     p.add_argument(
         "--groups",
-        default="perfect,uncertainty",
+        type=options.names(_groups),
+        default=list(_groups()),
         metavar="LIST",
         help="comma-separated groups (perfect,uncertainty)",
     )
-    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes (1)")
-    p.add_argument("--out", default="bench_out", metavar="DIR", help="output folder (bench_out)")
+    p.add_argument(
+        "--workers",
+        type=options.integer(1, 256),
+        default=1,
+        metavar="K",
+        help="parallel processes (1; more than the machine's CPUs are reduced to them)",
+    )
+    p.add_argument(
+        "--out",
+        type=options.output_dir,
+        default="bench_out",
+        metavar="DIR",
+        help="output folder (bench_out)",
+    )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--skill", metavar="DIR", help="taught skill to use (default: teach once)")
     src.add_argument(
         "--teaching",
+        type=options.names(_teaching_methods),
         metavar="LIST",
         help="comma-separated teaching methods to compare (ibvs, pendant, "
         "hand-guiding; default: ibvs); also writes Table I (table1.md)",
     )
     p.add_argument(
         "--log",
+        type=options.output_dir,
         metavar="DIR",
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
@@ -151,7 +179,6 @@ def run_execution(args: argparse.Namespace) -> int:
     from tendtree.experiments.bench_report import write_outputs
     from tendtree.experiments.table2 import markdown_table
     from tendtree.skills.errors import TendtreeError
-    from tendtree.trees.teaching_methods import TEACHING_METHODS
 
     trials = TRIALS if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
@@ -163,13 +190,7 @@ def run_execution(args: argparse.Namespace) -> int:
         skills: dict[str, Any] = {"skill": args.skill}
         extra["skill"] = args.skill
     else:
-        methods = _names(args.teaching or "ibvs")
-        unknown = [m for m in methods if m not in TEACHING_METHODS]
-        if unknown or not methods:
-            raise TendtreeError(
-                f"unknown teaching method(s) {', '.join(unknown) or '(none)'}; "
-                f"choose from {', '.join(TEACHING_METHODS)}"
-            )
+        methods = args.teaching or ["ibvs"]
         print(f"teaching in the simulated cell (seed {seed}): {', '.join(methods)}")
         skills, runs = teach_skills(
             cfg,
@@ -192,16 +213,24 @@ def run_execution(args: argparse.Namespace) -> int:
             raise TendtreeError("teaching failed for every method: nothing to tend")
         extra["teaching"] = list(skills)
         extra["skills"] = {k: str(v) for k, v in skills.items()}
+    workers = min(args.workers, os.cpu_count() or 1)
+    if workers < args.workers:
+        print(f"--workers {args.workers}: this machine has {workers} CPUs; using {workers}")
+    n_trials = trials * len(args.insertion) * len(args.groups) * max(1, len(skills))
+    if n_trials > options.MAX_TRIALS:
+        raise TendtreeError(
+            f"{n_trials} trials in all (--trials {trials} per row); at most {options.MAX_TRIALS}"
+        )
     bar = Progress("bench", 1.0)
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_bench(
         skills,
         cfg,
-        insertions=_names(args.insertion),
-        groups=_names(args.groups),
+        insertions=args.insertion,
+        groups=args.groups,
         trials=trials,
         seed=seed,
-        workers=args.workers,
+        workers=workers,
         observe=functools.partial(bench_trial_log, str(Path(args.log).resolve()))
         if args.log
         else None,
@@ -216,7 +245,7 @@ def run_execution(args: argparse.Namespace) -> int:
         extra={
             "trials": trials,
             "seed": seed,
-            "workers": args.workers,
+            "workers": workers,
             "wall_time_s": wall,
             **extra,
         }
@@ -228,8 +257,32 @@ def run_execution(args: argparse.Namespace) -> int:
         print()
     print("Table II: execution")
     sys.stdout.write(markdown_table(summary["rows"]))
+    print_failures(results)
     names = "table.md, trials.csv, forces.png, bench.json" + (
         ", table1.md" if table1_rows is not None else ""
     )
     print(f"outputs in {out}/ ({names})" + (f"; episode logs in {args.log}/" if args.log else ""))
+    never = [r for _, r in results if not math.isfinite(r.insert_time_s)]
+    if len(never) == len(results):
+        reason = Counter(r.reason for r in never).most_common(1)[0][0]
+        raise TendtreeError(
+            f"no trial reached the insertion (the skill cannot be executed in this cell?): "
+            f"{reason or 'no reason given'}"
+        )
     return 0
+
+
+def print_failures(results: list[tuple[Any, Any]], top: int = 3) -> None:
+    """The most common failure reasons of each row (every reason is in trials.csv)."""
+    rows: dict[tuple[str, str, str], Counter[str]] = {}
+    for task, res in results:
+        if not res.success:
+            key = (task.teaching, task.insertion, task.group)
+            rows.setdefault(key, Counter())[res.reason or "judged a failure by the cell"] += 1
+    if not rows:
+        return
+    print("Failures (most common reasons per row; all in trials.csv):")
+    for (teaching, ins, grp), reasons in rows.items():
+        print(f"  {teaching} / {ins} / {grp}:")
+        for reason, n in reasons.most_common(top):
+            print(f"    {n:4d} x {reason[:160]}")

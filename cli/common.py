@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from tendtree.cli import options
 from tendtree.sim.config import CellConfig
 from tendtree.skills.jsonio import write_json
 
@@ -17,11 +18,18 @@ def add_cell_args(p: Any) -> None:
     p.add_argument(
         "--cell", metavar="F", help="cell configuration TOML (default: the default cell)"
     )
-    p.add_argument("--seed", type=int, default=None, help="seed (overrides the cell's seed)")
+    p.add_argument(
+        "--seed", type=options.seed, default=None, help="seed (overrides the cell's seed)"
+    )
 
 
 def add_json_arg(p: Any) -> None:
-    p.add_argument("--json", metavar="F", help="write a machine-readable summary to F")
+    p.add_argument(
+        "--json",
+        type=options.output_file,
+        metavar="F",
+        help="write a machine-readable summary to F",
+    )
 
 
 def load_cell(args: Any) -> CellConfig:

@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from tendtree.cli import options
 from tendtree.cli.common import add_json_arg, write_json
 from tendtree.episodes.reader import EpisodeLog, find_episodes
 from tendtree.episodes.summary import summarise_episode, summary_text
@@ -29,7 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl = lsub.add_parser("plot", help="wrench, contact force, IBVS error and trajectory PNGs")
     pl.add_argument("path", metavar="PATH")
     pl.add_argument(
-        "--out", metavar="DIR", help="folder for the figures (default: <episode>/plots)"
+        "--out",
+        type=options.output_dir,
+        metavar="DIR",
+        help="folder for the figures (default: <episode>/plots)",
     )
     pl.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
     pl.set_defaults(func=run_plot)
@@ -39,10 +43,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "it reproduces (same statuses at the same ticks, outcome)",
     )
     r.add_argument("path", metavar="PATH")
-    r.add_argument("--out", metavar="DIR", help="keep the replay's own episode log in DIR")
+    r.add_argument(
+        "--out",
+        type=options.new_dir,
+        metavar="DIR",
+        help="keep the replay's own episode log in DIR (a new folder)",
+    )
     r.add_argument(
         "--stream-tol",
-        type=float,
+        type=options.number(0.0, 1e9),
         metavar="X",
         help="also require the sensor streams to agree within X (absolute)",
     )

@@ -49,6 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     except TendtreeError as e:
         print(f"tendtree {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a file the command reads or writes: name it, no traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"tendtree {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"tendtree {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tendtree.cli import options
 from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
 from tendtree.episodes.observe import add_observe_args, observe
 
@@ -20,13 +21,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "follows it by IBVS, records the trajectory and computes the desired final "
         "pose. Writes the taught skill to --out.",
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for the taught skill")
+    p.add_argument(
+        "--out",
+        type=options.skill_dir_out,
+        required=True,
+        metavar="DIR",
+        help="folder for the taught skill (new, empty, or a skill to replace)",
+    )
     add_cell_args(p)
     add_json_arg(p)
     p.add_argument(
         "--occlude",
         nargs=2,
-        type=float,
+        type=options.number(0.0, 3600.0),
         metavar=("START", "DURATION"),
         help="hide the marker from the camera START s into the demonstration for DURATION s",
     )

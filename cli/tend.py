@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.cli import options
 from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
 from tendtree.episodes.observe import add_observe_args, observe
 
@@ -33,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--offset-mm",
         nargs=2,
-        type=float,
+        type=options.number(-10.0, 10.0),
         metavar=("DX", "DY"),
         help="displace the holder from where the robot believes it [mm]",
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, write_json
 from tendtree.experiments.train import (
     DEFAULT_EPISODES,
@@ -28,14 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--episodes",
-        type=int,
+        type=options.integer(1, 100_000),
         default=DEFAULT_EPISODES,
         metavar="M",
         help=f"training episodes (default {DEFAULT_EPISODES}, the paper's M)",
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=options.seed,
         default=DEFAULT_SEED,
         metavar="S",
         help=f"seed of the run (default {DEFAULT_SEED})",
@@ -45,6 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--out",
+        type=options.output_file,
         metavar="FILE",
         default="rrrl_policy.pt",
         help="checkpoint to write (default rrrl_policy.pt); the curve goes to FILE.png. The "
@@ -52,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--eval",
-        type=int,
+        type=options.integer(0, options.MAX_TRIALS),
         default=0,
         metavar="N",
         help="afterwards, evaluate the greedy policy in N trials per group "

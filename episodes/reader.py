@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import io
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +21,72 @@ import numpy as np
 from tendtree.behaviours import keys
 from tendtree.episodes.format import CHUNK_GLOB, EVENTS_FILE, check_version
 from tendtree.skills.errors import ArtefactError
+
+#: Largest ``episode.jsonl`` and stream chunk a reader opens [bytes]; a log of a 10-minute
+#: episode is a few MB.
+MAX_EVENTS_BYTES = 512 * 2**20
+MAX_CHUNK_BYTES = 256 * 2**20
+_STATUSES = {"RUNNING", "SUCCESS", "FAILURE", "INVALID"}
+_NUMBER = (int, float)
+#: The fields a reader relies on, per record type (other fields and types are ignored: minor
+#: versions only add).
+_RECORD_FIELDS: dict[str, dict[str, tuple[type, ...]]] = {
+    "tree": {"nodes": (list,)},
+    "streams": {"streams": (dict,)},
+    "status": {"i": (int,), "t": _NUMBER, "changed": (dict,)},
+    "failure": {"i": (int,), "t": _NUMBER, "node": (int,)},
+    "bb": {"i": (int,), "t": _NUMBER, "key": (str,)},
+    "step": {"i": (int,), "t": _NUMBER},
+    "end": {"status": (str,), "ticks": (int,), "reason": (str,)},  # duration_s: see below
+}
+_NODE_FIELDS: dict[str, tuple[type, ...]] = {
+    "id": (int,),
+    "parent": (int,),
+    "name": (str,),
+    "type": (str,),
+}
+
+
+def _check_record(rec: dict[str, Any], where: str) -> None:
+    """A record of a known type has the fields the reader uses, of the right types."""
+    kind = rec.get("type")
+    for name, types in _RECORD_FIELDS.get(str(kind), {}).items():
+        v = rec.get(name)
+        if isinstance(v, bool) or not isinstance(v, types):
+            want = " or ".join(t.__name__ for t in types)
+            raise ArtefactError(
+                f"{where}: a {kind!r} record needs '{name}' ({want}), got {v!r:.80}"
+            )
+    if kind == "end" and rec.get("duration_s") is not None:  # absent for an aborted run
+        d = rec["duration_s"]
+        if isinstance(d, bool) or not isinstance(d, _NUMBER):
+            raise ArtefactError(f"{where}: an 'end' record's duration_s must be a number")
+    if kind == "status":
+        for node, status in rec["changed"].items():
+            if not str(node).isdigit() or status not in _STATUSES:
+                raise ArtefactError(
+                    f"{where}: a 'status' record maps node ids to statuses, got "
+                    f"{node!r:.40}: {status!r:.40}"
+                )
+    if kind == "tree":
+        _check_nodes(rec["nodes"], where)
+
+
+def _check_nodes(nodes: Any, where: str) -> None:
+    if not isinstance(nodes, list):
+        raise ArtefactError(f"{where}: the tree must be a list of nodes")
+    for k, node in enumerate(nodes):
+        if not isinstance(node, dict):
+            raise ArtefactError(f"{where}: tree node {k} is not an object")
+        for name, types in _NODE_FIELDS.items():
+            v = node.get(name)
+            if isinstance(v, bool) or not isinstance(v, types):
+                raise ArtefactError(f"{where}: tree node {k} needs '{name}', got {v!r:.80}")
+        if node["id"] != k or not -1 <= node["parent"] < k:
+            raise ArtefactError(
+                f"{where}: tree node {k} has id {node['id']} and parent {node['parent']} "
+                "(nodes are in pre-order, each parent before its children)"
+            )
 
 
 @dataclass
@@ -66,6 +134,9 @@ class EpisodeLog:
         events = folder / EVENTS_FILE
         if not events.is_file():
             raise ArtefactError(f"{folder}: not an episode log (no {EVENTS_FILE})")
+        size = events.stat().st_size
+        if size > MAX_EVENTS_BYTES:
+            raise ArtefactError(f"{events} is {size} bytes, more than {MAX_EVENTS_BYTES}")
         raw = events.read_bytes().decode("utf-8", errors="replace")
         lines = raw.split("\n")
         truncated = False
@@ -79,6 +150,8 @@ class EpisodeLog:
                 rec = json.loads(line)
                 if not isinstance(rec, dict):
                     raise ValueError("not a JSON object")
+            except RecursionError:
+                raise ArtefactError(f"{events}:{n + 1}: a record nested too deeply") from None
             except ValueError as e:
                 if n == len(lines) - 1:
                     truncated = True
@@ -92,7 +165,14 @@ class EpisodeLog:
             raise ArtefactError(f"{events}: the first line is not an episode-log header")
         header = records.pop(0)
         check_version(header, str(events))
+        for n, rec in enumerate(records, start=2):
+            _check_record(rec, f"{events}:{n}")
         nodes = header.get("tree") or []
+        _check_nodes(nodes, f"{events}:1")
+        if not isinstance(header.get("streams") or {}, dict) or not isinstance(
+            header.get("run") or {}, dict
+        ):
+            raise ArtefactError(f"{events}:1: the header's 'streams' and 'run' must be objects")
         end = None
         descr: dict[str, Any] = dict(header.get("streams") or {})
         for rec in records:
@@ -206,24 +286,43 @@ class EpisodeLog:
 def _read_chunks(folder: Path, descr: dict[str, Any]) -> dict[str, Stream]:
     parts: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
     for f in sorted(folder.glob(CHUNK_GLOB)):
+        size = f.stat().st_size
+        if size > MAX_CHUNK_BYTES:
+            raise ArtefactError(f"{f}: a stream chunk of {size} bytes, more than {MAX_CHUNK_BYTES}")
         try:
             with np.load(io.BytesIO(f.read_bytes()), allow_pickle=False) as z:
                 names = {k[:-2] for k in z.files if k.endswith(".t")}
                 for n in names:
-                    ts, vs = parts.setdefault(n, ([], []))
-                    ts.append(np.asarray(z[f"{n}.t"], float))
+                    t = np.asarray(z[f"{n}.t"], float)
                     v = np.asarray(z[f"{n}.v"], float)
-                    vs.append(v.reshape(len(v), -1))
-        except (OSError, ValueError, KeyError) as e:
-            raise ArtefactError(f"{f}: unreadable stream chunk ({e})") from None
+                    if t.ndim != 1 or v.ndim not in (1, 2) or len(v) != len(t):
+                        raise ArtefactError(
+                            f"{f}: stream {n} has times of shape {t.shape} and values of shape "
+                            f"{v.shape} (expected (n,) and (n, k))"
+                        )
+                    v = v.reshape(len(v), -1)
+                    ts, vs = parts.setdefault(n, ([], []))
+                    if vs and vs[0].shape[1] != v.shape[1]:
+                        raise ArtefactError(
+                            f"{f}: stream {n} has {v.shape[1]} columns here, "
+                            f"{vs[0].shape[1]} in the earlier chunks"
+                        )
+                    ts.append(t)
+                    vs.append(v)
+        except ArtefactError:
+            raise
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+            raise ArtefactError(f"{f}: unreadable stream chunk ({type(e).__name__}: {e})") from None
     out = {}
     for n, (ts, vs) in parts.items():
-        d = descr.get(n) or {}
+        d = descr.get(n)
+        if not isinstance(d, dict):
+            d = {}
         out[n] = Stream(
             np.concatenate(ts),
             np.concatenate(vs),
             str(d.get("unit", "")),
-            tuple(d.get("columns", ())),
+            tuple(str(c) for c in d.get("columns", ()) or ()),
         )
     return out
 

@@ -18,6 +18,7 @@ Commands are looked up in :data:`REPLAYERS`; :func:`register_replayer` adds one.
 
 from __future__ import annotations
 
+import math
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -27,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.behaviours.namespace import clear_namespace
 from tendtree.episodes.reader import EpisodeLog
 from tendtree.episodes.writer import EpisodeLogger
@@ -34,7 +36,7 @@ from tendtree.experiments.teach_sim import teach_in_sim
 from tendtree.experiments.tend_sim import tend_in_sim
 from tendtree.sim.config import CellConfig
 from tendtree.skills import taught_skill
-from tendtree.skills.errors import ArtefactError
+from tendtree.skills.errors import ArtefactError, ConfigError
 from tendtree.trees.runner import TickHook
 from tendtree.trees.teaching import TeachingConfig
 
@@ -94,35 +96,103 @@ def tend_run_spec(
     }
 
 
+def _options(run: dict[str, Any], allowed: dict[str, Callable[[str, Any], Any]]) -> dict[str, Any]:
+    """The header's run options, each validated like the command-line option it came from."""
+    opts = run.get("options") or {}
+    if not isinstance(opts, dict):
+        raise ArtefactError(f"the log's run.options must be an object, got {opts!r:.80}")
+    unknown = sorted(set(opts) - set(allowed))
+    if unknown:
+        raise ArtefactError(
+            f"the log's run.options has unknown option(s) {', '.join(unknown)}; a replay "
+            f"takes {', '.join(sorted(allowed))}"
+        )
+    return {k: allowed[k](f"run.options.{k}", v) for k, v in opts.items()}
+
+
+def _timeout(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v <= 3600.0:
+        raise ArtefactError(f"{name} must be a time in (0, 3600] s, got {v!r:.80}")
+    return float(v)
+
+
+def _occlusion(name: str, v: Any) -> tuple[float, float] | None:
+    if v is None:
+        return None
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        or not (0.0 <= v[0] <= 3600.0 and 0.0 < v[1] <= 3600.0)
+    ):
+        raise ArtefactError(f"{name} must be [start >= 0, duration > 0] in s, got {v!r:.80}")
+    return float(v[0]), float(v[1])
+
+
+def _flag(name: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ArtefactError(f"{name} must be true or false, got {v!r:.80}")
+    return v
+
+
+def _insertion(name: str, v: Any) -> str:
+    names = insertion_names()
+    if v not in names:
+        raise ArtefactError(f"{name} must be one of {', '.join(names)}, got {v!r:.80}")
+    return str(v)
+
+
+def _force_every(name: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 1000:
+        raise ArtefactError(f"{name} must be an integer in [1, 1000], got {v!r:.80}")
+    return v
+
+
+def _cell(run: dict[str, Any]) -> CellConfig:
+    cell = run.get("cell")
+    if not isinstance(cell, dict):
+        raise ArtefactError(f"the log's run.cell must be an object, got {cell!r:.80}")
+    return CellConfig.from_dict(cell)
+
+
 def _replay_teach(run: dict[str, Any], hook: TickHook) -> Any:
-    cfg = CellConfig.from_dict(run["cell"])
-    opts = dict(run.get("options") or {})
+    cfg = _cell(run)
+    opts = _options(run, {"timeout_s": _timeout, "occlude": _occlusion, "correct_residual": _flag})
     occ = opts.get("occlude")
     with tempfile.TemporaryDirectory(prefix="tendtree-replay-skill-") as tmp:
         res = teach_in_sim(
             cfg,
             out_dir=Path(tmp) / "skill",
             config=TeachingConfig(correct_residual=bool(opts.get("correct_residual"))),
-            namespace=run.get("namespace", "/tendtree"),
+            namespace=_namespace(run, "/tendtree"),
             timeout_s=float(opts.get("timeout_s", 240.0)),
-            occlude=(float(occ[0]), float(occ[1])) if occ else None,
+            occlude=occ,
             post_tick=[hook],
         )
     return res.run
 
 
 def _replay_tend(run: dict[str, Any], hook: TickHook) -> Any:
-    cfg = CellConfig.from_dict(run["cell"])
-    opts = dict(run.get("options") or {})
+    cfg = _cell(run)
+    opts = _options(
+        run, {"insertion": _insertion, "timeout_s": _timeout, "force_every": _force_every}
+    )
     skill_dir = run.get("skill_dir")
-    if not skill_dir:
+    if not skill_dir or not isinstance(skill_dir, str):
         raise ArtefactError("the log's run has no skill_dir: cannot rebuild the tending episode")
     skill, _, _ = taught_skill.load(skill_dir)
     insertion = opts.pop("insertion", "rrrl")
     # a TrialResult reads as a run result: status, ticks, duration_s, reason
     return tend_in_sim(
-        skill, cfg, insertion, namespace=run.get("namespace", "/tend"), post_tick=[hook], **opts
+        skill, cfg, insertion, namespace=_namespace(run, "/tend"), post_tick=[hook], **opts
     )
+
+
+def _namespace(run: dict[str, Any], default: str) -> str:
+    ns = run.get("namespace", default)
+    if not isinstance(ns, str) or not ns.startswith("/") or len(ns) > 200:
+        raise ArtefactError(f"the log's run.namespace must be a '/name', got {ns!r:.80}")
+    return ns
 
 
 register_replayer("teach", _replay_teach)
@@ -225,19 +295,52 @@ def compare(
     old, new = recorded.header.get("code_digest"), replayed.header.get("code_digest")
     if old and new and old != new:
         notes.append(f"the sources changed since the recording (code digest {old} -> {new})")
+    dev = _compare_streams(recorded, replayed, stream_tol, diffs, notes)
+    return ReplayReport(not diffs, diffs, notes, n_cmp, dev, recorded, replayed)
+
+
+def _compare_streams(
+    recorded: EpisodeLog,
+    replayed: EpisodeLog,
+    stream_tol: float | None,
+    diffs: list[str],
+    notes: list[str],
+) -> dict[str, float]:
+    """Every stream compared, or said why not: a stream missing on one side or of another
+    shape is a difference; NaN samples must sit at the same places on both sides."""
+    if stream_tol is not None and not (math.isfinite(stream_tol) and stream_tol >= 0.0):
+        raise ConfigError(f"stream_tol must be a finite number >= 0, got {stream_tol!r}")
     dev: dict[str, float] = {}
-    for name, s in recorded.streams.items():
-        r = replayed.streams.get(name)
-        if r is None or not len(s.t):
+    for name in sorted(set(recorded.streams) | set(replayed.streams)):
+        s, r = recorded.streams.get(name), replayed.streams.get(name)
+        if s is None or r is None:
+            side = "replay" if r is None else "recording"
+            if (s if r is None else r).t.size:
+                diffs.append(f"stream {name}: missing in the {side}")
+            continue
+        if s.v.shape[1:] != r.v.shape[1:]:
+            diffs.append(f"stream {name}: {s.v.shape[1]} columns recorded, {r.v.shape[1]} replayed")
             continue
         n = min(len(s.t), len(r.t))
-        if n == 0 or s.v.shape[1:] != r.v.shape[1:]:
+        if len(s.t) != len(r.t) and recorded.end is not None:
+            diffs.append(f"stream {name}: {len(s.t)} samples recorded, {len(r.t)} replayed")
+        if n == 0:
+            notes.append(f"stream {name}: not compared (no samples)")
             continue
-        dt = float(np.max(np.abs(s.t[:n] - r.t[:n])))
-        dev[name] = max(float(np.max(np.abs(s.v[:n] - r.v[:n]))), dt)
+        a_v, b_v = s.v[:n], r.v[:n]
+        nan_a, nan_b = ~np.isfinite(a_v), ~np.isfinite(b_v)
+        if not np.array_equal(nan_a, nan_b):
+            k = int(np.flatnonzero((nan_a != nan_b).any(axis=1))[0])
+            diffs.append(f"stream {name}: non-finite samples differ (first at sample {k})")
+            continue
+        if nan_a.any():
+            notes.append(f"stream {name}: {int(nan_a.any(axis=1).sum())} non-finite samples")
+        finite = ~nan_a
+        dv = float(np.max(np.abs(a_v[finite] - b_v[finite]), initial=0.0))
+        dev[name] = max(dv, float(np.max(np.abs(s.t[:n] - r.t[:n]))))
         if stream_tol is not None and dev[name] > stream_tol:
             diffs.append(f"stream {name}: deviates by {dev[name]:.3g} > {stream_tol:g}")
-    return ReplayReport(not diffs, diffs, notes, n_cmp, dev, recorded, replayed)
+    return dev
 
 
 def replay_episode(
@@ -247,12 +350,17 @@ def replay_episode(
 
     Args:
         path: an episode folder.
-        out_dir: keep the replay's log here (default: a temporary folder, removed).
+        out_dir: keep the replay's log here, a new (or empty) folder (default: a temporary
+            folder, removed).
         stream_tol: also require every stream within this maximum absolute deviation.
 
     Raises:
-        ArtefactError: the log does not say how to re-run it, or its command is unknown.
+        ArtefactError: the log does not say how to re-run it, its command is unknown, its run
+            options are invalid, or ``out_dir`` already holds something.
+        ConfigError: ``stream_tol`` is not a finite number >= 0.
     """
+    if stream_tol is not None and not (math.isfinite(stream_tol) and stream_tol >= 0.0):
+        raise ConfigError(f"stream_tol must be a finite number >= 0, got {stream_tol!r}")
     recorded = EpisodeLog.open(path)
     run = recorded.run
     command = run.get("command")
@@ -273,6 +381,11 @@ def replay_episode(
         out = Path(tmp) / recorded.path.name
     else:
         out = Path(out_dir)
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ArtefactError(
+                f"refusing to write the replay into {out}: it exists and is not an empty "
+                "folder (a replay never appends to or overwrites an episode); give a new folder"
+            )
     try:
         namespace = str(run.get("namespace", recorded.header.get("namespace", "/tendtree")))
         clear_namespace(namespace)

@@ -358,15 +358,25 @@ def to_toml(obj: Any, docs: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The largest config file read [bytes] (a cell is a few kB).
+MAX_TOML_BYTES = 1 * 2**20
+
+
 def load_toml(cls: type[C], path: str | Path) -> C:
     """Read a config dataclass from a TOML file, with clear errors for bad files."""
     p = Path(path)
     try:
-        text = p.read_text()
+        if p.stat().st_size > MAX_TOML_BYTES:
+            raise ConfigError(f"{p} is larger than a config file ({MAX_TOML_BYTES} bytes)")
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"cannot read config {p}: {e.strerror}") from e
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{p} is not UTF-8 text (byte {e.start}): not a TOML file") from e
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{p} is not valid TOML: {e}") from e
+    except RecursionError:
+        raise ConfigError(f"{p} is nested too deeply to be a config") from None
     return from_dict(cls, data)

@@ -7,6 +7,7 @@ mean over no trials) is NaN in Python and ``null`` in every JSON file tendtree w
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 from pathlib import Path
@@ -37,7 +38,14 @@ def write_json(path: str | Path | None, data: Any) -> None:
     if not path:
         return
     p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(p))
+    text = json.dumps(json_native(data), indent=2, default=str) + "\n"
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_suffix(p.suffix + ".tmp")
-    tmp.write_text(json.dumps(json_native(data), indent=2, default=str) + "\n", encoding="utf-8")
-    tmp.replace(p)
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # never leave the temporary file behind
+        raise

@@ -1,0 +1,136 @@
+"""Command-line option types: every option is checked when it is parsed, before any work starts.
+
+argparse calls these with the option's text; a bad value becomes ``tendtree CMD: error:
+argument --x: <why>`` and exit status 2. Output paths are checked for being writable here, so a
+30-second teaching run never ends in a traceback about its ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+#: Trials and workers a bench accepts (a billion trials would only build a list of specs).
+MAX_TRIALS = 1_000_000
+MAX_SEED = 2**31 - 1
+
+
+def integer(lo: int, hi: int) -> Callable[[str], int]:
+    """An integer in [lo, hi]."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{v} is outside [{lo}, {hi}]")
+        return v
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def number(lo: float, hi: float, *, open_low: bool = False) -> Callable[[str], float]:
+    """A finite number in [lo, hi] (or (lo, hi] with ``open_low``); nan and inf are refused."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        low_ok = v > lo if open_low else v >= lo
+        if not (math.isfinite(v) and low_ok and v <= hi):
+            bracket = "(" if open_low else "["
+            raise argparse.ArgumentTypeError(f"{text} is outside {bracket}{lo:g}, {hi:g}]")
+        return v
+
+    parse.__name__ = "number"
+    return parse
+
+
+seed = integer(0, MAX_SEED)
+
+
+def names(choices: Callable[[], Sequence[str]] | Sequence[str]) -> Callable[[str], list[str]]:
+    """A non-empty comma-separated list of known names (order kept, duplicates dropped)."""
+
+    def parse(text: str) -> list[str]:
+        known = list(choices() if callable(choices) else choices)
+        items = [s.strip() for s in text.split(",")]
+        if not text.strip() or any(not s for s in items):
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a comma-separated list of names; use {','.join(known)}"
+            )
+        bad = [s for s in items if s not in known]
+        if bad:
+            raise argparse.ArgumentTypeError(
+                f"unknown {', '.join(bad)}; choose from {', '.join(known)}"
+            )
+        return list(dict.fromkeys(items))
+
+    parse.__name__ = "names"
+    return parse
+
+
+def _writable_parent(p: Path) -> None:
+    parent = p.parent
+    while not parent.exists():  # the first existing ancestor must let us create the rest
+        if parent == parent.parent:
+            break
+        parent = parent.parent
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{p}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{p}: cannot write in {parent} (permission denied)")
+
+
+def output_file(text: str) -> Path:
+    """A file to write: not a folder, in a folder that exists or can be created, writable."""
+    p = Path(text)
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{p} is a folder; give a file name")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{p} exists and is read-only")
+    _writable_parent(p)
+    return p
+
+
+def output_dir(text: str) -> Path:
+    """A folder to write into: an existing writable folder, or one that can be created."""
+    p = Path(text)
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
+    if p.exists():
+        if not p.is_dir():
+            raise argparse.ArgumentTypeError(f"{p} exists and is not a folder")
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise argparse.ArgumentTypeError(f"{p} is a read-only folder")
+        return p
+    _writable_parent(p)
+    return p
+
+
+def new_dir(text: str) -> Path:
+    """A folder that does not exist yet or is empty (nothing in it is ever overwritten)."""
+    p = output_dir(text)
+    if p.exists() and any(p.iterdir()):
+        raise argparse.ArgumentTypeError(f"{p} is not empty; give a new folder")
+    return p
+
+
+def skill_dir_out(text: str) -> Path:
+    """Where a taught skill goes: a new or empty folder, or a taught skill to replace."""
+    from tendtree.skills.taught_skill import SKILL_JSON
+
+    p = output_dir(text)
+    if p.exists() and any(p.iterdir()) and not (p / SKILL_JSON).is_file():
+        raise argparse.ArgumentTypeError(
+            f"{p} is not empty and holds no taught skill ({SKILL_JSON}); it is never replaced"
+        )
+    return p
