@@ -159,4 +159,5 @@ class DashboardServer(TcpServer):
             return "Disconnected"
         if low.startswith("sim "):
             return b.inject(req.split()[1:])
-        return f"could not understand: '{req}'"
+        # echoed escaped and cut: a reply is one line, whatever the request held
+        return f"could not understand: '{req[:200].encode('unicode_escape').decode('ascii')}'"

@@ -331,10 +331,7 @@ class _Connection:
             while not self.closed.is_set():
                 size, ptype = struct.unpack(">HB", _recv_exact(self.sock, 3))
                 payload = _recv_exact(self.sock, size - 3) if size > 3 else b""
-                try:
-                    self._handle(ptype, payload)
-                except (struct.error, IndexError, ValueError) as e:  # UnicodeDecodeError too
-                    self._protocol_error(ptype, e)
+                self.handle(ptype, payload)
         except (ConnectionError, OSError, struct.error) as e:
             if not self.closed.is_set():
                 log.debug("rtde connection %s ended: %s", self.addr, e)
@@ -390,16 +387,20 @@ class _Connection:
         else:
             log.warning("rtde: unsupported package type %d", ptype)
 
+    def handle(self, ptype: int, payload: bytes) -> None:
+        """Answer one package; a malformed one gets a protocol error, never an exception."""
+        try:
+            self._handle(ptype, payload)
+        except (struct.error, IndexError, ValueError, OverflowError) as e:  # UnicodeDecode too
+            self._protocol_error(ptype, e)
+
     def _protocol_error(self, ptype: int, e: Exception) -> None:
         """A malformed package: answer with an RTDE text message (level error), keep serving."""
         text = f"malformed package {chr(ptype) if 32 < ptype < 127 else ptype}: {e}"
         log.warning("rtde %s: %s", self.addr, text)
         msg, source = text.encode()[:255], b"ursim"
-        self._send(
-            _package(
-                TEXT_MESSAGE, bytes([len(msg)]) + msg + bytes([len(source)]) + source + b"\x03"
-            )
-        )
+        body = bytes([len(msg)]) + msg + bytes([len(source)]) + source + bytes([TEXT_ERROR])
+        self._send(_package(TEXT_MESSAGE, body))
 
     # --- outputs ----------------------------------------------------------------------------
     def _send_loop(self) -> None:

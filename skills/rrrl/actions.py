@@ -234,9 +234,14 @@ class WrenchNormaliser:
     clip: float = 5.0
 
     def __post_init__(self) -> None:
-        scale = tuple(float(s) for s in self.scale)
+        try:
+            scale = tuple(float(s) for s in self.scale)
+        except (TypeError, ValueError):
+            scale = ()
         if len(scale) != STATE_SIZE or not all(math.isfinite(s) and s > 0.0 for s in scale):
-            raise ConfigError(f"normaliser scale must be 6 finite values > 0, got {self.scale!r}")
+            raise ConfigError(
+                f"normaliser scale must be 6 finite values > 0, got {self.scale!r:.100}"
+            )
         object.__setattr__(self, "scale", scale)
         check_value("normaliser clip", self.clip, positive=True)
 
