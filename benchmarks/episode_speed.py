@@ -31,9 +31,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import io
 import os
-import pstats
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -42,6 +40,7 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+from speed_report import load_text, pin_to_one_cpu, profile_report, write_rows  # noqa: E402
 
 from tendtree.behaviours.insertion import InsertionConfig  # noqa: E402
 from tendtree.behaviours.namespace import clear_namespace  # noqa: E402
@@ -188,15 +187,6 @@ def table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def profile_report(prof: cProfile.Profile, title: str) -> str:
-    s = io.StringIO()
-    st = pstats.Stats(prof, stream=s)
-    s.write(f"\n=== cProfile: {title} ===\n")
-    st.sort_stats("tottime").print_stats(25)
-    st.sort_stats("cumulative").print_stats(30)
-    return s.getvalue()
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
@@ -210,9 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="F", help="write the rows as JSON")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
     args = ap.parse_args(argv)
-    if not args.no_pin and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    cpus = pin_to_one_cpu(not args.no_pin)
     ox, oy = (float(v) for v in args.offset_mm.split(","))
     cell_cfg = _cell_cfg(args.seed, (ox, oy))
     rows: list[Row] = []
@@ -228,11 +216,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.teaching:
         w, h = (int(v) for v in args.camera.lower().split("x"))
         teach = teaching_episode(args.seed, (w, h))
-    load = os.getloadavg()
     print(
         f"Episode speed, seed {args.seed}, holder offset ({ox:g}, {oy:g}) mm, CPUs {cpus}, "
-        f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; goals {GOAL_RTF:g}x, "
-        f"median tick <= {GOAL_TICK_US:g} µs"
+        f"{load_text()}; goals {GOAL_RTF:g}x, median tick <= {GOAL_TICK_US:g} µs"
     )
     print(table(rows))
     if teach is not None:
@@ -242,19 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     if report:
         print(report)
-    if args.json:
-        from tendtree.skills.jsonio import write_json
-
-        write_json(
-            args.json,
-            {
-                "rows": [asdict(r) for r in rows],
-                "teaching": teach,
-                "cpus": cpus,
-                "loadavg": list(load),
-                "goal_rtf": GOAL_RTF,
-            },
-        )
+    write_rows(args.json, [asdict(r) for r in rows], cpus, teaching=teach, goal_rtf=GOAL_RTF)
     return 0
 
 

@@ -31,9 +31,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import io
 import os
-import pstats
 import sys
 import time
 from collections.abc import Callable
@@ -42,6 +40,7 @@ from dataclasses import asdict, dataclass
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+from speed_report import load_text, pin_to_one_cpu, profile_report, write_rows  # noqa: E402
 
 from tendtree.sim.cell import SimCell  # noqa: E402
 from tendtree.sim.config import CameraConfig, CellConfig  # noqa: E402
@@ -197,15 +196,8 @@ def run(seconds: float, do_profile: bool) -> tuple[list[Row], str]:
                 # a separate pass: the profiler's overhead must not reach the table
                 prof = cProfile.Profile()
                 wall, _ = measure(robot, step, seconds, camera, prof, start=n)
-                s = io.StringIO()
-                st = pstats.Stats(prof, stream=s)
-                s.write(
-                    f"\n=== cProfile: {scenario}, no camera, {n} periods, "
-                    f"{wall:.2f} s profiled ===\n"
-                )
-                st.sort_stats("tottime").print_stats(18)
-                st.sort_stats("cumulative").print_stats(22)
-                report += s.getvalue()
+                title = f"{scenario}, no camera, {n} periods, {wall:.2f} s profiled"
+                report += profile_report(prof, title, 20)
         robot.close()
     return rows, report
 
@@ -230,32 +222,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="cProfile the no-camera rows")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
     args = ap.parse_args(argv)
-    if not args.no_pin and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    cpus = pin_to_one_cpu(not args.no_pin)
     rows, report = run(args.seconds, args.profile)
-    load = os.getloadavg()
     print(
-        f"SimRobot speed, {args.seconds:g} s simulated per row, CPUs {cpus}, "
-        f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; "
+        f"SimRobot speed, {args.seconds:g} s simulated per row, CPUs {cpus}, {load_text()}; "
         f"goal {GOAL_RTF:g}x without camera"
     )
     print(table(rows))
     if report:
         print(report)
-    if args.json:
-        from tendtree.skills.jsonio import write_json
-
-        write_json(
-            args.json,
-            {
-                "rows": [asdict(r) for r in rows],
-                "seconds": args.seconds,
-                "cpus": cpus,
-                "loadavg": list(load),
-                "goal_rtf": GOAL_RTF,
-            },
-        )
+    rows_out = [asdict(r) for r in rows]
+    write_rows(args.json, rows_out, cpus, seconds=args.seconds, goal_rtf=GOAL_RTF)
     return 0
 
 
