@@ -34,6 +34,9 @@ from tendtree.skills.transforms import R_to_rotvec, inv_T, rotvec_to_R, skew, wr
 #: MuJoCo's default of 4 samples), and on the CPU renderer it doubled the cost of a frame.
 WRIST_CAMERA_SAMPLES = 0
 
+#: Control periods of F/T noise drawn at once.
+_NOISE_BLOCK = 512
+
 #: Admittance gains of the emulated force mode at gain_scaling 1 [m/(s·N)], [rad/(s·N·m)].
 FORCE_MODE_K_LIN = 0.004
 FORCE_MODE_K_ROT = 0.4
@@ -60,6 +63,10 @@ class SimRobot:
             [self._rng.normal(0, cfg.ft.bias_n, 3), self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)]
         )
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
+        # the reading's noise drawn a block of periods at a time: the generator gives the same
+        # numbers in one draw as in many, and nothing else draws from it after the bias
+        self._noise_block = np.zeros((0, 6))
+        self._noise_row = 0
         self._tare = np.zeros(6)
         self._ft_offset = self._bias - self._tare  # what the reading adds to the true wrench
         self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
@@ -178,7 +185,11 @@ class SimRobot:
         if not math.isfinite(w_tcp.sum()):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
         self._raw_tcp = w_tcp + self._ft_offset
-        noisy = self._raw_tcp + self._rng.standard_normal(6) * self._noise
+        if self._noise_row == len(self._noise_block):
+            self._noise_block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
+            self._noise_row = 0
+        noisy = self._raw_tcp + self._noise_block[self._noise_row]
+        self._noise_row += 1
         self._wrench = self._lp(noisy)
         self._wrench_ctrl = self._lp_ctrl(noisy)
         self._tare_avg += self._tare_rate * (noisy - self._tare_avg)
