@@ -74,8 +74,7 @@ def log6(T: Array) -> Array:
 
 def exp6(xi: Array) -> Array:
     """Transform reached by the twist [v; w] (6,) in unit time."""
-    M = pin.exp6(pin.Motion(np.asarray(xi, dtype=float)))
-    return make_T(M.rotation, M.translation)
+    return pin.exp6(pin.Motion(np.asarray(xi, dtype=float))).homogeneous
 
 
 def pose_error(T_a: Array, T_b: Array) -> tuple[float, float]:
