@@ -106,6 +106,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
     p.add_argument(
+        "--population",
+        type=options.integer(1, 10_000),
+        metavar="N",
+        help="bench N cells drawn from the documented cell ranges (tendtree.sim.population) "
+        "instead of one cell, each with its oracle skill (the ideal teaching of that cell); "
+        "--trials is then per cell and group (default 1)",
+    )
+    p.add_argument(
+        "--population-seed",
+        type=options.seed,
+        default=0,
+        metavar="S",
+        help="seed of the drawn cells (0)",
+    )
+    p.add_argument(
         "--actions",
         action="store_true",
         help="compare the action sets instead: random policy, 20 steps, 10 N",
@@ -117,7 +132,99 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.actions:
         return run_actions(args)
+    if args.population is not None:
+        return run_population(args)
     return run_execution(args)
+
+
+def run_population(args: argparse.Namespace) -> int:
+    """``--population N``: every leaf on N drawn cells, oracle skill per cell."""
+    from tendtree.experiments.bench_report import write_outputs
+    from tendtree.experiments.population_bench import (
+        ORACLE,
+        cells_behind,
+        cells_report,
+        run_population_bench,
+        worst_cells,
+    )
+    from tendtree.experiments.stats import wilson_interval
+    from tendtree.sim.population import draw_cells, ranges_summary
+    from tendtree.skills.errors import TendtreeError
+
+    if args.skill or args.teaching or args.log:
+        raise TendtreeError(
+            "--population uses the oracle skill of each drawn cell: --skill, --teaching and "
+            "--log do not apply"
+        )
+    trials = 1 if args.trials is None else args.trials
+    seed = 0 if args.seed is None else args.seed
+    base = load_cell(argparse.Namespace(cell=args.cell, seed=None))
+    n_trials = args.population * trials * len(args.insertion) * len(args.groups)
+    if n_trials > options.MAX_TRIALS:
+        raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
+    cells = draw_cells(args.population, args.population_seed, base)
+    workers = min(args.workers, os.cpu_count() or 1)
+    print(
+        f"population of {len(cells)} cells (population seed {args.population_seed}), "
+        f"teaching: {ORACLE} skill per cell (no teaching run), {trials} trial(s) per cell "
+        f"and group, bench seed {seed}"
+    )
+    bar = Progress("bench", 1.0)
+    t0 = time.perf_counter()  # wall clock: reported only
+    results = run_population_bench(
+        cells,
+        insertions=args.insertion,
+        groups=args.groups,
+        trials=trials,
+        seed=seed,
+        workers=workers,
+        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+    )
+    wall = time.perf_counter() - t0
+    bar.close(f"{len(results)} trials in {wall:.0f} s")
+    from tendtree.experiments.bench_report import summarize
+
+    report = cells_report(cells, summarize(results))
+    summary = write_outputs(
+        results,
+        Path(args.out),
+        args.json,
+        extra={
+            "population": {
+                "cells": len(cells),
+                "population_seed": args.population_seed,
+                "ranges": ranges_summary(),
+                "teaching": ORACLE,
+            },
+            "trials_per_cell": trials,
+            "seed": seed,
+            "workers": workers,
+            "wall_time_s": wall,
+            "cells": report,
+        },
+    )
+    print(
+        f"{'insertion':<10} {'group':<12} {'success':>9} {'95 % Wilson':>15} "
+        f"{'max F':>7} {'p95 F':>7} {'t ins':>7}"
+    )
+    for row in summary["rows"]:
+        lo, hi = wilson_interval(row["successes"], row["trials"])
+        t = row["mean_insert_time_s"]
+        print(
+            f"{row['insertion']:<10} {row['group']:<12} {row['successes']:>4}/{row['trials']:<4} "
+            f"[{100 * lo:5.1f}, {100 * hi:5.1f}] % {row['max_force_n']:6.1f}N "
+            f"{row['p95_force_n']:6.1f}N " + (f"{t:6.2f}s" if t is not None else "     -")
+        )
+    for ins in args.insertion:
+        worst = worst_cells(report, ins, top=3)
+        text = ", ".join(f"cell {c} {k}/{n} ({f:.1f} N)" for c, k, n, f in worst)
+        print(f"worst cells for {ins}: {text}")
+    if "rrrl" in args.insertion and "spiral" in args.insertion:
+        behind = cells_behind(report, "rrrl", "spiral")
+        print(f"cells where rrrl seated fewer parts than spiral: {behind or 'none'}")
+    print_failures(results)
+    print(f"outputs in {args.out}/ (table.md, trials.csv, forces.png, bench.json)")
+    return 0
 
 
 def run_actions(args: argparse.Namespace) -> int:

@@ -45,7 +45,9 @@ from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.experiments.table2 import GROUPS, LOADED_SKILL
 from tendtree.experiments.teach_sim import teach
 from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
+from tendtree.sim.cell import SimCell
 from tendtree.sim.config import BaseErrorConfig, CellConfig
+from tendtree.sim.oracle import oracle_skill
 from tendtree.skills import taught_skill
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
@@ -61,7 +63,11 @@ OFFSET_RANGE_MM = (2.0, 4.0)
 @dataclass(frozen=True)
 class Task:
     """One trial to run: which leaf, which group, which index, in which cell, with the skill
-    of which teaching method; ``label`` names the trial (``spiral-uncertainty-007``)."""
+    of which teaching method; ``label`` names the trial (``spiral-uncertainty-007``).
+
+    A trial of a cell population (:mod:`tendtree.experiments.population_bench`) names the
+    drawn cell it belongs to (``cell_index``) and, for the oracle skill, the cell that skill is
+    built from (``skill_cell``: the trial then needs no skill of its teaching method)."""
 
     insertion: str
     group: str
@@ -70,6 +76,8 @@ class Task:
     timeout_s: float
     teaching: str = LOADED_SKILL
     label: str = ""
+    skill_cell: CellConfig | None = None
+    cell_index: int = -1
 
     @property
     def namespace(self) -> str:
@@ -138,10 +146,28 @@ def _skill(teaching: str) -> TaughtSkill:
     return src
 
 
+#: Per process: the oracle skills of the population cells seen so far (by cell).
+_ORACLE_SKILLS: dict[CellConfig, TaughtSkill] = {}
+
+
+def _task_skill(task: Task) -> TaughtSkill:
+    if task.skill_cell is None:
+        return _skill(task.teaching)
+    skill = _ORACLE_SKILLS.get(task.skill_cell)
+    if skill is None:
+        if len(_ORACLE_SKILLS) > 64:
+            _ORACLE_SKILLS.clear()
+        skill = _ORACLE_SKILLS[task.skill_cell] = oracle_skill(SimCell(task.skill_cell))
+    return skill
+
+
 def _run(task: Task) -> TrialResult:
+    """One trial: a pure function of the task (skill, cell, leaf, group, seed) and the skills
+    the process was given."""
+
     def tend(post_tick: Sequence[Any] = ()) -> TrialResult:
         return tend_in_sim(
-            _skill(task.teaching),
+            _task_skill(task),
             task.cell,
             task.insertion,
             namespace=task.namespace,
@@ -151,7 +177,7 @@ def _run(task: Task) -> TrialResult:
 
     if not _OBSERVE:
         return tend()
-    with _OBSERVE[0](task, _SKILL_DIRS[task.teaching]) as obs:
+    with _OBSERVE[0](task, _SKILL_DIRS.get(task.teaching, "")) as obs:
         res = tend([obs.on_tick])
         obs.close(res, res.summary())
     return res
@@ -234,6 +260,20 @@ def run_bench(
         for grp in groups
         for i in range(trials)
     ]
+    return run_tasks(tasks, skills, workers=workers, on_result=on_result, observe=observe)
+
+
+def run_tasks(
+    tasks: Sequence[Task],
+    skills: Mapping[str, SkillSource],
+    *,
+    workers: int = 1,
+    on_result: Callable[[int, int], None] | None = None,
+    observe: ObserverFactory | None = None,
+) -> list[tuple[Task, TrialResult]]:
+    """Run ``tasks`` (in this process or ``workers`` spawned ones) and return them with their
+    results, in task order; ``skills`` gives each teaching method's skill (not needed by
+    tasks that carry a ``skill_cell``)."""
     out: list[TrialResult] = []
     if workers == 1:
         _init_worker(skills, observe)

@@ -11,31 +11,46 @@ from typing import Any
 import numpy as np
 
 from tendtree.experiments.bench import Task
+from tendtree.experiments.stats import wilson_interval
 from tendtree.experiments.table2 import GROUPS, markdown_table, row_label
 from tendtree.experiments.tend_sim import TrialResult
 from tendtree.skills.jsonio import write_json
 
 
+def _totals(rs: Sequence[TrialResult]) -> dict[str, Any]:
+    """Successes, trials, the 95 % Wilson interval, the maximum and 95th percentile of the
+    per-trial maximum holder-side force [N] and the mean insertion time of successes [s]."""
+    k = int(sum(r.success for r in rs))
+    lo, hi = wilson_interval(k, len(rs))
+    forces = np.array([r.max_holder_force_n for r in rs])
+    times = [r.insert_time_s for r in rs if r.success]
+    return {
+        "successes": k,
+        "trials": len(rs),
+        "wilson_low": lo,
+        "wilson_high": hi,
+        "max_force_n": float(forces.max()),
+        "p95_force_n": float(np.percentile(forces, 95)),
+        "mean_insert_time_s": float(np.mean(times)) if times else None,
+    }
+
+
 def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any]]:
-    """One row per (teaching, insertion, group) in first-seen order: successes, trials, the
-    maximum holder-side contact force [N] and the mean insertion time of successful trials [s]."""
-    rows: dict[tuple[str, str, str], list[TrialResult]] = {}
+    """One row per (teaching, insertion, group) in first-seen order with its totals (see
+    :func:`_totals`); trials of a cell population add a ``cells`` list, each cell's totals."""
+    rows: dict[tuple[str, str, str], list[tuple[Task, TrialResult]]] = {}
     for task, res in results:
-        rows.setdefault((task.teaching, task.insertion, task.group), []).append(res)
+        rows.setdefault((task.teaching, task.insertion, task.group), []).append((task, res))
     table = []
-    for (teaching, ins, grp), rs in rows.items():
-        times = [r.insert_time_s for r in rs if r.success]
-        table.append(
-            {
-                "teaching": teaching,
-                "insertion": ins,
-                "group": grp,
-                "successes": int(sum(r.success for r in rs)),
-                "trials": len(rs),
-                "max_force_n": float(max(r.max_holder_force_n for r in rs)),
-                "mean_insert_time_s": float(np.mean(times)) if times else None,
-            }
-        )
+    for (teaching, ins, grp), trs in rows.items():
+        row: dict[str, Any] = {"teaching": teaching, "insertion": ins, "group": grp}
+        row |= _totals([r for _, r in trs])
+        if any(t.cell_index >= 0 for t, _ in trs):
+            cells: dict[int, list[TrialResult]] = {}
+            for t, r in trs:
+                cells.setdefault(t.cell_index, []).append(r)
+            row["cells"] = [{"cell": c} | _totals(rs) for c, rs in sorted(cells.items())]
+        table.append(row)
     return table
 
 
@@ -43,6 +58,7 @@ _CSV_FIELDS = (
     "teaching",
     "insertion",
     "group",
+    "cell",
     "index",
     "seed",
     "offset_x_mm",
@@ -66,6 +82,7 @@ def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
         "teaching": task.teaching,
         "insertion": task.insertion,
         "group": task.group,
+        "cell": task.cell_index,
         "index": task.index,
         "seed": r.seed,
         "offset_x_mm": f"{r.offset_mm[0]:.3f}",

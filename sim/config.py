@@ -35,6 +35,11 @@ class HoleConfig(Config):
         0.5, "chamfer width at the bore mouth [mm] (0 for none)", unit="mm", bounds=(0.0, 3.0)
     )
     segments: int = field(32, "number of boxes forming the round bore wall", bounds=(12, 96))
+    friction: float = field(
+        0.4,
+        "sliding friction coefficient between the part and the bore (wall, chamfer, floor) [1]",
+        bounds=(0.1, 1.5),
+    )
 
 
 @dataclass(frozen=True)
@@ -180,6 +185,19 @@ class FTConfig(Config):
     holder_noise_n: float = field(
         0.02, "std of the holder-side sensor's noise [N]", unit="N", bounds=(0.0, 2.0)
     )
+    drift_n_per_s: float = field(
+        0.0,
+        "rate at which the wrist sensor's bias wanders, in a random fixed direction [N/s] "
+        "(torque: 1/100 of it [N·m/s]); a tare removes the drift so far",
+        unit="N/s",
+        bounds=(0.0, 2.0),
+    )
+    latency_ms: float = field(
+        0.0,
+        "age of the wrist reading when the controller sees it [ms] (whole control periods)",
+        unit="ms",
+        bounds=(0.0, 20.0),
+    )
 
 
 @dataclass(frozen=True)
@@ -206,6 +224,31 @@ class CupConfig(Config):
     )
     seal_force_n: float = field(
         40.0, "the seal breaks beyond this pull-off force [N]", unit="N", bounds=(5.0, 200.0)
+    )
+    axial_damping: float = field(
+        10.0, "bellows axial damping [N·s/m]", unit="N·s/m", bounds=(0.5, 200.0)
+    )
+    bending_damping: float = field(
+        0.1, "bellows bending damping [N·m·s/rad]", unit="N·m·s/rad", bounds=(0.005, 5.0)
+    )
+    friction: float = field(
+        0.4,
+        "sliding friction coefficient between the cup's lip and the part when they touch "
+        "unsealed (the approach to a grasp, a release) [1]; sealed, the weld holds the part",
+        bounds=(0.1, 1.5),
+    )
+
+
+@dataclass(frozen=True)
+class ControlConfig(Config):
+    SECTION: ClassVar[str] = "control"
+
+    latency_ms: float = field(
+        0.0,
+        "delay between the controller's joint command and the servo acting on it [ms] (whole "
+        "control periods)",
+        unit="ms",
+        bounds=(0.0, 20.0),
     )
 
 
@@ -242,6 +285,7 @@ class CellConfig(Config):
     camera: CameraConfig = field(default_factory=CameraConfig)
     ft: FTConfig = field(default_factory=FTConfig)
     cup: CupConfig = field(default_factory=CupConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
 
     def check(self) -> None:

@@ -110,6 +110,7 @@ def _ring(
     z1: float,
     extra_r: float = 0.0,
     rgba: str = "0.55 0.55 0.6 1",
+    contact: str = "",
 ) -> list[str]:
     """n boxes whose inner faces are tangent to a circle of radius r_in, from z0 to z1.
 
@@ -123,12 +124,14 @@ def _ring(
         pos = (rc * np.cos(a), rc * np.sin(a), (z0 + z1) / 2)
         out.append(
             f'<geom name="{name}{k}" type="box" size="{thick / 2:.9g} {half_w:.9g} {(z1 - z0) / 2:.9g}" '
-            f'pos="{_f(pos)}" euler="0 0 {a:.9g}" rgba="{rgba}"/>'
+            f'pos="{_f(pos)}" euler="0 0 {a:.9g}" rgba="{rgba}"{contact}/>'
         )
     return out
 
 
-def _chamfer(n: int, r_in: float, c: float, top: float, thick: float = 0.004) -> list[str]:
+def _chamfer(
+    n: int, r_in: float, c: float, top: float, thick: float = 0.004, contact: str = ""
+) -> list[str]:
     """n boxes tilted 45° whose inner faces form the cone from (r_in, top - c) to (r_in + c, top)
     (box x along the face normal into the solid, as for :func:`_ring`)."""
     out = []
@@ -146,9 +149,18 @@ def _chamfer(n: int, r_in: float, c: float, top: float, thick: float = 0.004) ->
         out.append(
             f'<geom name="chamfer{k}" type="box" size="{thick / 2:.9g} {half_w:.9g} {slant / 2:.9g}" '
             f'pos="{_f((rc * np.cos(a), rc * np.sin(a), zc))}" quat="{_f(_quat(R))}" '
-            'rgba="0.5 0.5 0.55 1"/>'
+            f'rgba="0.5 0.5 0.55 1"{contact}/>'
         )
     return out
+
+
+def contact_friction(mu: float) -> str:
+    """Geom attributes that make ``mu`` the sliding friction of every contact of the geom.
+
+    MuJoCo takes the larger friction of two geoms of equal priority; a geom of higher priority
+    sets the contact's parameters alone. The other coefficients are the scene default's.
+    """
+    return f' friction="{mu:.9g} 0.005 0.0001" priority="1"'
 
 
 def part_rims(radius: float, height: float, chamfer: float) -> tuple[tuple[float, float], ...]:
@@ -200,14 +212,14 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
   <camera name="wrist_cam" pos="{_f(cam_pos)}" xyaxes="{_f(cam_xy)}" fovy="{fovy}"/>
   <site name="tcp" pos="0 0 {tcp_len}" size="0.003" rgba="0 1 0 1" group="4"/>
   <body name="cup" pos="0 0 {ADAPTER_LEN}" gravcomp="1">
-    <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="0.1" armature="1e-3"/>
-    <joint name="cup_axial" type="slide" axis="0 0 1" stiffness="{cfg.cup.axial_stiffness}" damping="10"
+    <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="{cfg.cup.bending_damping}" armature="1e-3"/>
+    <joint name="cup_axial" type="slide" axis="0 0 1" stiffness="{cfg.cup.axial_stiffness}" damping="{cfg.cup.axial_damping}"
            range="-0.012 0.012" armature="1e-3"/>
     <inertial pos="0 0 {cup_len / 2}" mass="{CUP_MASS}" diaginertia="1e-5 1e-5 2e-6"/>
     <geom class="robot" name="bellows" type="cylinder" size="{r_cup * 0.85} {cup_len / 2 - 0.002}"
           pos="0 0 {cup_len / 2 - 0.002}" rgba="0.1 0.3 0.8 1" mass="0"/>
     <geom class="robot" name="cup_lip" type="cylinder" size="{r_cup} 0.002" pos="0 0 {cup_len - 0.002}"
-          rgba="0.1 0.2 0.6 1" mass="0"/>
+          rgba="0.1 0.2 0.6 1" mass="0"{contact_friction(cfg.cup.friction)}/>
     <site name="cup_lip" pos="0 0 {cup_len}" size="0.003" group="4"/>
   </body>
 </body>"""
@@ -219,17 +231,26 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     # --- holder (true pose) in its box ---------------------------------------------------
     floor_z = H - depth
     wall = HOLDER_WALL_MM / 1e3
+    bore_mu = contact_friction(cfg.hole.friction)
     holder_geoms = [
         f'<geom name="bore_floor" type="cylinder" size="{R_bore + wall} {floor_z / 2}" '
-        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>'
+        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"{bore_mu}/>'
     ]
-    holder_geoms += _ring("bore", cfg.hole.segments, R_bore, 0.010, floor_z, H - chamfer)
+    holder_geoms += _ring(
+        "bore", cfg.hole.segments, R_bore, 0.010, floor_z, H - chamfer, contact=bore_mu
+    )
     if chamfer > 0:
         # the top face: a full-height ring widened by the chamfer (thin boxes collide badly)
         holder_geoms += _ring(
-            "mouth", cfg.hole.segments, R_bore + chamfer, 0.010 - chamfer, floor_z, H
+            "mouth",
+            cfg.hole.segments,
+            R_bore + chamfer,
+            0.010 - chamfer,
+            floor_z,
+            H,
+            contact=bore_mu,
         )
-        holder_geoms += _chamfer(cfg.hole.segments, R_bore, chamfer, H)
+        holder_geoms += _chamfer(cfg.hole.segments, R_bore, chamfer, H, contact=bore_mu)
     box_geoms = []
     obstacles: list[BoxObstacle] = []
     if cfg.holder.box:

@@ -11,11 +11,16 @@
   tool's mass model (like UR's configured payload), expressed at the TCP in the TCP frame with the
   protocol's sign, plus a constant bias and white noise, then the 9.37 Hz low-pass.
 - Camera: the eye-in-hand camera rendered offscreen at most once per frame period (30 Hz).
+- Transfer effects of a real cell (all off in the default cell): the joint command reaches the
+  servo ``control.latency_ms`` late, the controller sees the wrist reading ``ft.latency_ms``
+  late (both in whole control periods), and the sensor's bias drifts at ``ft.drift_n_per_s`` in
+  a random fixed direction until the next tare.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import mujoco
 import numpy as np
@@ -42,6 +47,11 @@ FORCE_MODE_K_LIN = 0.004
 FORCE_MODE_K_ROT = 0.4
 
 
+def latency_periods(latency_ms: float, dt: float) -> int:
+    """A latency [ms] in whole control periods of ``dt`` [s] (rounded to the nearest)."""
+    return int(round(latency_ms * 1e-3 / dt))
+
+
 class SimRobot:
     """A UR5e in the simulated cell, implementing :class:`tendtree.skills.robot.Robot`.
 
@@ -63,6 +73,18 @@ class SimRobot:
             [self._rng.normal(0, cfg.ft.bias_n, 3), self._rng.normal(0, cfg.ft.bias_n * 0.01, 3)]
         )
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
+        # the drift's direction from its own generator: the noise stream stays as it was
+        self._drift_step = np.zeros(6)
+        if cfg.ft.drift_n_per_s > 0:
+            u = np.random.default_rng(cfg.seed + 3).standard_normal(6)
+            u[:3] /= np.linalg.norm(u[:3])
+            u[3:] /= np.linalg.norm(u[3:]) * 100.0
+            self._drift_step = u * cfg.ft.drift_n_per_s * self._dt  # per period
+        self._drift = np.zeros(6)  # the bias's drift so far
+        self._ft_delay = latency_periods(cfg.ft.latency_ms, self._dt)
+        self._ft_fifo: deque[np.ndarray] = deque()  # readings not yet seen by the controller
+        self._ctrl_delay = latency_periods(cfg.control.latency_ms, self._dt)
+        self._ctrl_fifo: deque[np.ndarray] = deque()  # joint commands not yet at the servo
         # the reading's noise drawn a block of periods at a time: the generator gives the same
         # numbers in one draw as in many, and nothing else draws from it after the bias
         self._noise_block = np.zeros((0, 6))
@@ -130,7 +152,13 @@ class SimRobot:
             self._force_mode_step()
         # ctrl = q* + (kv/kp)·qd* makes the affine servo kp(q* − q) + kv(qd* − qd), with the
         # feed-forward qd* = (q* − q*_prev)/dt
-        self.cell.data.ctrl[:] = self._q_cmd + self._ff_gain * (self._q_cmd - self._q_cmd_prev)
+        ctrl = self._q_cmd + self._ff_gain * (self._q_cmd - self._q_cmd_prev)
+        if self._ctrl_delay:
+            if not self._ctrl_fifo:  # the servo held the start pose before the first command
+                self._ctrl_fifo.extend([self.cell.data.ctrl.copy()] * self._ctrl_delay)
+            self._ctrl_fifo.append(ctrl)
+            ctrl = self._ctrl_fifo.popleft()
+        self.cell.data.ctrl[:] = ctrl
         self._q_cmd_prev = self._q_cmd  # never changed in place: every update rebinds it
         self.cell.step()
         self._update_wrench()
@@ -184,12 +212,20 @@ class SimRobot:
         w_tcp = self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f
         if not math.isfinite(w_tcp.sum()):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
+        if self._drift_step.any():
+            self._drift += self._drift_step
+            self._ft_offset = self._bias + self._drift - self._tare
         self._raw_tcp = w_tcp + self._ft_offset
         if self._noise_row == len(self._noise_block):
             self._noise_block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
             self._noise_row = 0
         noisy = self._raw_tcp + self._noise_block[self._noise_row]
         self._noise_row += 1
+        if self._ft_delay:
+            self._ft_fifo.append(noisy)
+            # until the line is full the controller sees the first reading
+            fifo = self._ft_fifo
+            noisy = fifo.popleft() if len(fifo) > self._ft_delay else fifo[0]
         self._wrench = self._lp(noisy)
         self._wrench_ctrl = self._lp_ctrl(noisy)
         self._tare_avg += self._tare_rate * (noisy - self._tare_avg)
@@ -198,7 +234,9 @@ class SimRobot:
         """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
         offset = self._tare_avg.copy()
         self._tare = self._tare + offset
-        self._ft_offset = self._bias - self._tare
+        self._ft_offset = self._bias + self._drift - self._tare
+        for reading in self._ft_fifo:  # the tare acts on the sensor's output, late or not
+            reading -= offset
         self._tare_avg -= offset
         self._wrench = self._wrench - offset
         self._wrench_ctrl = self._wrench_ctrl - offset

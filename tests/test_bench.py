@@ -77,6 +77,9 @@ def test_short_bench_cli_outputs_and_same_results_with_one_and_two_workers(
             "successes",
             "trials",
             "max_force_n",
+            "p95_force_n",
+            "wilson_low",
+            "wilson_high",
             "mean_insert_time_s",
         }
     ] * 2

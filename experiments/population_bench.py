@@ -1,0 +1,132 @@
+"""The bench over a population of cells: every insertion leaf on N cells drawn from the ranges
+of :mod:`tendtree.sim.population`.
+
+Each drawn cell gets the oracle skill (:func:`tendtree.sim.oracle.oracle_skill`: what a perfect
+teaching would give in that cell, built from its ground truth), so the rows measure the
+insertion leaves, not the teaching. Each (cell, leaf, group) runs ``trials`` paired trials:
+trial ``i`` of cell ``c`` has the same seed and displacement for every leaf, drawn as the
+bench's trial ``c · trials + i`` (:func:`tendtree.experiments.bench.trial_cell`). The trials are
+the bench's own (:func:`tendtree.experiments.bench.run_tasks`), each a pure function of its
+task; the rows keep per-cell totals (``cells``), and :func:`cells_report` adds each cell's
+parameters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.experiments.bench import ObserverFactory, Task, run_tasks, trial_cell
+from tendtree.experiments.table2 import GROUPS
+from tendtree.experiments.tend_sim import TrialResult
+from tendtree.sim.config import CellConfig
+from tendtree.sim.population import cell_parameters
+from tendtree.skills.errors import ConfigError
+
+#: The teaching of every population row: the oracle skill of its cell.
+ORACLE = "oracle"
+
+
+def population_tasks(
+    cells: Sequence[CellConfig],
+    *,
+    insertions: Sequence[str],
+    groups: Sequence[str] = GROUPS,
+    trials: int = 1,
+    seed: int = 0,
+    timeout_s: float = 120.0,
+) -> list[Task]:
+    """The tasks of a population bench, ordered by leaf, group, cell and trial.
+
+    Raises:
+        ConfigError: no cells, bad counts, an unknown insertion or group.
+    """
+    if not cells:
+        raise ConfigError("a population bench needs at least one cell")
+    if trials < 1:
+        raise ConfigError(f"trials per cell must be >= 1, got {trials}")
+    known = insertion_names()
+    for name in insertions:
+        if name not in known:
+            raise ConfigError(f"unknown insertion {name!r}; choose from {', '.join(known)}")
+    return [
+        Task(
+            ins,
+            grp,
+            c * trials + i,
+            trial_cell(cell, grp, seed, c * trials + i),
+            timeout_s,
+            ORACLE,
+            f"{ins}-{grp}-cell{c:03d}-{i:03d}",
+            skill_cell=cell,
+            cell_index=c,
+        )
+        for ins in insertions
+        for grp in groups
+        for c, cell in enumerate(cells)
+        for i in range(trials)
+    ]
+
+
+def run_population_bench(
+    cells: Sequence[CellConfig],
+    *,
+    insertions: Sequence[str],
+    groups: Sequence[str] = GROUPS,
+    trials: int = 1,
+    seed: int = 0,
+    workers: int = 1,
+    timeout_s: float = 120.0,
+    on_result: Callable[[int, int], None] | None = None,
+    observe: ObserverFactory | None = None,
+) -> list[tuple[Task, TrialResult]]:
+    """Run every (leaf, group, cell, trial) of the population; results in task order."""
+    tasks = population_tasks(
+        cells, insertions=insertions, groups=groups, trials=trials, seed=seed, timeout_s=timeout_s
+    )
+    return run_tasks(tasks, {}, workers=workers, on_result=on_result, observe=observe)
+
+
+def cells_report(
+    cells: Sequence[CellConfig], rows: Sequence[dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """Each cell's parameters and its totals per ``insertion/group`` (from the summary rows)."""
+    out = [
+        {"cell": c, "params": cell_parameters(cfg), "results": {}} for c, cfg in enumerate(cells)
+    ]
+    for row in rows:
+        for cell in row.get("cells", []):
+            key = f"{row['insertion']}/{row['group']}"
+            out[cell["cell"]]["results"][key] = {k: v for k, v in cell.items() if k != "cell"}
+    return out
+
+
+def worst_cells(report: Sequence[dict[str, Any]], insertion: str, top: int = 5) -> list[Any]:
+    """The ``top`` cells where ``insertion`` did worst: fewest successes over its groups, then
+    the largest force; ``(cell, successes, trials, max_force_n)`` each."""
+    scored = []
+    for cell in report:
+        res = [v for k, v in cell["results"].items() if k.split("/")[0] == insertion]
+        if not res:
+            continue
+        k = sum(r["successes"] for r in res)
+        n = sum(r["trials"] for r in res)
+        f = max(r["max_force_n"] for r in res)
+        scored.append((cell["cell"], k, n, f))
+    scored.sort(key=lambda s: (s[1] / s[2], -s[3]))
+    return scored[:top]
+
+
+def cells_behind(report: Sequence[dict[str, Any]], leaf: str, other: str) -> list[int]:
+    """Cells where ``leaf`` seated fewer parts than ``other`` (all groups together)."""
+    behind = []
+    for cell in report:
+        res = cell["results"]
+
+        def total(name: str, res: dict[str, Any] = res) -> int:
+            return sum(v["successes"] for k, v in res.items() if k.split("/")[0] == name)
+
+        if any(k.split("/")[0] == other for k in res) and total(leaf) < total(other):
+            behind.append(cell["cell"])
+    return behind

@@ -1,0 +1,78 @@
+"""The population bench: paired tasks per drawn cell, per-cell totals, bench.json's shape."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tendtree.cli.main import main
+from tendtree.experiments.population_bench import ORACLE, population_tasks
+from tendtree.experiments.stats import wilson_interval
+from tendtree.sim.population import draw_cells
+from tendtree.skills.errors import ConfigError
+
+
+def test_tasks_are_paired_across_leaves_and_carry_their_cell():
+    cells = draw_cells(3, 11)
+    tasks = population_tasks(
+        cells, insertions=["rrrl", "spiral"], groups=["uncertainty"], trials=2, seed=4
+    )
+    assert len(tasks) == 2 * 3 * 2
+    by_leaf = {ins: [t for t in tasks if t.insertion == ins] for ins in ("rrrl", "spiral")}
+    for a, b in zip(by_leaf["rrrl"], by_leaf["spiral"], strict=True):
+        assert a.cell == b.cell and a.cell_index == b.cell_index and a.skill_cell == b.skill_cell
+    for t in tasks:
+        drawn = cells[t.cell_index]
+        assert t.skill_cell == drawn and t.teaching == ORACLE
+        # the trial's cell is the drawn cell, with the trial's own seed and displacement
+        assert t.cell.cup == drawn.cup and t.cell.hole == drawn.hole
+        assert 2.0 <= sum(x * x for x in t.cell.base_error.offset_mm) ** 0.5 <= 4.0
+    assert len({t.cell.seed for t in by_leaf["rrrl"]}) == 6
+    with pytest.raises(ConfigError, match="unknown insertion"):
+        population_tasks(cells, insertions=["nope"])
+
+
+def test_population_bench_cli_writes_rows_with_intervals_and_cells(tmp_path, capsys):
+    js = tmp_path / "bench.json"
+    rc = main(
+        [
+            "bench",
+            "--population",
+            "2",
+            "--population-seed",
+            "3",
+            "--insertion",
+            "none",
+            "--groups",
+            "perfect",
+            "--out",
+            str(tmp_path / "out"),
+            "--json",
+            str(js),
+        ]
+    )
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "oracle skill per cell" in text and "worst cells for none" in text
+    data = json.loads(js.read_text())
+    assert data == json.loads((tmp_path / "out" / "bench.json").read_text())
+    (row,) = data["rows"]
+    assert row["teaching"] == ORACLE and row["trials"] == 2
+    for key in ("successes", "max_force_n", "p95_force_n", "wilson_low", "mean_insert_time_s"):
+        assert key in row
+    assert (row["wilson_low"], row["wilson_high"]) == pytest.approx(
+        wilson_interval(row["successes"], 2)
+    )
+    assert [c["cell"] for c in row["cells"]] == [0, 1]
+    assert sum(c["successes"] for c in row["cells"]) == row["successes"]
+    assert max(c["max_force_n"] for c in row["cells"]) == row["max_force_n"]
+    cells = data["cells"]
+    assert [c["cell"] for c in cells] == [0, 1]
+    drawn = draw_cells(2, 3)
+    for c, cfg in zip(cells, drawn, strict=True):
+        assert c["params"]["cup.bending_stiffness"] == pytest.approx(cfg.cup.bending_stiffness)
+        assert c["params"]["seed"] == cfg.seed
+        assert set(c["results"]) == {"none/perfect"}
+    assert data["population"]["population_seed"] == 3
+    assert data["population"]["ranges"]["hole.friction"] == [0.3, 1.0]
