@@ -121,13 +121,17 @@ def teach_in_sim(
             ``GuidedTeachingConfig`` for the others).
         namespace: the episode's blackboard namespace.
         timeout_s: robot-clock budget [s] (default :data:`TIMEOUT_S`).
-        occlude: (start, duration) [s after the demonstration starts] during which the marker is
-            hidden from the camera (to exercise the lost-features path).
+        occlude: (start, duration) [s after the demonstration starts] during which a hand hides
+            the marker from the camera: sets the cell's ``demonstrator.occlusion_start_s`` and
+            ``occlusion_s`` (to exercise the lost-features path).
         person: the simulated person's model (``PendantOperatorConfig``,
             ``HandGuideOperatorConfig``).
         post_tick: further observers (progress, logs), called after the measurements of a tick.
     """
     m = teaching_method(method)
+    if occlude is not None:
+        demo = cell_cfg.demonstrator.replace(occlusion_start_s=occlude[0], occlusion_s=occlude[1])
+        cell_cfg = cell_cfg.replace(demonstrator=demo)
     cell = SimCell(cell_cfg)
     robot = SimRobot(cell)
     operator = simulated_person(method, cell, person)
@@ -142,16 +146,10 @@ def teach_in_sim(
     teaching_leaf = next(n for n in root.iterate() if getattr(n, SLOT_ATTR, None) == m.slot)
     part_at_pick = cell.part_pose()
     track = {"wrist": 0.0, "robot_contact": 0.0}
-    demo_t0: list[float] = []  # when the demonstration started (the hand took the part)
     curve: list[tuple[float, float]] = []
 
     def measure(_tree: py_trees.trees.BehaviourTree, r: SimRobot) -> None:
         operator.step()
-        if cell.demonstrator is not None and not demo_t0:
-            demo_t0.append(cell.time)
-        if occlude is not None and demo_t0:
-            t = cell.time - demo_t0[0]
-            cell.set_marker_visible(not (occlude[0] <= t < occlude[0] + occlude[1]))
         if teaching_leaf.status is Status.RUNNING:
             # while the person teaches: the pick's own press on the part is no teaching contact
             track["wrist"] = max(track["wrist"], float(np.linalg.norm(r.wrench()[:3])))
@@ -170,7 +168,6 @@ def teach_in_sim(
             setup_kwargs={"operator": operator},
             post_tick=[measure, *post_tick],
         )
-        cell.set_marker_visible(True)
         skill = run.blackboard.get(keys.TAUGHT_SKILL) if run.success else None
         truth = TeachingTruth(
             part_at_pick=part_at_pick,

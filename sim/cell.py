@@ -80,6 +80,7 @@ class SimCell:
         self._seal_checks = 0
         self._seal_tilt = np.radians(self.cfg.cup.seal_tilt_deg)  # [rad]
         self.demonstrator: Demonstrator | None = None
+        self._marker_hidden_by_hand = False
         self._holder_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6)
         self._holder_bias = np.zeros(6)
         self._holder_noise = self.cfg.ft.holder_noise_n * np.array([1, 1, 1, 0.01, 0.01, 0.01])
@@ -118,6 +119,9 @@ class SimCell:
         self.suction_cmd = False
         self.sealed = False
         self.demonstrator = None
+        if self._marker_hidden_by_hand:
+            self._marker_hidden_by_hand = False
+            self.set_marker_visible(True)
         self.time = 0.0
         self.bore_contacts.reset()
         mujoco.mj_forward(m, d)
@@ -135,7 +139,11 @@ class SimCell:
         """Advance physics by one period and update the cell's own processes."""
         m, d = self.model, self.data
         if self.demonstrator is not None:
-            T = self.demonstrator.pose(self.time + self.dt)
+            T = self.demonstrator.advance(self.time + self.dt)
+            hidden = self.demonstrator.occluded(self.time + self.dt)
+            if hidden != self._marker_hidden_by_hand:
+                self._marker_hidden_by_hand = hidden
+                self.set_marker_visible(not hidden)
             d.mocap_pos[self._hand_mocap] = T[:3, 3]
             q = np.zeros(4)
             mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
@@ -284,6 +292,9 @@ class SimCell:
         self.data.eq_active[self._eq_hand] = 0
         self._show_hand(False)
         self.demonstrator = None
+        if self._marker_hidden_by_hand:
+            self._marker_hidden_by_hand = False
+            self.set_marker_visible(True)
 
     def _show_hand(self, visible: bool) -> None:
         self.model.geom_rgba[self.model.geom("hand").id, 3] = 1.0 if visible else 0.0

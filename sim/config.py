@@ -211,15 +211,69 @@ class CupConfig(Config):
 
 @dataclass(frozen=True)
 class DemonstratorConfig(Config):
+    """The simulated person who carries the part (:mod:`tendtree.sim.demonstrator`).
+
+    Each leg between via points is a minimum-jerk (bell-shaped) speed profile whose peak is
+    ``speed_m_s``; people carry parts at 0.1-0.5 m/s peaks. How the person reacts to what the
+    robot tells them (``slow down``, ``I lost the part``, ``resumed``) is set by the last four
+    fields (:class:`tendtree.sim.operator.SimOperator`).
+    """
+
     SECTION: ClassVar[str] = "demonstrator"
 
     speed_m_s: float = field(
-        0.08, "mean speed of the hand between via points [m/s]", unit="m/s", bounds=(0.01, 0.5)
+        0.08,
+        "peak speed of the hand on each leg (minimum-jerk profile: the mean is 1/1.875 of it) "
+        "[m/s]",
+        unit="m/s",
+        bounds=(0.01, 0.5),
     )
     tremor_mm: float = field(0.4, "hand tremor amplitude (std) [mm]", unit="mm", bounds=(0.0, 5.0))
     tremor_hz: float = field(6.0, "tremor centre frequency [Hz]", unit="Hz", bounds=(0.5, 20.0))
     pause_s: float = field(
         1.0, "the hand rests this long at the end [s]", unit="s", bounds=(0.0, 10.0)
+    )
+    via_pause_s: float = field(
+        0.0,
+        "the hand pauses this long at every intermediate via point [s]",
+        unit="s",
+        bounds=(0.0, 10.0),
+    )
+    careful_fraction: float = field(
+        0.33,
+        "the last leg (into the bore) at this fraction of the peak speed [-]",
+        bounds=(0.05, 1.0),
+    )
+    occlusion_start_s: float = field(
+        0.0,
+        "a hand crosses the camera's view this long after the demonstration starts [s]",
+        unit="s",
+        bounds=(0.0, 600.0),
+    )
+    occlusion_s: float = field(
+        0.0,
+        "for this long (the marker is hidden; 0: never) [s]",
+        unit="s",
+        bounds=(0.0, 600.0),
+    )
+    reaction_s: float = field(
+        0.3,
+        "the person reacts to what the robot says after this long [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    slow_down_factor: float = field(
+        0.7,
+        "told to slow down, the person scales their pace by this (1: ignores it) [-]",
+        bounds=(0.1, 1.0),
+    )
+    min_pace: float = field(
+        0.3,
+        "the person never slows below this fraction of their own pace [-]",
+        bounds=(0.05, 1.0),
+    )
+    stops_when_lost: bool = field(
+        True, "told the robot lost the part, the person stops until it has found it again"
     )
 
 
