@@ -43,6 +43,23 @@ class RunResult:
         return self.status is Status.SUCCESS
 
 
+def _tick(tree: py_trees.trees.BehaviourTree) -> None:
+    """``BehaviourTree.tick`` walking the tree once.
+
+    py_trees' ``tick`` walks the whole tree a second time after the tick, for visitors that want
+    every node; with no visitor that walk does nothing but costs a generator step per node and
+    tick. Handlers and the tick count behave as in ``tick``.
+    """
+    if tree.visitors or tree.pre_tick_handlers:
+        tree.tick()
+        return
+    for _ in tree.root.tick():
+        pass
+    for handler in tree.post_tick_handlers:
+        handler(tree)
+    tree.count += 1
+
+
 def run_tree(
     root: py_trees.behaviour.Behaviour,
     robot: Robot,
@@ -73,7 +90,7 @@ def run_tree(
     status = Status.RUNNING
     try:
         while True:
-            tree.tick()
+            _tick(tree)
             ticks += 1
             status = root.status
             if status in (Status.SUCCESS, Status.FAILURE):
