@@ -69,25 +69,57 @@ def test_png_and_svg(tmp_path: Path) -> None:
 
 def test_user_factory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     (tmp_path / "my_trees.py").write_text(
-        textwrap.dedent("""
+        textwrap.dedent(f"""
         import py_trees
+        from py_trees.behaviour import Behaviour
 
-        def tiny():
+        def tiny() -> py_trees.behaviour.Behaviour:
             return py_trees.composites.Selector(name="Tiny", memory=False, children=[
                 py_trees.behaviours.Failure(name="Try"), py_trees.behaviours.Success(name="Ok")])
 
-        def not_a_tree():
+        def as_tree() -> py_trees.trees.BehaviourTree:
+            return py_trees.trees.BehaviourTree(tiny())
+
+        def not_a_tree() -> Behaviour:
             return 3
+
+        def unannotated():
+            open({str(tmp_path / "called")!r}, "w").close()
+            return tiny()
+
+        def needs_args(skill, station="a") -> Behaviour:
+            return tiny()
     """)
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     assert "[o] Tiny" in render(build_tree("my_trees:tiny"), "ascii")
+    assert "[o] Tiny" in render(build_tree("my_trees:as_tree"), "ascii")
     with pytest.raises(ConfigError, match="returned int, not a py_trees behaviour"):
         build_tree("my_trees:not_a_tree")
     with pytest.raises(ConfigError, match="has no callable 'nope'"):
         build_tree("my_trees:nope")
     with pytest.raises(ConfigError, match="cannot import 'no_such_module_xyz'"):
         build_tree("no_such_module_xyz:f")
+    with pytest.raises(ConfigError, match="needs arguments without defaults \\(skill\\)"):
+        build_tree("my_trees:needs_args")
+    # a callable that does not declare a behaviour is refused without being called
+    with pytest.raises(ConfigError, match="'unannotated' is not a tree factory.*not called"):
+        build_tree("my_trees:unannotated")
+    assert not (tmp_path / "called").exists()
+
+
+def test_show_never_calls_a_function_that_is_not_a_tree_factory(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import os
+
+    calls: list[object] = []
+    monkeypatch.setattr(os, "system", lambda *a: calls.append(a) or 0)
+    assert main(["show", "os:system"]) == 2
+    assert "'system' is not a tree factory" in capsys.readouterr().err
+    assert main(["show", "shutil:rmtree"]) == 2
+    assert "'rmtree' is not a tree factory" in capsys.readouterr().err
+    assert calls == []
 
 
 def test_errors() -> None:

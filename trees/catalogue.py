@@ -12,14 +12,17 @@ name                       tree
 =========================  =====================================================================
 
 The names come from the registries (:mod:`tendtree.trees.teaching_methods`,
-:mod:`tendtree.behaviours.insertion_leaves`); a factory ``package.module:function`` called
-without arguments is drawn too.
+:mod:`tendtree.behaviours.insertion_leaves`); a factory ``package.module:function`` is drawn too
+when it is a Python function annotated to return a py_trees behaviour whose parameters all have
+defaults (anything else is refused without being called).
 """
 
 from __future__ import annotations
 
 import functools
 import importlib
+import inspect
+import typing
 from collections.abc import Callable
 
 import numpy as np
@@ -73,13 +76,63 @@ def shipped_trees() -> dict[str, TreeFactory]:
     return trees
 
 
+def _returns_behaviour(fn: Callable[..., object]) -> bool:
+    """Whether ``fn`` declares (by its return annotation) that it returns a behaviour or tree."""
+    try:
+        hint = typing.get_type_hints(fn).get("return")
+    except Exception:  # an annotation that does not resolve declares nothing usable
+        return False
+    return isinstance(hint, type) and issubclass(hint, (Behaviour, py_trees.trees.BehaviourTree))
+
+
+def factory_from_spec(spec: str) -> Callable[[], Behaviour | py_trees.trees.BehaviourTree]:
+    """The tree factory named by ``package.module:function``, checked before it is ever called.
+
+    Only a Python function whose return annotation is a py_trees ``Behaviour`` (or
+    ``BehaviourTree``) subclass and whose parameters all have defaults is accepted: a name such
+    as ``os:system`` must never be called just to find out that it does not build a tree.
+
+    Raises:
+        ConfigError: missing module or function, a callable that does not declare a behaviour as
+            its result, or parameters without defaults.
+    """
+    mod_name, _, fn_name = spec.partition(":")
+    if not mod_name or not fn_name:
+        raise ConfigError(f"tree {spec!r}: expected 'package.module:function'")
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as e:
+        raise ConfigError(f"cannot import {mod_name!r} for tree {spec!r}: {e}") from e
+    fn = getattr(mod, fn_name, None)
+    if not callable(fn):
+        raise ConfigError(f"{mod_name!r} has no callable {fn_name!r} (tree {spec!r})")
+    if not inspect.isfunction(fn) or not _returns_behaviour(fn):
+        raise ConfigError(
+            f"tree {spec!r}: {fn_name!r} is not a tree factory; a factory is a Python function "
+            "annotated to return a py_trees behaviour, e.g. "
+            "'def my_tree() -> py_trees.behaviour.Behaviour' (it was not called)"
+        )
+    required = [
+        p.name
+        for p in inspect.signature(fn).parameters.values()
+        if p.default is inspect.Parameter.empty
+        and p.kind not in (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+    ]
+    if required:
+        raise ConfigError(
+            f"tree {spec!r}: the factory needs arguments without defaults "
+            f"({', '.join(required)}); give them defaults to draw it"
+        )
+    return typing.cast(Callable[[], Behaviour | py_trees.trees.BehaviourTree], fn)
+
+
 def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
     """Build a tree by name without a robot.
 
     Args:
         spec: a name of :func:`shipped_trees`, ``tending`` (with ``insertion``), or a factory
-            ``package.module:function`` called without arguments (it may also return a
-            ``py_trees.trees.BehaviourTree``).
+            ``package.module:function`` (see :func:`factory_from_spec`) called without
+            arguments (it may also return a ``py_trees.trees.BehaviourTree``).
         insertion: the insertion leaf of ``tending``, a registered name.
 
     Raises:
@@ -91,15 +144,7 @@ def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
             f"--insertion must be one of {', '.join(insertion_names())}, got {insertion!r}"
         )
     if ":" in spec:
-        mod_name, _, fn_name = spec.partition(":")
-        try:
-            mod = importlib.import_module(mod_name)
-        except ModuleNotFoundError as e:
-            raise ConfigError(f"cannot import {mod_name!r} for tree {spec!r}: {e}") from e
-        fn = getattr(mod, fn_name, None)
-        if not callable(fn):
-            raise ConfigError(f"{mod_name!r} has no callable {fn_name!r} (tree {spec!r})")
-        root = fn()
+        root = factory_from_spec(spec)()
     elif spec == "tending":
         root = _tending(insertion)
     else:
