@@ -7,6 +7,7 @@ import json
 import re
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -160,3 +161,49 @@ def test_successful_teaching_replays(tmp_path: Path) -> None:
     rep = replay_episode(path)
     assert rep.reproduced, rep.text()
     assert all(v == 0.0 for v in rep.stream_deviation.values())
+
+
+def _log_with(streams: dict[str, tuple[list[float], list[list[float]]]]) -> Any:
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        end=object(),
+        streams={
+            k: SimpleNamespace(t=np.asarray(t, float), v=np.asarray(v, float))
+            for k, (t, v) in streams.items()
+        },
+    )
+
+
+def test_every_stream_is_compared_or_reported() -> None:
+    from tendtree.episodes.replay import _compare_streams
+
+    rec = _log_with(
+        {
+            "wrench": ([0.0, 0.1], [[1.0, 2.0], [3.0, 4.0]]),
+            "ibvs": ([0.0], [[np.nan]]),
+            "gone": ([0.0], [[1.0]]),
+            "wide": ([0.0], [[1.0, 2.0]]),
+            "empty": ([], np.zeros((0, 1))),
+        }
+    )
+    rep = _log_with(
+        {
+            "wrench": ([0.0, 0.1], [[1.0, 2.0], [3.0, 4.5]]),
+            "ibvs": ([0.0], [[0.0]]),
+            "wide": ([0.0], [[1.0, 2.0, 3.0]]),
+            "empty": ([], np.zeros((0, 1))),
+        }
+    )
+    diffs: list[str] = []
+    notes: list[str] = []
+    dev = _compare_streams(rec, rep, 0.1, diffs, notes)
+    assert dev == {"wrench": 0.5}
+    assert "stream wrench: deviates by 0.5 > 0.1" in diffs
+    assert "stream ibvs: non-finite samples differ (first at sample 0)" in diffs
+    assert "stream gone: missing in the replay" in diffs
+    assert "stream wide: 2 columns recorded, 3 replayed" in diffs
+    assert notes == ["stream empty: not compared (no samples)"]
+    for bad in (float("nan"), -1.0, float("inf")):
+        with pytest.raises(ConfigError, match="stream_tol must be a finite number"):
+            _compare_streams(rec, rep, bad, [], [])
