@@ -16,6 +16,7 @@ from tendtree.experiments.train import (
     train_policy,
 )
 from tendtree.sim.config import CellConfig
+from tendtree.sim.insertion_env import InsertionEnvConfig
 from tendtree.skills.rrrl import EpisodeStats
 
 
@@ -53,6 +54,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "shipped policy is skills/rrrl/data/rrrl_default.pt: --out there rewrites it",
     )
     p.add_argument(
+        "--randomise",
+        action="store_true",
+        help="domain randomisation: a new cell drawn from the population ranges "
+        "(tendtree.sim.population) every 10 episodes; --cell supplies the other keys. The "
+        "checkpoint records the ranges",
+    )
+    p.add_argument(
+        "--init",
+        metavar="CHECKPOINT",
+        help="fine-tune this policy instead of starting from random weights (low "
+        "exploration; its action set, amplitude, D and k_max are kept)",
+    )
+    p.add_argument(
         "--eval",
         type=options.integer(0, options.MAX_TRIALS),
         default=0,
@@ -78,8 +92,15 @@ def run(args: argparse.Namespace) -> int:
             f"{100 * sum(tail) / len(tail):3.0f}% eps {stats.epsilon:.2f}",
         )
 
+    env_config = InsertionEnvConfig(randomise=True) if args.randomise else None
     report = train_policy(
-        episodes=args.episodes, seed=args.seed, cell=cell, out=Path(args.out), on_episode=on_episode
+        episodes=args.episodes,
+        seed=args.seed,
+        cell=cell,
+        env_config=env_config,
+        out=Path(args.out),
+        on_episode=on_episode,
+        init=args.init,
     )
     progress.close(
         f"{report.episodes} episodes in {report.wall_s:.0f} s, success(last 20) "

@@ -46,6 +46,19 @@ def default_dqn_config() -> DQNConfig:
     return DQNConfig(lr=1e-3, epsilon_decay_steps=1_500)
 
 
+def fine_tune_dqn_config(hidden_sizes: tuple[int, ...] = (64, 64)) -> DQNConfig:
+    """The learner of a fine-tuning run: the policy already acts, so exploration starts low
+    (ε 0.2 → 0.02 over 300 env steps, about ten searches) and learning starts after 64 stored
+    transitions; the rest as :func:`default_dqn_config`."""
+    return default_dqn_config().replace(
+        epsilon_start=0.2,
+        epsilon_end=0.02,
+        epsilon_decay_steps=300,
+        learning_starts=64,
+        hidden_sizes=tuple(hidden_sizes),
+    )
+
+
 @dataclass
 class TrainReport:
     """Outcome of :func:`train_policy` (plain data in :meth:`to_json`).
@@ -106,6 +119,7 @@ def train_policy(
     dqn: DQNConfig | None = None,
     out: str | os.PathLike[str] | None = None,
     on_episode: Callable[[int, EpisodeStats], None] | None = None,
+    init: str | os.PathLike[str] | None = None,
 ) -> TrainReport:
     """Train an RRRL policy in the simulated cell; write it to ``out`` if given.
 
@@ -121,9 +135,25 @@ def train_policy(
         dqn: learner hyper-parameters (default: :func:`default_dqn_config`).
         out: checkpoint path; the learning curve goes to the same path with ``.png``.
         on_episode: progress callback ``(episode, stats)``.
+        init: a policy checkpoint to fine-tune: the network starts from its weights, the
+            search's policy fields (action set, amplitude, D, k_max, state scaling) are its
+            own, and the learner defaults to :func:`fine_tune_dqn_config`.
+
+    Raises:
+        ConfigError: ``rrrl`` that does not match the ``init`` checkpoint.
+        ArtefactError: an ``init`` checkpoint that cannot be read.
     """
     import time
 
+    init_network = None
+    if init is not None:
+        start = Policy.from_file(init).checkpoint
+        if rrrl is None:
+            depth = (cell or CellConfig()).hole.depth_mm * 1e-3
+            rrrl = RRRLConfig.from_checkpoint(start, bore_depth_m=depth)
+        rrrl.check_matches(start)
+        dqn = dqn if dqn is not None else fine_tune_dqn_config(start.hidden_sizes)
+        init_network = start.state_dict
     rrrl = rrrl if rrrl is not None else RRRLConfig()
     dqn = dqn if dqn is not None else default_dqn_config()
     env = InsertionEnv(cell, rrrl, env_config)
@@ -135,7 +165,16 @@ def train_policy(
             on_episode(i, stats)
 
     t0 = time.perf_counter()
-    result = train(env, dqn, episodes, seed, hook, k_max=rrrl.k_max, normaliser=rrrl.normaliser)
+    result = train(
+        env,
+        dqn,
+        episodes,
+        seed,
+        hook,
+        k_max=rrrl.k_max,
+        normaliser=rrrl.normaliser,
+        init_network=init_network,
+    )
     wall = time.perf_counter() - t0
     report = TrainReport(
         episodes=episodes,
@@ -155,6 +194,8 @@ def train_policy(
             "env": to_dict(env.env_config),
             "rrrl": to_dict(rrrl),
         }
+        if init is not None:
+            training["init"] = str(init)
         report.checkpoint = save_checkpoint(
             path,
             result.agent,
@@ -293,6 +334,7 @@ __all__ = [
     "EvalReport",
     "TrainReport",
     "default_dqn_config",
+    "fine_tune_dqn_config",
     "evaluate_policy",
     "plot_learning_curve",
     "train_policy",

@@ -29,6 +29,7 @@ import numpy as np
 from tendtree.sim.bore_contacts import BoreContacts
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import BaseErrorConfig, CellConfig
+from tendtree.sim.population import apply_values, draw_values, ranges_summary
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, true_dfp
 from tendtree.sim.scene import CellGeometry
 from tendtree.sim.sim_robot import SimRobot
@@ -70,6 +71,18 @@ class InsertionEnvConfig(Config):
         "hold before the search starts (the part stops swinging) [s]",
         unit="s",
         bounds=(0.0, 5.0),
+    )
+    randomise: bool = field(
+        False,
+        "domain randomisation: draw a new cell from the population ranges "
+        "(tendtree.sim.population.RANGES) every cell_every episodes, from the env's seeded "
+        "stream; the given cell supplies every key the ranges leave alone",
+    )
+    cell_every: int = field(
+        10,
+        "episodes in one drawn cell before the next is drawn (a new cell costs a build, a "
+        "grasp and a carry) [episodes]",
+        bounds=(1, 100_000),
     )
     failure_reward_scale: float = field(
         5.0,
@@ -168,6 +181,9 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
         super().__init__()
         cfg = cell if cell is not None else CellConfig()
         self.cell_config = cfg.replace(base_error=BaseErrorConfig())
+        self.base_cell_config = self.cell_config  # what a drawn cell leaves alone
+        self.episodes = 0  # episodes started (counts the drawn cells' turns)
+        self.cells_drawn = 0
         self.rrrl = rrrl if rrrl is not None else RRRLConfig()
         self.env_config = env if env is not None else InsertionEnvConfig()
         self.k_max = self.rrrl.k_max
@@ -202,6 +218,17 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
         self.robot = robot
         self.build_time_s = time.perf_counter() - t0
 
+    def _draw_cell(self) -> None:
+        """Replace the cell by one drawn from the population ranges (built at first use)."""
+        values = draw_values(self.np_random)
+        seed = int(self.np_random.integers(0, 2**31 - 1))
+        self.cell_config = apply_values(self.base_cell_config, values, seed)
+        if self.robot is not None:
+            self.robot.close()
+        self.robot = None
+        self._snapshot = None
+        self.cells_drawn += 1
+
     def _draw_offset(self, options: dict[str, Any] | None) -> np.ndarray:
         if options and "offset_m" in options:
             off = np.asarray(options["offset_m"], dtype=np.float64)
@@ -225,6 +252,9 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
         """
         super().reset(seed=seed)
         t0 = time.perf_counter()
+        if self.env_config.randomise and self.episodes % self.env_config.cell_every == 0:
+            self._draw_cell()
+        self.episodes += 1
         if self.robot is None:
             self._build()
         robot = self.robot
@@ -324,8 +354,8 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
 
     def cell_summary(self) -> dict[str, Any]:
         """Plain-data summary of the cell and the δP range (for checkpoints and reports)."""
-        c = self.cell_config
-        return {
+        c = self.base_cell_config
+        out: dict[str, Any] = {
             "clearance_mm": c.hole.clearance_mm,
             "bore_depth_mm": c.hole.depth_mm,
             "hole_chamfer_mm": c.hole.chamfer_mm,
@@ -333,8 +363,16 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
             "part_chamfer_mm": c.part.chamfer_mm,
             "cup_axial_stiffness": c.cup.axial_stiffness,
             "cup_bending_stiffness": c.cup.bending_stiffness,
-            "friction_note": "scene default (0.4)",
+            "hole_friction": c.hole.friction,
+            "cup_friction": c.cup.friction,
             "offset_mm": list(self.env_config.offset_mm),
             "pre_insert_clearance_m": self.env_config.pre_insert_clearance_m,
             "cell_seed": c.seed,
         }
+        if self.env_config.randomise:
+            out["randomised"] = {
+                "ranges": ranges_summary(),
+                "cell_every": self.env_config.cell_every,
+                "cells_drawn": self.cells_drawn,
+            }
+        return out

@@ -69,3 +69,28 @@ def test_perfect_group_and_forced_offsets():
         e.reset(options={"offset_m": (0.05, 0.0)})
     with pytest.raises(ConfigError):
         InsertionEnvConfig(offset_mm=(4.0, 2.0))
+
+
+def test_randomised_env_draws_seeded_cells_from_the_population_ranges():
+    from tendtree.sim.population import RANGES
+
+    cfg = InsertionEnvConfig(randomise=True, cell_every=2)
+    envs = [InsertionEnv(rrrl=RRRLConfig(k_max=1), env=cfg) for _ in range(2)]
+    cells = []
+    for e in envs:
+        seen = []
+        e.reset(seed=3)
+        for _ in range(3):
+            seen.append(e.cell_config)
+            e.step(0)
+            e.reset()
+        cells.append(seen)
+        assert e.cells_drawn == 2  # 4 episodes, a new cell every 2
+        # the robot works in the drawn cell, and the checkpoint summary records the ranges
+        assert e.robot.cell.cfg.cup == e.cell_config.cup
+        assert e.cell_summary()["randomised"]["ranges"]["hole.friction"] == [0.3, 1.0]
+    assert cells[0] == cells[1]  # the same seed draws the same cells
+    first, _, third = cells[0]
+    assert first != third and first != envs[0].base_cell_config
+    lo, hi = RANGES["cup.bending_stiffness"]
+    assert lo <= first.cup.bending_stiffness <= hi

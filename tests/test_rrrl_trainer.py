@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import PAPER_4, WrenchNormaliser, reward
@@ -198,3 +199,37 @@ def test_bad_arguments() -> None:
 
     with pytest.raises(ConfigError, match="k_max"):
         train(NoHorizon(), FAST, episodes=1)
+
+
+def test_fine_tuning_starts_from_the_given_network_and_keeps_its_skill() -> None:
+    normaliser = WrenchNormaliser()
+    trained = train(FindTheHole(), FAST, episodes=150, seed=0, normaliser=normaliser)
+    assert trained.agent is not None
+    weights = trained.agent.q_network.state_dict()
+    # no update yet (learning starts later): the start is the given network, bit for bit
+    frozen = train(
+        FindTheHole(),
+        FAST.replace(learning_starts=10_000, buffer_size=10_000),
+        episodes=2,
+        seed=5,
+        normaliser=normaliser,
+        init_network=weights,
+    )
+    assert frozen.agent is not None
+    for k, v in frozen.agent.q_network.state_dict().items():
+        assert torch.equal(v, weights[k])
+    # fine-tuned greedily from the start: it succeeds from the first episodes, unlike a fresh
+    # start whose first episodes explore at random (ε = 1)
+    low_eps = FAST.replace(epsilon_start=0.05, epsilon_end=0.05)
+    tuned = train(
+        FindTheHole(), low_eps, episodes=20, seed=5, normaliser=normaliser, init_network=weights
+    )
+    fresh = train(FindTheHole(), FAST, episodes=20, seed=5, normaliser=normaliser)
+    assert tuned.success_rate() >= 0.8 and tuned.success_rate() > fresh.success_rate() + 0.3
+
+
+def test_an_initial_network_of_another_shape_is_refused() -> None:
+    other = train(FindTheHole(), FAST.replace(hidden_sizes=(16, 16)), episodes=1, seed=0)
+    assert other.agent is not None
+    with pytest.raises(ConfigError, match="does not fit"):
+        train(FindTheHole(), FAST, episodes=1, init_network=other.agent.q_network.state_dict())

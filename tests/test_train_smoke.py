@@ -54,3 +54,14 @@ def test_checkpoint_round_trip_and_metadata(runs):
     summary = a.to_json()
     assert set(summary) >= {"episodes", "final_success_rate", "wall_s", "success_curve"}
     assert summary["episodes"] == 3 and len(summary["success_curve"]) == 3
+
+
+def test_fine_tuning_a_checkpoint_keeps_its_policy_fields_and_records_the_start(runs, tmp_path):
+    a, _, _ = runs
+    tuned = train_policy(episodes=2, seed=3, init=a.checkpoint, out=tmp_path / "tuned.pt")
+    start, ckpt = load_checkpoint(a.checkpoint), load_checkpoint(tuned.checkpoint)
+    assert ckpt.k_max == start.k_max == 6 and ckpt.radius_d_m == start.radius_d_m
+    assert ckpt.training["init"] == str(a.checkpoint)
+    assert ckpt.training["dqn_config"]["epsilon_start"] == 0.2  # fine-tuning explores little
+    with pytest.raises(Exception, match="k_max"):
+        train_policy(episodes=1, init=a.checkpoint, rrrl=RRRLConfig(k_max=7))

@@ -14,7 +14,7 @@ Episode-end ``terminated`` (insertion succeeded or failed for good) stops bootst
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -160,6 +160,7 @@ def train(
     k_max: int | None = None,
     beta_steps: int | None = None,
     normaliser: WrenchNormaliser | None = None,
+    init_network: Mapping[str, torch.Tensor] | None = None,
 ) -> TrainResult:
     """Train a Double DQN with prioritized replay on ``env`` for ``episodes`` episodes.
 
@@ -179,6 +180,12 @@ def train(
             ``episodes × k_max``.
         normaliser: applied to every observation before the agent sees it (e.g. a
             :class:`WrenchNormaliser` for raw wrenches); None passes observations unchanged.
+        init_network: Q-network weights to start from (fine-tuning a trained policy; its
+            layer widths must be ``dqn_config.hidden_sizes``); None: a seeded random start.
+
+    Raises:
+        ConfigError: bad counts, a non-discrete action space, or ``init_network`` that does not
+            fit the network (named layer and shapes).
     """
     config = dqn_config if dqn_config is not None else DQNConfig()
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -221,6 +228,15 @@ def train(
             eps=config.per_eps,
             seed=replay_seed,
         )
+        if init_network is not None:
+            try:
+                agent.q_network.load_state_dict(dict(init_network))
+            except RuntimeError as e:
+                raise ConfigError(
+                    f"the initial network does not fit a {obs.size}-input, "
+                    f"{config.hidden_sizes} hidden, {n_actions}-action Q-network: {e}"
+                ) from e
+            agent.sync_target()
         result.agent = agent
         result.buffer = buffer
         step = 0  # env steps so far: drives ε, β, C1 updates and C2 syncs
