@@ -345,6 +345,11 @@ class SimRobot:
             self._frame_index = idx
         return self._frame.copy()
 
+    def latest_camera_frame(self) -> np.ndarray | None:
+        """A copy of the frame :meth:`camera_image` last gave, None before the first. Renders
+        nothing and draws no noise, so a viewer that shows it leaves the run unchanged."""
+        return None if self._frame is None else self._frame.copy()
+
     def _wrist_renderer(self) -> mujoco.Renderer:
         """The wrist camera's renderer, made once (the context reads the samples when made)."""
         cfg = self.cell.cfg.camera

@@ -8,6 +8,10 @@ Observers (episode logs, video, progress displays, ground-truth probes) are py_t
 handlers: :func:`run_tree` registers each ``hook(tree, robot)`` of ``post_tick`` with
 ``BehaviourTree.add_post_tick_handler``, in order; they run after every tick, before the robot
 steps.
+
+A hook may ask for the run to end by raising :class:`StopRequested` (the web view's STOP
+button does): the tick it observed completes, the other hooks still see that tick, and the tree
+is then pre-empted exactly as on a time-out.
 """
 
 from __future__ import annotations
@@ -26,6 +30,18 @@ from tendtree.skills.robot import Robot
 
 #: An observer called after every tick with the tree and the robot it drives.
 TickHook = Callable[[py_trees.trees.BehaviourTree, Any], None]
+
+
+class StopRequested(Exception):  # noqa: N818 - a request, not an error
+    """Raised by a post-tick hook to end the run after this tick (pre-empted as on a time-out).
+
+    Args:
+        reason: why the run was stopped; the run's failure reason becomes ``stopped: <reason>``.
+    """
+
+    def __init__(self, reason: str = "stop requested") -> None:
+        super().__init__(reason)
+        self.reason = reason
 
 
 @dataclass
@@ -65,8 +81,16 @@ def run_tree(
         ticks_per_period: ``sync()`` calls per tick (1: tick at the control rate).
     """
     tree = py_trees.trees.BehaviourTree(root)
+    stops: list[str] = []
+
+    def call(t: py_trees.trees.BehaviourTree, hook: TickHook) -> None:
+        try:
+            hook(t, robot)
+        except StopRequested as e:
+            stops.append(e.reason)
+
     for hook in post_tick:
-        tree.add_post_tick_handler(lambda t, hook=hook: hook(t, robot))  # type: ignore[misc]
+        tree.add_post_tick_handler(lambda t, hook=hook: call(t, hook))  # type: ignore[misc]
     tree.setup(robot=robot, **(setup_kwargs or {}))
     t0 = robot.time
     ticks = 0
@@ -78,7 +102,7 @@ def run_tree(
             status = root.status
             if status in (Status.SUCCESS, Status.FAILURE):
                 break
-            if robot.time - t0 >= timeout_s:
+            if stops or robot.time - t0 >= timeout_s:
                 break
             for _ in range(ticks_per_period):
                 robot.sync()
@@ -91,7 +115,10 @@ def run_tree(
     reason = str(bb.get(keys.FAILURE_REASON, "") or "")
     if timed_out:
         status = Status.FAILURE
-        reason = (
-            reason or f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
-        )
+        if stops:
+            reason = f"stopped: {stops[0]}"
+        else:
+            reason = (
+                reason or f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
+            )
     return RunResult(status, ticks, robot.time - t0, reason, bb)
