@@ -18,7 +18,8 @@ ALLOWED = {
     "sim": {"skills", "sim"},
     "experiments": {"skills", "behaviours", "trees", "sim", "experiments"},
     "episodes": {"skills", "behaviours", "trees", "sim", "experiments", "episodes"},
-    "cli": {"skills", "behaviours", "trees", "sim", "experiments", "episodes", "cli"},
+    "view": {"skills", "behaviours", "trees", "sim", "experiments", "episodes", "view"},
+    "cli": {"skills", "behaviours", "trees", "sim", "experiments", "episodes", "view", "cli"},
 }
 #: Third-party packages a layer must not import: skills has no behaviour trees, the leaves
 #: and the tree library know no simulator and no UR client (the backend in skills.ur does).

@@ -1,0 +1,1 @@
+"""The web view: a tree ticking, live and afterwards (statuses, blackboard, forces, camera)."""
