@@ -20,6 +20,7 @@ COMMANDS = (
     "train",
     "show",
     "log",
+    "view",
     "cell",
     "doctor",
     "ursim",

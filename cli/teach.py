@@ -8,6 +8,7 @@ import sys
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
 from tendtree.episodes.observe import add_observe_args, observe
+from tendtree.view.live import LiveView, add_view_args
 
 #: Robot-clock budget of a teaching episode [s].
 TIMEOUT_S = 240.0
@@ -43,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="remove IBVS's residual at RF2 from the DFP (beyond the paper's eq. 3)",
     )
     add_observe_args(p)
+    add_view_args(p)
     p.set_defaults(func=run)
 
 
@@ -59,17 +61,18 @@ def run(args: argparse.Namespace) -> int:
     bar = Progress("teach", 1.0)
     tick = bar.tick_hook()
 
-    with observe(args, spec, "teach") as obs:
+    with observe(args, spec, "teach") as obs, LiveView.from_args(args, "teach") as view:
         res = teach_in_sim(
             cfg,
             out_dir=args.out,
-            post_tick=[tick, *obs.hooks],
+            post_tick=[tick, *obs.hooks, *view.hooks],
             timeout_s=TIMEOUT_S,
             config=TeachingConfig(correct_residual=args.correct_residual),
             occlude=occlude,
         )
         bar.close("ok" if res.success else "FAILED")
         obs.close(res.run, res.metrics)
+        view.close(res.run)
     m = res.metrics
     if res.success:
         print(f"taught skill written to {m.get('skill_dir', args.out)}")

@@ -9,6 +9,7 @@ from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
 from tendtree.episodes.observe import add_observe_args, observe
+from tendtree.view.live import LiveView, add_view_args
 
 #: Robot-clock budget of a tending episode [s].
 TIMEOUT_S = 120.0
@@ -41,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_cell_args(p)
     add_json_arg(p)
     add_observe_args(p)
+    add_view_args(p)
     p.set_defaults(func=run)
 
 
@@ -60,17 +62,22 @@ def run(args: argparse.Namespace) -> int:
     bar = Progress("tend", 1.0)
     tick = bar.tick_hook()
 
-    with observe(args, spec, f"tend-{args.insertion}", namespace=NAMESPACE) as obs:
+    label = f"tend-{args.insertion}"
+    with (
+        observe(args, spec, label, namespace=NAMESPACE) as obs,
+        LiveView.from_args(args, label) as view,
+    ):
         res = tend_in_sim(
             skill,
             cfg,
             args.insertion,
             namespace=NAMESPACE,
             timeout_s=TIMEOUT_S,
-            post_tick=[tick, *obs.hooks],
+            post_tick=[tick, *obs.hooks, *view.hooks],
         )
         bar.close("ok" if res.success else "FAILED")
         obs.close(res, res.summary())
+        view.close(res)
     rows = [
         ("result", "seated and released" if res.success else f"FAILED: {res.reason}"),
         ("seated depth", f"{res.seated_depth_m * 1e3:.2f} mm"),
