@@ -22,6 +22,11 @@ INSERTION = "insertion"  # dict: result of the insertion leaf (success, depth_m,
 STEP_LOG = "step_log"  # list of per-decision records of learned leaves (state, action, alpha, ...)
 REPLAY = "replay"  # dict: replay statistics (duration_s, demo_duration_s, ratio, end_error_m, ...)
 
+# --- learning by exploration on the robot ----------------------------------------------------
+BASE_T_SEATED = "base_T_seated"  # TCP pose measured with the part seated in the bore (4, 4)
+TRAINING_DFP = "base_T_training_dfp"  # the DFP one training search believes: seated + offset
+TRAINING = "training"  # dict: the last training episode (success, k, return, offset_m, ...)
+
 # --- any tree ---------------------------------------------------------------------------------
 FAILURE_REASON = "failure_reason"  # "<leaf>: <why>" of the first failure
 GUARD_TRIPPED = "guard_tripped"  # reason a guard pre-empted its child, or ""

@@ -75,6 +75,8 @@ class Pick(RobotLeaf):
 
     Args:
         config: pick parameters.
+        target_key: the blackboard key of the grasp pose (``BASE_T_DGP``; taking a seated part
+            out of its holder grasps it at ``BASE_T_DFP``).
         name: the leaf's name.
         namespace: the episode's blackboard namespace.
     """
@@ -83,21 +85,26 @@ class Pick(RobotLeaf):
         self,
         config: PickConfig | None = None,
         *,
+        target_key: str = keys.BASE_T_DGP,
         name: str = "Pick",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or PickConfig()
-        self.reads(keys.BASE_T_DGP)
+        self.target_key = target_key
+        self.reads(target_key)
         self._phase = "descend"
         self._line: TcpLine | None = None
         self._t_phase = 0.0
+
+    def sealed_at(self, base_T_tcp: np.ndarray) -> None:
+        """Called once, with the TCP pose, when the cup has sealed on the part (a hook)."""
 
     def _begin(self, phase: str, line: TcpLine | None) -> None:
         self._phase, self._line, self._t_phase = phase, line, self.robot.time
 
     def start(self) -> None:
-        dgp = np.asarray(self.bb.get(keys.BASE_T_DGP), float)
+        dgp = np.asarray(self.bb.get(self.target_key), float)
         self.robot.set_suction(True)
         goal = dgp @ make_T(p=[0.0, 0.0, self.cfg.press_m])
         self._begin("descend", TcpLine(self.robot.tcp_pose(), goal, self.cfg.descend_speed))
@@ -108,6 +115,7 @@ class Pick(RobotLeaf):
         if self._phase in ("descend", "seal"):
             if r.suction_sealed():  # stop pressing as soon as the cup holds
                 T = r.tcp_pose()
+                self.sealed_at(T)
                 lift = TcpLine(T, T @ make_T(p=[0.0, 0.0, -self.cfg.lift_m]), self.cfg.lift_speed)
                 self._begin("lift", lift)
                 return Status.RUNNING

@@ -67,6 +67,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         "exploration; its action set, amplitude, D and k_max are kept)",
     )
     p.add_argument(
+        "--robot",
+        choices=("sim", "ursim", "ur"),
+        help="learn by exploration on a robot with the self-resetting training tree instead of "
+        "the simulated environment: 'sim' (SimRobot in the --cell cell), 'ursim' (ur_rtde "
+        "and the simulated controller), 'ur' (a UR5e: --config ur.toml and --skill DIR, the "
+        "backend's force and speed limits on). The part is seated first with the tending "
+        "tree; --out is checkpointed every episode and an existing --out is resumed",
+    )
+    p.add_argument("--config", metavar="UR_TOML", help="--robot ur: the backend's configuration")
+    p.add_argument("--skill", metavar="DIR", help="--robot ur: the taught skill of the cell")
+    p.add_argument(
         "--eval",
         type=options.integer(0, options.MAX_TRIALS),
         default=0,
@@ -79,6 +90,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.robot is not None:
+        return run_exploration(args)
     cell = CellConfig.load(args.cell) if args.cell else CellConfig()
     progress = Progress("train", args.episodes)
     successes: list[bool] = []
@@ -118,3 +131,47 @@ def run(args: argparse.Namespace) -> int:
             )
     write_json(args.json, summary)
     return 0
+
+
+def run_exploration(args: argparse.Namespace) -> int:
+    """``--robot``: the learning-by-exploration tree on a robot."""
+    from tendtree.experiments.explore import (
+        explore,
+        explore_in_sim,
+        explore_via_ursim,
+        make_session,
+    )
+    from tendtree.skills.errors import TendtreeError
+    from tendtree.trees.exploration_training import ExplorationConfig
+
+    cfg = ExplorationConfig(episodes=args.episodes, seed=args.seed)
+    out = Path(args.out)
+    print(
+        f"learning by exploration on {args.robot}: {args.episodes} episodes, checkpoint {out}"
+        + (" (resuming)" if out.exists() else "")
+    )
+    if args.robot == "ur":
+        if not args.config or not args.skill:
+            raise TendtreeError("--robot ur needs --config UR_TOML and --skill DIR")
+        from tendtree.skills.taught_skill import load
+        from tendtree.skills.ur.config import URConfig
+        from tendtree.skills.ur.robot import URRobot
+
+        skill, _, _ = load(args.skill)
+        depth = float(skill.metadata.get("cell", {}).get("bore_depth_m", 0.02))
+        session = make_session(
+            out, bore_depth_m=depth, episodes=args.episodes, seed=args.seed, init=args.init
+        )
+        with URRobot(URConfig.load(args.config)) as robot:
+            res = explore(robot, skill, session, cfg)
+    else:
+        cell = CellConfig.load(args.cell) if args.cell else CellConfig()
+        run_in = explore_in_sim if args.robot == "sim" else explore_via_ursim
+        res = run_in(cell, out, cfg, init=args.init)
+    print(
+        f"{len(res.success)} episodes ({res.episodes_total} in the checkpoint), "
+        f"{sum(res.success)} seated, {res.robot_time_s:.0f} s robot time, {res.wall_s:.0f} s "
+        f"wall; {res.status}" + (f": {res.reason}" if res.reason else "")
+    )
+    write_json(args.json, res.to_json())
+    return 0 if res.status == "SUCCESS" else 1

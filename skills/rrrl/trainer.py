@@ -26,6 +26,7 @@ from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import WrenchNormaliser
 from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
+from tendtree.skills.rrrl.learner import Learner
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
 
 
@@ -201,8 +202,6 @@ def train(
         x = normaliser(obs) if normaliser is not None else obs
         return np.asarray(x, dtype=np.float32).reshape(-1)
 
-    agent_seed, action_seed, replay_seed = np.random.SeedSequence(seed).spawn(3)
-    rng = np.random.default_rng(action_seed)
     result = TrainResult(normaliser=normaliser, config=config, seed=seed, beta_steps=anneal)
     start = time.perf_counter()
     outside_time = 0.0
@@ -212,34 +211,10 @@ def train(
         obs_raw, _ = env.reset(seed=seed)
         outside_time += time.perf_counter() - t0
         obs = observe(obs_raw)
-        agent = DoubleDQN(
-            obs.size,
-            int(n_actions),
-            config,
-            seed=int(agent_seed.generate_state(1)[0] & 0x7FFFFFFF),
-        )
-        buffer = PrioritizedReplayBuffer(
-            obs.size,
-            capacity=config.buffer_size,
-            alpha=config.per_alpha,
-            beta_start=config.per_beta_start,
-            beta_end=config.per_beta_end,
-            beta_steps=anneal,
-            eps=config.per_eps,
-            seed=replay_seed,
-        )
-        if init_network is not None:
-            try:
-                agent.q_network.load_state_dict(dict(init_network))
-            except RuntimeError as e:
-                raise ConfigError(
-                    f"the initial network does not fit a {obs.size}-input, "
-                    f"{config.hidden_sizes} hidden, {n_actions}-action Q-network: {e}"
-                ) from e
-            agent.sync_target()
+        learner = Learner(obs.size, int(n_actions), config, seed, anneal, init_network=init_network)
+        agent = learner.agent
         result.agent = agent
-        result.buffer = buffer
-        step = 0  # env steps so far: drives ε, β, C1 updates and C2 syncs
+        result.buffer = learner.buffer
 
         for episode in range(episodes):
             if episode > 0:
@@ -250,32 +225,21 @@ def train(
             episode_return, length, rl_steps = 0.0, 0, 0
             success = False
             while True:
-                epsilon = config.epsilon_at(step)
-                action = agent.act(obs, epsilon, rng)
+                action = learner.act(obs)
                 t0 = time.perf_counter()
                 next_raw, reward, terminated, truncated, info = env.step(action)
                 outside_time += time.perf_counter() - t0
                 next_obs = observe(next_raw)
-                if int(info.get("alpha", 1)) == 1:
-                    buffer.add(obs, action, float(reward), next_obs, bool(terminated))
-                    rl_steps += 1
-                step += 1
+                alpha = int(info.get("alpha", 1))
+                rl_steps += learner.observe(obs, action, reward, next_obs, terminated, alpha)
                 episode_return += float(reward)
                 length += 1
-
-                if len(buffer) >= config.learning_starts:
-                    beta = buffer.beta_at(step)
-                    for _ in range(config.updates_per_step):
-                        batch = buffer.sample(config.batch_size, beta)
-                        td_errors = agent.update(batch)
-                        buffer.update_priorities(batch.indices, td_errors)
-                if step % config.target_sync_steps == 0:
-                    agent.sync_target()
-
                 obs = next_obs
                 if terminated or truncated:
                     success = bool(info.get("success", False))
                     break
+            epsilon = learner.epsilon
+            step = learner.step
 
             result.success.append(success)
             result.returns.append(episode_return)

@@ -1,0 +1,232 @@
+"""Sample efficiency of RRRL training: learning curves over seeds, and SB3's DQN beside them.
+
+For each seed, :func:`tendtree.experiments.train.train_policy` trains for ``--episodes`` in the
+simulated cell (the default cell unless ``--cell``); the per-episode training success gives
+the learning curve (running rate over 20 episodes; mean and min-max band over the seeds), and
+the greedy policy is then evaluated on ``--eval`` fresh searches per group (uncertainty 2-4 mm
+and ``--wide`` 4-5 mm, seed 12345, never a training seed).
+
+``--sb3`` trains Stable-Baselines3's DQN (no prioritized replay, no double Q; the optional
+``bench`` extra: ``pip install -e ".[bench]"``) on the same environment with the same wrench
+normaliser, hyper-parameters (replay 20 000, batch 64, γ 0.5, lr, target sync, learning start,
+ε schedule) and the same env-step budget as the mean of our runs, and evaluates it the same
+way. ``--dqn KEY=VALUE`` changes a field of our learner's :class:`DQNConfig` (a lever to try).
+
+This script prints and writes JSON and a PNG; it never asserts. Run it niced on a shared
+machine: the figures are success rates, not timings.
+
+Usage::
+
+    python benchmarks/train_efficiency.py [--seeds 0,1,2,3,4] [--episodes 100] [--eval 50]
+        [--sb3] [--dqn epsilon_decay_steps=600] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from tendtree.experiments.train import (  # noqa: E402
+    CURVE_WINDOW,
+    UNCERTAINTY_MM,
+    default_dqn_config,
+    train_policy,
+)
+from tendtree.sim.config import CellConfig  # noqa: E402
+from tendtree.sim.insertion_env import InsertionEnv, InsertionEnvConfig  # noqa: E402
+from tendtree.skills.config_io import from_dict, to_dict  # noqa: E402
+from tendtree.skills.rrrl import DQNConfig, Policy  # noqa: E402
+from tendtree.skills.rrrl.insertion import RRRLConfig  # noqa: E402
+from tendtree.skills.rrrl.trainer import torch_single_thread  # noqa: E402
+
+EVAL_SEED = 12345
+WIDE_MM = (4.0, 5.0)
+
+
+def running(flags: list[bool]) -> list[float]:
+    """Running success rate over the last CURVE_WINDOW episodes."""
+    f = np.asarray(flags, float)
+    return [float(f[max(0, i + 1 - CURVE_WINDOW) : i + 1].mean()) for i in range(len(f))]
+
+
+def evaluate(act: Any, rrrl: RRRLConfig, cell: CellConfig, offset_mm: Any, trials: int) -> float:
+    """Greedy success rate of ``act(raw_wrench) -> action`` on ``trials`` fresh searches."""
+    env = InsertionEnv(cell, rrrl, InsertionEnvConfig(offset_mm=tuple(offset_mm)))
+    ok = 0
+    with torch_single_thread():
+        obs, _ = env.reset(seed=EVAL_SEED)
+        for i in range(trials):
+            if i:
+                obs, _ = env.reset()
+            while True:
+                obs, _, term, trunc, info = env.step(act(obs.astype(np.float64)))
+                if term or trunc:
+                    ok += int(info["success"])
+                    break
+    return ok / trials
+
+
+def run_ours(
+    seed: int, args: argparse.Namespace, cell: CellConfig, dqn: DQNConfig, out: Path
+) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    rep = train_policy(
+        episodes=args.episodes, seed=seed, cell=cell, dqn=dqn, out=out / f"s{seed}.pt"
+    )
+    wall = time.perf_counter() - t0
+    assert rep.checkpoint is not None
+    pol = Policy.from_file(rep.checkpoint)
+    rrrl = RRRLConfig.from_checkpoint(pol.checkpoint)
+    row = {
+        "learner": "tendtree",
+        "seed": seed,
+        "env_steps": rep.summary["env_steps"],
+        "train_wall_s": wall,
+        "curve": running(rep.success),
+        "greedy_uncertainty": evaluate(pol.act, rrrl, cell, UNCERTAINTY_MM, args.eval),
+    }
+    if args.wide:
+        row["greedy_wide"] = evaluate(pol.act, rrrl, cell, WIDE_MM, args.eval)
+    return row
+
+
+def run_sb3(seed: int, steps: int, args: argparse.Namespace, cell: CellConfig) -> dict[str, Any]:
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+
+    rrrl = RRRLConfig()
+    norm = rrrl.normaliser
+    dqn = default_dqn_config()
+
+    class Normalised(gym.ObservationWrapper):  # the same state scaling as our learner
+        def __init__(self, env: gym.Env) -> None:
+            super().__init__(env)
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+
+        def observation(self, obs: np.ndarray) -> np.ndarray:
+            return np.asarray(norm(obs), np.float32)
+
+    env = gym.wrappers.TimeLimit(Normalised(InsertionEnv(cell, rrrl)), rrrl.k_max)
+    model = DQN(
+        "MlpPolicy",
+        env,
+        learning_rate=dqn.lr,
+        buffer_size=dqn.buffer_size,
+        learning_starts=dqn.learning_starts,
+        batch_size=dqn.batch_size,
+        gamma=dqn.gamma,
+        train_freq=1,
+        gradient_steps=dqn.updates_per_step,
+        target_update_interval=dqn.target_sync_steps,
+        exploration_fraction=min(1.0, dqn.epsilon_decay_steps / steps),
+        exploration_initial_eps=dqn.epsilon_start,
+        exploration_final_eps=dqn.epsilon_end,
+        max_grad_norm=dqn.max_grad_norm,
+        policy_kwargs={"net_arch": list(dqn.hidden_sizes)},
+        seed=seed,
+        device="cpu",
+    )
+    t0 = time.perf_counter()
+    with torch_single_thread():
+        model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - t0
+
+    def act(w: np.ndarray) -> int:
+        a, _ = model.predict(np.asarray(norm(w), np.float32), deterministic=True)
+        return int(a)
+
+    row = {
+        "learner": "sb3-dqn",
+        "seed": seed,
+        "env_steps": steps,
+        "train_wall_s": wall,
+        "greedy_uncertainty": evaluate(act, rrrl, cell, UNCERTAINTY_MM, args.eval),
+    }
+    if args.wide:
+        row["greedy_wide"] = evaluate(act, rrrl, cell, WIDE_MM, args.eval)
+    return row
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = np.array([r["curve"] for r in rows if r["learner"] == "tendtree"])
+    x = np.arange(1, curves.shape[1] + 1)
+    fig, ax = plt.subplots(figsize=(6, 3.4), dpi=100)
+    ax.fill_between(x, curves.min(0), curves.max(0), alpha=0.25, label="min-max over seeds")
+    ax.plot(x, curves.mean(0), label=f"mean over {len(curves)} seeds")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel(f"training success (last {CURVE_WINDOW})")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seeds", default="0,1,2,3,4")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--eval", type=int, default=50, help="greedy trials per group")
+    p.add_argument("--wide", action="store_true", help="also evaluate at 4-5 mm")
+    p.add_argument("--sb3", action="store_true", help="Stable-Baselines3 DQN beside ours")
+    p.add_argument("--dqn", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--cell", help="cell TOML")
+    p.add_argument("--out", default="train_efficiency_out")
+    args = p.parse_args()
+    cell = CellConfig.load(args.cell) if args.cell else CellConfig()
+    changes = {}
+    for kv in args.dqn:
+        k, v = kv.split("=", 1)
+        changes[k] = json.loads(v)
+    dqn = from_dict(DQNConfig, to_dict(default_dqn_config()) | changes)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    rows = []
+    for s in seeds:
+        rows.append(run_ours(s, args, cell, dqn, out))
+        r = rows[-1]
+        print(
+            f"tendtree seed {s}: {r['env_steps']} steps, greedy {r['greedy_uncertainty']:.2f}"
+            + (f", wide {r['greedy_wide']:.2f}" if args.wide else ""),
+            flush=True,
+        )
+    steps = int(np.mean([r["env_steps"] for r in rows]))
+    if args.sb3:
+        for s in seeds:
+            rows.append(run_sb3(s, steps, args, cell))
+            r = rows[-1]
+            print(
+                f"sb3-dqn seed {s}: {steps} steps, greedy {r['greedy_uncertainty']:.2f}"
+                + (f", wide {r['greedy_wide']:.2f}" if args.wide else ""),
+                flush=True,
+            )
+    for learner in ("tendtree", "sb3-dqn"):
+        g = [r["greedy_uncertainty"] for r in rows if r["learner"] == learner]
+        if g:
+            print(
+                f"{learner}: greedy success 2-4 mm after {args.episodes} episodes "
+                f"(~{steps} env steps): mean {np.mean(g):.3f}, min {min(g):.2f}, max {max(g):.2f}"
+                f" over {len(g)} seeds ({args.eval} trials each)"
+            )
+    doc = {"episodes": args.episodes, "eval_trials": args.eval, "dqn": to_dict(dqn), "rows": rows}
+    (out / "train_efficiency.json").write_text(json.dumps(doc, indent=1))
+    plot(rows, out / "train_efficiency.png")
+    print(f"outputs in {out}/ (train_efficiency.json, train_efficiency.png)")
+
+
+if __name__ == "__main__":
+    main()

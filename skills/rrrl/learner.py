@@ -1,0 +1,116 @@
+"""The learner of Algorithm 1 as an object driven one step at a time: act, then observe.
+
+:func:`tendtree.skills.rrrl.trainer.train` runs it over a gymnasium environment; a
+behaviour-tree leaf that learns on a robot (:mod:`tendtree.behaviours.rrrl_learn`) drives it
+from inside its ticks. Both then follow the same rules: ε-greedy actions on the step counter's
+schedule, only α = 1 transitions stored (π_H's motion is not one of the actions), C1 gradient
+updates per step once ``learning_starts`` transitions are stored, a target sync every C2 steps.
+
+The seed is split into three independent streams (network initialisation, ε-greedy choices,
+replay sampling), so a seeded run repeats exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+
+from tendtree.skills.errors import ConfigError
+from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
+from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
+
+
+class Learner:
+    """Double DQN with prioritized replay, one env step at a time.
+
+    Args:
+        state_size: size of the (normalised) state.
+        n_actions: number of discrete actions.
+        config: hyper-parameters.
+        seed: seed of the run.
+        beta_steps: env steps over which the importance-sampling β is annealed.
+        init_network: Q-network weights to start from (fine-tuning or resuming); None: a
+            seeded random start.
+        start_step: env steps already taken (resuming: ε and β continue their schedules).
+
+    Raises:
+        ConfigError: ``init_network`` that does not fit the network.
+    """
+
+    def __init__(
+        self,
+        state_size: int,
+        n_actions: int,
+        config: DQNConfig,
+        seed: int,
+        beta_steps: int,
+        *,
+        init_network: Mapping[str, torch.Tensor] | None = None,
+        start_step: int = 0,
+    ) -> None:
+        agent_seed, action_seed, replay_seed = np.random.SeedSequence(seed).spawn(3)
+        self.config = config
+        self.rng = np.random.default_rng(action_seed)
+        self.agent = DoubleDQN(
+            state_size,
+            n_actions,
+            config,
+            seed=int(agent_seed.generate_state(1)[0] & 0x7FFFFFFF),
+        )
+        self.buffer = PrioritizedReplayBuffer(
+            state_size,
+            capacity=config.buffer_size,
+            alpha=config.per_alpha,
+            beta_start=config.per_beta_start,
+            beta_end=config.per_beta_end,
+            beta_steps=beta_steps,
+            eps=config.per_eps,
+            seed=replay_seed,
+        )
+        if init_network is not None:
+            try:
+                self.agent.q_network.load_state_dict(dict(init_network))
+            except RuntimeError as e:
+                raise ConfigError(
+                    f"the initial network does not fit a {state_size}-input, "
+                    f"{config.hidden_sizes} hidden, {n_actions}-action Q-network: {e}"
+                ) from e
+            self.agent.sync_target()
+        self.step = int(start_step)  # env steps so far: drives ε, β, C1 updates and C2 syncs
+        self.epsilon = config.epsilon_at(self.step)
+
+    def act(self, obs: np.ndarray) -> int:
+        """The ε-greedy action for ``obs`` at the current step."""
+        self.epsilon = self.config.epsilon_at(self.step)
+        return self.agent.act(obs, self.epsilon, self.rng)
+
+    def observe(
+        self,
+        obs: np.ndarray,
+        action: int,
+        reward: float,
+        next_obs: np.ndarray,
+        terminated: bool,
+        alpha: int = 1,
+    ) -> bool:
+        """Count one env step: store it if the RL policy acted (α = 1), learn, sync the target.
+
+        ``terminated`` (the search ended for good) stops bootstrapping; a truncation at k_max
+        is not terminal. Returns whether the transition was stored.
+        """
+        stored = int(alpha) == 1
+        if stored:
+            self.buffer.add(obs, action, float(reward), next_obs, bool(terminated))
+        self.step += 1
+        config = self.config
+        if len(self.buffer) >= config.learning_starts:
+            beta = self.buffer.beta_at(self.step)
+            for _ in range(config.updates_per_step):
+                batch = self.buffer.sample(config.batch_size, beta)
+                td_errors = self.agent.update(batch)
+                self.buffer.update_priorities(batch.indices, td_errors)
+        if self.step % config.target_sync_steps == 0:
+            self.agent.sync_target()
+        return stored
