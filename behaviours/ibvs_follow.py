@@ -2,10 +2,14 @@
 
 At the camera rate (robot clock) the leaf detects the marker, computes the camera twist
 ``v_c = −λ L⁺ (s − s*)`` (s* from RF1, depths from the marker's known size, ViSP-style adaptive
-gain), maps it to a TCP twist through the hand–eye transform and to joint velocities by damped
-least squares under the joint position, joint velocity and collision constraints of eqs. (4)–(7)
-(``skills.ibvs.constrained_joint_step``). Between frames it integrates ``q_{k+1} = q_k + δ q̇_k``
-at the control rate and streams the joint target.
+gain), by default with the target-motion term fed forward (``law = "feedforward"``: the
+target's own error rate from :class:`~tendtree.skills.feature_rate.FeatureRateFilter`, whose
+input is the camera motion measured between frames; ramped in over ``feedforward_ramp_s`` after
+the marker is acquired), maps it to a TCP twist through the hand–eye transform and to joint
+velocities by damped least squares under the joint position, joint velocity and collision
+constraints of eqs. (4)–(7) (``skills.ibvs.constrained_joint_step``, with the joint
+acceleration limit ``qdd_max``: the constrained step has the last word). Between frames it
+integrates ``q_{k+1} = q_k + δ q̇_k`` at the control rate and streams the joint target.
 
 Success: the feature error has stayed below ``settle_error_px`` for ``settle_time_s`` and the
 demonstrator is done (the operator says so). Lost features (occlusion, part out of view): the
@@ -24,20 +28,27 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
 from tendtree.skills import operator as op
 from tendtree.skills.config_io import Config, field
+from tendtree.skills.feature_rate import FeatureRateConfig, FeatureRateFilter
 from tendtree.skills.ibvs import (
     IbvsConfig,
     IbvsController,
     camera_to_tcp_twist,
     constrained_joint_step,
+    feature_error,
     point_depths,
 )
 from tendtree.skills.markers import detect_marker, marker_object_points, marker_pose
+from tendtree.skills.transforms import inv_T, log6
+
+#: The IBVS laws a follower can use.
+LAWS = ("feedforward", "proportional")
 
 
 def _following_gains() -> IbvsConfig:
     # following a moving part needs a higher gain than ViSP's static-target defaults (lag ∝ 1/λ)
+    # and speed limits above a person's 0.5 m/s
     return IbvsConfig(
-        gain_zero=6.0, gain_inf=2.5, gain_slope=60.0, max_linear_speed=0.25, max_angular_speed=1.0
+        gain_zero=6.0, gain_inf=2.5, gain_slope=60.0, max_linear_speed=0.6, max_angular_speed=1.5
     )
 
 
@@ -50,8 +61,36 @@ class IbvsFollowConfig(Config):
     ibvs: IbvsConfig = field(
         default_factory=_following_gains, doc="the control law's parameters (following gains)"
     )
+    law: str = field(
+        "feedforward",
+        "'feedforward' (tracking: the target's error rate fed forward) or 'proportional' "
+        "(v = −λ L⁺ e only, lags a moving part by v/λ)",
+        choices=LAWS,
+    )
+    feature_rate: FeatureRateConfig = field(
+        default_factory=FeatureRateConfig, doc="the filter that estimates the target's motion"
+    )
+    feedforward_ramp_s: float = field(
+        0.2,
+        "the feed-forward term ramps in over this long after the marker is acquired [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    latency_s: float = field(
+        0.0,
+        "camera latency the law predicts over (0 in simulation; 0.03-0.1 s for a USB camera) [s]",
+        unit="s",
+        bounds=(0.0, 0.5),
+    )
     camera_rate_hz: float = field(
         30.0, "rate at which frames are processed [Hz]", unit="Hz", bounds=(1.0, 120.0)
+    )
+    qdd_max: float = field(
+        8.0,
+        "largest joint acceleration IBVS commands [rad/s²]",
+        unit="rad/s²",
+        positive=True,
+        bounds=(0.0, 100.0),
     )
     settle_error_px: float = field(
         0.5, "RMS feature error counted as converged [px]", unit="px", positive=True
@@ -73,6 +112,15 @@ class IbvsFollowConfig(Config):
         True, "also require the operator to report the demonstration done"
     )
 
+    def check(self) -> None:
+        # the sampled loop ε_{k+1} = (1 − λT) ε_k: no overshoot needs λ0 · T < 1 (skills.ibvs)
+        if self.ibvs.gain_zero >= self.camera_rate_hz:
+            raise self.error(
+                "ibvs.gain_zero",
+                f"(λ0 = {self.ibvs.gain_zero} 1/s) must be below camera_rate_hz "
+                f"({self.camera_rate_hz} Hz): λ0 · T >= 1 overshoots at every frame",
+            )
+
 
 class IbvsFollow(RobotLeaf):
     def __init__(
@@ -90,6 +138,7 @@ class IbvsFollow(RobotLeaf):
         self.reads(keys.RF1)
         self.writes(keys.IBVS_ERROR_PX, keys.IBVS_HISTORY)
         self._ctrl = IbvsController(self.cfg.ibvs)
+        self._rate = FeatureRateFilter(self.cfg.feature_rate)
         self._obj_pts = marker_object_points(marker_side_m)
 
     def start(self) -> None:
@@ -97,6 +146,9 @@ class IbvsFollow(RobotLeaf):
         self._s_star = np.asarray(rf1.corners, float)
         self._Z_star = point_depths(rf1.cam_T_marker, self._obj_pts)
         self._ctrl.reset()
+        self._rate.reset()
+        self._track: tuple[float, np.ndarray, np.ndarray] | None = None  # t, base_T_cam, L
+        self._acquired_at = self.robot.time
         self._q_cmd = self.robot.joint_positions()
         self._qd = np.zeros(6)
         self._next_frame = self.robot.time
@@ -114,6 +166,8 @@ class IbvsFollow(RobotLeaf):
         if det is None:
             self._qd = np.zeros(6)  # hold still while the features are lost
             self._settled_since = None
+            self._rate.reset()
+            self._track = None
             if self._lost_since is None:
                 self._lost_since = t
             if t - self._lost_since > self.cfg.lost_grace_s:
@@ -125,11 +179,28 @@ class IbvsFollow(RobotLeaf):
         self._lost_since = None
         K = r.camera_intrinsics().K
         Z = point_depths(marker_pose(det.corners, self.side, K), self._obj_pts)
-        res = self._ctrl.compute(det.corners, self._s_star, Z, K, t, Z_star=self._Z_star)
+        target_rate = self._target_rate(t, feature_error(det.corners, self._s_star, K))
+        res = self._ctrl.compute(
+            det.corners,
+            self._s_star,
+            Z,
+            K,
+            t,
+            Z_star=self._Z_star,
+            target_rate=target_rate,
+            latency_s=self.cfg.latency_s,
+        )
+        self._track = (t, r.tcp_pose() @ r.tcp_T_cam(), res.interaction)
         twist = camera_to_tcp_twist(r.tcp_T_cam(), r.kinematics.fk(self._q_cmd), res.twist)
         dt_frame = 1.0 / self.cfg.camera_rate_hz
         _, qd, info = constrained_joint_step(
-            r.kinematics, self._q_cmd, twist, dt_frame, self.cfg.qd_scale
+            r.kinematics,
+            self._q_cmd,
+            twist,
+            dt_frame,
+            self.cfg.qd_scale,
+            qd_prev=self._qd,
+            qdd_max=self.cfg.qdd_max,
         )
         self.bounds.update(info.bounds)
         self._qd = qd
@@ -142,6 +213,24 @@ class IbvsFollow(RobotLeaf):
         else:
             self._settled_since = None
         return None
+
+    def _target_rate(self, t: float, e: np.ndarray) -> np.ndarray | None:
+        """Fold this frame into the rate filter; the feed-forward term (None: proportional)."""
+        if self.cfg.law == "proportional":
+            return None
+        if self._track is None:  # first frame of a track: no camera motion to account for yet
+            self._rate.reset()
+            self._rate.update(t, e, np.zeros_like(e))
+            self._acquired_at = t
+            return np.zeros_like(e)
+        t_prev, base_T_cam_prev, L_prev = self._track
+        r = self.robot
+        # the camera's measured motion since the last frame: its twist in that frame's axes
+        cam_twist = log6(inv_T(base_T_cam_prev) @ r.tcp_pose() @ r.tcp_T_cam()) / (t - t_prev)
+        rate = self._rate.update(t, e, L_prev @ cam_twist)
+        ramp = self.cfg.feedforward_ramp_s
+        weight = 1.0 if ramp <= 0.0 else min(1.0, (t - self._acquired_at) / ramp)
+        return weight * rate
 
     def step(self) -> Status:
         r = self.robot

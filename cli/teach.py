@@ -42,11 +42,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="remove IBVS's residual at RF2 from the DFP (beyond the paper's eq. 3)",
     )
+    p.add_argument(
+        "--law",
+        choices=("feedforward", "proportional"),
+        default="feedforward",
+        help="the IBVS law: 'feedforward' tracks a moving part (the target's motion fed "
+        "forward), 'proportional' is v = -λ L⁺ e alone (lags by v/λ)",
+    )
     add_observe_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from tendtree.behaviours.ibvs_follow import IbvsFollowConfig
     from tendtree.episodes.replay import teach_run_spec
     from tendtree.experiments.teach_sim import teach_in_sim
     from tendtree.trees.teaching import TeachingConfig
@@ -54,7 +62,11 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_cell(args)
     occlude = (float(args.occlude[0]), float(args.occlude[1])) if args.occlude else None
     spec = teach_run_spec(
-        cfg, timeout_s=TIMEOUT_S, occlude=occlude, correct_residual=args.correct_residual
+        cfg,
+        timeout_s=TIMEOUT_S,
+        occlude=occlude,
+        correct_residual=args.correct_residual,
+        law=args.law,
     )
     bar = Progress("teach", 1.0)
     tick = bar.tick_hook()
@@ -65,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
             out_dir=args.out,
             post_tick=[tick, *obs.hooks],
             timeout_s=TIMEOUT_S,
-            config=TeachingConfig(correct_residual=args.correct_residual),
+            config=TeachingConfig(
+                correct_residual=args.correct_residual, follow=IbvsFollowConfig(law=args.law)
+            ),
             occlude=occlude,
         )
         bar.close("ok" if res.success else "FAILED")

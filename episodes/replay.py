@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from tendtree.behaviours.ibvs_follow import LAWS, IbvsFollowConfig
 from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.behaviours.namespace import clear_namespace
 from tendtree.episodes.reader import EpisodeLog
@@ -59,6 +60,7 @@ def teach_run_spec(
     occlude: tuple[float, float] | None = None,
     correct_residual: bool = False,
     namespace: str = "/tendtree",
+    law: str = "feedforward",
 ) -> dict[str, Any]:
     """The header ``run`` of a :func:`~tendtree.experiments.teach_sim.teach_in_sim` episode
     (the IBVS teaching of ``tendtree teach``)."""
@@ -71,6 +73,7 @@ def teach_run_spec(
             "timeout_s": float(timeout_s),
             "occlude": list(occlude) if occlude else None,
             "correct_residual": bool(correct_residual),
+            "law": str(law),
         },
     }
 
@@ -129,6 +132,12 @@ def _occlusion(name: str, v: Any) -> tuple[float, float] | None:
     return float(v[0]), float(v[1])
 
 
+def _law(name: str, v: Any) -> str:
+    if v not in LAWS:
+        raise ArtefactError(f"{name} must be one of {', '.join(LAWS)}, got {v!r:.80}")
+    return str(v)
+
+
 def _flag(name: str, v: Any) -> bool:
     if not isinstance(v, bool):
         raise ArtefactError(f"{name} must be true or false, got {v!r:.80}")
@@ -157,13 +166,19 @@ def _cell(run: dict[str, Any]) -> CellConfig:
 
 def _replay_teach(run: dict[str, Any], hook: TickHook) -> Any:
     cfg = _cell(run)
-    opts = _options(run, {"timeout_s": _timeout, "occlude": _occlusion, "correct_residual": _flag})
+    opts = _options(
+        run,
+        {"timeout_s": _timeout, "occlude": _occlusion, "correct_residual": _flag, "law": _law},
+    )
     occ = opts.get("occlude")
+    follow = IbvsFollowConfig(law=opts.get("law", "feedforward"))
     with tempfile.TemporaryDirectory(prefix="tendtree-replay-skill-") as tmp:
         res = teach_in_sim(
             cfg,
             out_dir=Path(tmp) / "skill",
-            config=TeachingConfig(correct_residual=bool(opts.get("correct_residual"))),
+            config=TeachingConfig(
+                correct_residual=bool(opts.get("correct_residual")), follow=follow
+            ),
             namespace=_namespace(run, "/tendtree"),
             timeout_s=float(opts.get("timeout_s", 240.0)),
             occlude=occ,

@@ -2,7 +2,23 @@
 
 The camera law is the classical one (Hutchinson, Hager & Corke 1996; ViSP's ``vpServo`` with an
 eye-in-hand camera): ``v_cam = −λ(e) L⁺ e`` with ``e = s − s*`` in normalised image coordinates,
-optionally with the smooth start of Mansard & Chaumette (2007). The camera twist is turned into a
+optionally with the smooth start of Mansard & Chaumette (2007). To track a moving target the law
+takes the target's own error rate ``∂e/∂t`` (estimated by
+:class:`tendtree.skills.feature_rate.FeatureRateFilter`) as a feed-forward term (Chaumette &
+Hutchinson 2006, eq. (29)): ``v_cam = −λ L⁺ (e + τ ∂e/∂t) − L⁺ ∂e/∂t``, τ the camera latency.
+
+Why it tracks, and when it is stable. With four points L (8×6) has full column rank near the
+reference, so ``L⁺ L = I``; write ``ε = L⁺ e`` and ``δ = ∂e/∂t − ê`` (the rate estimate's
+error). Then ``ė = L v + ∂e/∂t`` gives ``ε̇ = −λ ε + L⁺ δ``: exponentially stable at rate λ and
+input-to-state stable in δ, with ``‖ε‖ → ‖L⁺ δ‖ / λ``. The proportional law has ``ê = 0`` and
+lags a target moving at a constant rate by ``L⁺ ∂e/∂t / λ`` (the ``v/λ`` lag: 8-30 cm at
+0.12 m/s for λ = 0.4-1.5 1/s); with the filter δ → 0 on such a target (its model is exact) and
+the lag vanishes. The estimation error does not depend on the command (the filter's input is
+the camera motion actually measured), so estimator and control loop can be designed apart
+(separation). At the frame period T with the command held between frames,
+``ε_{k+1} = (1 − λT) ε_k``: stable for ``0 < λT < 2``, without overshoot for ``λT < 1``; the
+following configuration keeps ``λ0 · T < 1`` (:class:`tendtree.behaviours.ibvs_follow.
+IbvsFollowConfig` checks it for the camera rate). The camera twist is turned into a
 TCP twist (:func:`camera_to_tcp_twist`) and then into a joint step that respects the joint
 position and velocity limits and the collision-free set Q_c (:func:`constrained_joint_step`,
 eqs. (4)-(7) of Shi et al. 2021).
@@ -66,6 +82,12 @@ def normalise(s_px: np.ndarray, K: np.ndarray) -> np.ndarray:
     s = np.asarray(s_px, dtype=float)
     K = np.asarray(K, dtype=float)
     return np.column_stack([(s[:, 0] - K[0, 2]) / K[0, 0], (s[:, 1] - K[1, 2]) / K[1, 1]])
+
+
+def feature_error(s_px: np.ndarray, s_star_px: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """The IBVS error ``e = s − s*`` (2n,) in normalised coordinates [-] of two (n, 2) pixel
+    feature sets, point after point (x, y, x, y, ...)."""
+    return (normalise(s_px, K) - normalise(s_star_px, K)).ravel()
 
 
 def point_depths(cam_T_obj: np.ndarray, obj_pts: np.ndarray) -> np.ndarray:
@@ -159,6 +181,13 @@ class IbvsConfig(Config):
     max_angular_speed: float = field(
         1.0, "largest camera angular speed commanded [rad/s]", unit="rad/s", bounds=(1e-6, 10.0)
     )
+    feedforward_rank: int = field(
+        4,
+        "the feed-forward term acts along this many best-observed directions of L (4 points: "
+        "x, y, z, yaw; the two tilts, ~1/1000 of the largest singular value for a small "
+        "marker, would amplify the rate estimate's noise) [-]",
+        choices=(1, 2, 3, 4, 5, 6),
+    )
     smooth_start_mu: float = field(
         0.0,
         "μ of the smooth start (Mansard & Chaumette), 0 for none, ViSP uses 4 [1/s]",
@@ -195,6 +224,8 @@ class IbvsResult:
         twist: camera twist [v; w] (6,) in the camera frame [m/s, rad/s], after speed limiting.
         error: e = s − s* (2n,) in normalised coordinates [-].
         rms_px: root mean square over points of the pixel distance ‖s_i − s*_i‖ [px].
+        interaction: the interaction matrix L (2n, 6) at the current features and depths
+            (what turns a camera twist into the error rate it causes).
         max_px: largest pixel distance of a point from its reference [px].
         gain: λ used [1/s].
         speed_scaled: whether the twist was scaled down to the speed limits.
@@ -202,6 +233,7 @@ class IbvsResult:
 
     twist: np.ndarray
     error: np.ndarray
+    interaction: np.ndarray
     rms_px: float
     max_px: float
     gain: float
@@ -256,6 +288,9 @@ class IbvsController:
         K: np.ndarray,
         t: float,
         Z_star: np.ndarray | None = None,
+        *,
+        target_rate: np.ndarray | None = None,
+        latency_s: float = 0.0,
     ) -> IbvsResult:
         """Camera twist that drives the features ``s`` to the reference ``s*``.
 
@@ -267,6 +302,11 @@ class IbvsController:
             K: camera matrix (3, 3) [px].
             t: robot clock [s]; only differences to the first call matter (smooth start).
             Z_star: depths at the reference (n,) [m] for DESIRED and MEAN; defaults to Z.
+            target_rate: the target's own feature-error rate ``∂e/∂t`` (2n,) [1/s] to feed
+                forward (the tracking law, see the module docstring); None: the
+                proportional law.
+            latency_s: age of the features when the command acts [s]; with ``target_rate``
+                the error is predicted that far ahead.
 
         Returns:
             The twist and error metrics.
@@ -287,18 +327,29 @@ class IbvsController:
             raise SensorError("features contain NaN or inf")
         x = normalise(s, K)
         x_star = normalise(s_star, K)
-        e = (x - x_star).ravel()  # (2n,)
+        e = feature_error(s, s_star, K)
         kind = self.config.interaction
         z_star = Z if Z_star is None else Z_star
+        L_now = interaction_matrix(x, Z)
         if kind is InteractionMatrixType.CURRENT:
-            L = interaction_matrix(x, Z)
+            L = L_now
         elif kind is InteractionMatrixType.DESIRED:
             L = interaction_matrix(x_star, z_star)
         else:
-            L = 0.5 * (interaction_matrix(x, Z) + interaction_matrix(x_star, z_star))
+            L = 0.5 * (L_now + interaction_matrix(x_star, z_star))
         Lp = np.linalg.pinv(L, rcond=self.config.pinv_threshold)  # (6, 2n)
         lam = self._gain(e)
-        v = -lam * (Lp @ e)
+        if target_rate is None:
+            v = -lam * (Lp @ e)
+        else:
+            check_value("latency_s", latency_s, bounds=(0.0, 1.0), unit="s")
+            rate = np.asarray(target_rate, dtype=float)
+            if rate.shape != e.shape or not np.all(np.isfinite(rate)):
+                raise SensorError(f"target_rate must be finite and {e.shape}, got {rate.shape}")
+            U, sv, Vt = np.linalg.svd(L, full_matrices=False)
+            k = min(self.config.feedforward_rank, int(np.sum(sv > sv[0] * 1e-12)))
+            Lp_ff = (Vt[:k].T / sv[:k]) @ U[:, :k].T  # (6, 2n): L⁺ on the best k directions
+            v = -lam * (Lp @ (e + latency_s * rate)) - Lp_ff @ rate
         mu = self.config.smooth_start_mu
         if mu > 0.0:
             if self._initial is None:
@@ -307,7 +358,15 @@ class IbvsController:
             v = v + lam * self._initial * math.exp(-mu * max(0.0, float(t) - self._t0))
         v, scaled = limit_twist(v, self.config.max_linear_speed, self.config.max_angular_speed)
         rms, mx = pixel_error(s, s_star)
-        return IbvsResult(twist=v, error=e, rms_px=rms, max_px=mx, gain=lam, speed_scaled=scaled)
+        return IbvsResult(
+            twist=v,
+            error=e,
+            interaction=L_now,
+            rms_px=rms,
+            max_px=mx,
+            gain=lam,
+            speed_scaled=scaled,
+        )
 
 
 # --- robot step --------------------------------------------------------------------------------
@@ -393,12 +452,16 @@ def constrained_joint_step(
     limit_margin: float = 0.05,
     damping: float = 1e-2,
     halvings: int = 3,
+    qd_prev: np.ndarray | None = None,
+    qdd_max: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, StepInfo]:
     """One step ``q_{k+1} = q_k + δ q̇_k`` under eqs. (4)-(7): Q_c, joint position and velocity
     limits.
 
     ``q̇`` realises the TCP twist by damped least squares and is scaled uniformly into
-    ``qd_scale · qd_max``. The step is accepted only when the end point is within the joint
+    ``qd_scale · qd_max``; given ``qd_prev`` and ``qdd_max``, its change from ``qd_prev`` is then
+    scaled uniformly so that no joint accelerates faster than ``qdd_max`` over ``dt``.
+    The step is accepted only when the end point is within the joint
     limits shrunk by ``limit_margin`` and in Q_c (``kin.in_collision`` is false); otherwise
     half, a quarter, ... of it is tried, and if none is admissible the robot holds (q̇ = 0).
     Only the end point is checked, so keep ``dt · |q̇|`` small against ``kin.safety_margin``.
@@ -417,6 +480,9 @@ def constrained_joint_step(
         limit_margin: distance kept from the joint position limits [rad].
         damping: damping of the least-squares inverse [-] (m or rad units of the twist).
         halvings: number of times a refused step is halved before holding.
+        qd_prev: the joint velocities of the previous step (6,) [rad/s], for the acceleration
+            limit (a refused step still halves or holds: the constraints have the last word).
+        qdd_max: largest joint acceleration [rad/s²]; None: unlimited.
 
     Returns:
         (q_next (6,) [rad], q̇ (6,) [rad/s] actually applied, info).
@@ -437,6 +503,15 @@ def constrained_joint_step(
         raise ConfigError("q and tcp_twist_base must be finite")
     qd_raw = kin.dls(q, twist, damping)
     qd = kin.clip_velocity(qd_raw, qd_scale)
+    if qdd_max is not None and qd_prev is not None:
+        check_value("qdd_max", qdd_max, bounds=(1e-6, 1e4), unit="rad/s²")
+        prev = np.asarray(qd_prev, dtype=float)
+        if prev.shape != (6,) or not np.all(np.isfinite(prev)):
+            raise ConfigError(f"qd_prev must be finite and (6,), got {prev.shape}")
+        change = qd - prev
+        ratio = float(np.max(np.abs(change))) / (qdd_max * dt)
+        if ratio > 1.0:
+            qd = prev + change / ratio
     velocity_scaled = bool(np.any(np.abs(qd - qd_raw) > 1e-12))
     d_now, _ = kin.min_distance(q)
     start_free = d_now >= kin.safety_margin

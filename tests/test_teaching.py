@@ -6,11 +6,17 @@ import numpy as np
 import py_trees
 import pytest
 
-from tendtree.behaviours.ibvs_follow import IbvsFollow
+from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
 from tendtree.experiments.teach_sim import teach_in_sim
-from tendtree.sim.config import CameraConfig, CellConfig, HolderConfig, PartConfig
+from tendtree.sim.config import (
+    CameraConfig,
+    CellConfig,
+    DemonstratorConfig,
+    HolderConfig,
+    PartConfig,
+)
 from tendtree.skills import taught_skill
-from tendtree.trees.teaching import MarkerSpec, teaching_tree
+from tendtree.trees.teaching import MarkerSpec, TeachingConfig, teaching_tree
 
 
 def small(**kw) -> CellConfig:
@@ -25,6 +31,37 @@ def check_quality(m: dict) -> None:
     assert m["max_robot_contact_force_n"] < 1e-6
     assert m["collision_free"] and m["within_limits"]
     assert m["ibvs_final_error_px"] < 1.0
+
+
+def check_tracking_quality(m: dict) -> None:
+    # the bounds for a person's speeds
+    assert m["dfp_error_mm"] <= 0.5 and m["dfp_error_deg"] <= 0.3
+    assert m["max_contact_force_n"] < 1.0 and m["max_robot_contact_force_n"] < 1e-6
+    assert m["collision_free"] and m["within_limits"]
+
+
+def fast(speed: float, seed: int = 5) -> CellConfig:
+    return small(seed=seed, demonstrator=DemonstratorConfig(speed_m_s=speed))
+
+
+def law(name: str) -> TeachingConfig:
+    return TeachingConfig(follow=IbvsFollowConfig(law=name))
+
+
+def test_tracking_law_keeps_up_with_a_person_at_025_m_s():
+    res = teach_in_sim(fast(0.25), config=law("feedforward"))
+    assert res.success, res.run.reason
+    check_tracking_quality(res.metrics)
+    assert res.metrics["ibvs_max_error_px"] < 15.0  # the marker stays near its RF1 place
+    assert 5.0 < res.metrics["teach_time_s"] < 15.0
+
+
+def test_proportional_law_loses_the_part_at_020_m_s():
+    # the failure: v/λ of lag carries the marker out of the image
+    res = teach_in_sim(fast(0.20), config=law("proportional"))
+    assert not res.success
+    assert "features lost" in res.run.reason
+    assert res.metrics["ibvs_max_error_px"] > 50.0
 
 
 def test_tree_structure_and_swappable_follower():
