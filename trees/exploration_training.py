@@ -3,8 +3,9 @@
 ::
 
     Learn by exploration (Sequence, memory)
-    ├── Seat the part                      the tending tree (pick, replay, insert, release),
-    │                                      or skipped (``seat=False``: the part is in the bore)
+    ├── Seat the part                      the tending tree (pick, replay, insert at the taught
+    │                                      pose, release); skipped with ``seat=False`` (the
+    │                                      part is already in the bore)
     └── Episodes (Repeat ``episodes``)
         └── Force guard (reactive)         a force above ``guard_limit_n`` stops the run
             └── Episode (Sequence, memory)
@@ -76,7 +77,7 @@ def exploration_training_tree(
     config: ExplorationConfig | None = None,
     *,
     seat: bool = True,
-    seat_insertion: str = "spiral",
+    seat_insertion: str = "none",
     namespace: str = "/explore",
 ) -> py_trees.behaviour.Behaviour:
     """The tree of the module docstring.
@@ -87,7 +88,8 @@ def exploration_training_tree(
         config: the run's parameters.
         seat: first seat the part with the tending tree (False: it is already in the bore,
             released or held, with the skill's DFP on the blackboard).
-        seat_insertion: the insertion leaf that seats it.
+        seat_insertion: the insertion leaf that seats it ("none": at the taught pose; the
+            spiral leaf streams servo targets in force mode, which the UR backend refuses).
         namespace: the run's blackboard namespace.
     """
     cfg = config if config is not None else ExplorationConfig()
