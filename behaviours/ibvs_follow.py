@@ -12,8 +12,16 @@ acceleration limit ``qdd_max``: the constrained step has the last word). Between
 integrates ``q_{k+1} = q_k + δ q̇_k`` at the control rate and streams the joint target.
 
 Success: the feature error has stayed below ``settle_error_px`` for ``settle_time_s`` and the
-demonstrator is done (the operator says so). Lost features (occlusion, part out of view): the
-robot holds still; after ``lost_grace_s`` the leaf fails with the reason.
+demonstrator is done (the operator says so).
+
+Lost features (a hand in the view, the part out of view): the robot first moves on with the
+part's last estimated motion for ``predict_s`` (where the part went), then holds
+still and waits, up to ``lost_grace_s`` on the robot clock, for the marker to come back; then it
+resumes following (the rate filter starts a new track). Only after the window the leaf fails,
+with the reason. Feedback to the person (:meth:`Operator.notify`, also kept under
+``keys.IBVS_EVENTS``): ``SLOW_DOWN`` when the error exceeds ``slow_down_px`` (at most every
+``feedback_interval_s``), ``LOST_PART`` once the marker has been missing ``lost_notice_s``,
+``RESUMED`` when it is found again.
 """
 
 from __future__ import annotations
@@ -99,10 +107,32 @@ class IbvsFollowConfig(Config):
         1.0, "how long the error must stay converged [s]", unit="s", bounds=(0.0, None)
     )
     lost_grace_s: float = field(
-        0.5,
-        "how long the marker may be missing before the leaf fails [s]",
+        3.0,
+        "how long the robot waits for a lost marker to come back before the leaf fails [s]",
         unit="s",
-        bounds=(0.0, None),
+        bounds=(0.0, 600.0),
+    )
+    predict_s: float = field(
+        0.75,
+        "after a loss the robot moves on with the part's last estimated motion this long (a "
+        "person told after lost_notice_s stops about 0.5 s later), then holds [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    lost_notice_s: float = field(
+        0.2,
+        "the person is told the part is lost once it has been missing this long [s]",
+        unit="s",
+        bounds=(0.0, 10.0),
+    )
+    slow_down_px: float = field(
+        30.0,
+        "the person is asked to slow down when the RMS feature error exceeds this [px]",
+        unit="px",
+        positive=True,
+    )
+    feedback_interval_s: float = field(
+        2.0, "shortest interval between two 'slow down's [s]", unit="s", bounds=(0.0, 60.0)
     )
     qd_scale: float = field(
         0.5, "fraction of the joint speed limits IBVS may use", positive=True, bounds=(0.0, 1.0)
@@ -136,7 +166,7 @@ class IbvsFollow(RobotLeaf):
         self.marker_id, self.side = marker_id, marker_side_m
         self.cfg = config or IbvsFollowConfig()
         self.reads(keys.RF1)
-        self.writes(keys.IBVS_ERROR_PX, keys.IBVS_HISTORY)
+        self.writes(keys.IBVS_ERROR_PX, keys.IBVS_HISTORY, keys.IBVS_EVENTS)
         self._ctrl = IbvsController(self.cfg.ibvs)
         self._rate = FeatureRateFilter(self.cfg.feature_rate)
         self._obj_pts = marker_object_points(marker_side_m)
@@ -153,10 +183,58 @@ class IbvsFollow(RobotLeaf):
         self._qd = np.zeros(6)
         self._next_frame = self.robot.time
         self._lost_since: float | None = None
+        self._told_lost = False
+        self._told_slow = -float("inf")
+        self._coast = np.zeros(6)  # the part's last estimated motion, camera frame
+        self._ff = np.zeros(6)
         self._settled_since: float | None = None
         self._rms = float("inf")
         self._history: list[tuple[float, float]] = []
+        self.events: list[tuple[float, str]] = []
         self.bounds: set[str] = set()
+
+    def _tell(self, t: float, message: str) -> None:
+        self.events.append((t, message))
+        self.bb.set(keys.IBVS_EVENTS, list(self.events))
+        if self._operator is not None:
+            self._operator.notify(message)
+
+    def _command(self, cam_twist: np.ndarray) -> None:
+        """The joint velocity for one frame that realises a camera twist under the limits."""
+        r = self.robot
+        twist = camera_to_tcp_twist(r.tcp_T_cam(), r.kinematics.fk(self._q_cmd), cam_twist)
+        _, qd, info = constrained_joint_step(
+            r.kinematics,
+            self._q_cmd,
+            twist,
+            1.0 / self.cfg.camera_rate_hz,
+            self.cfg.qd_scale,
+            qd_prev=self._qd,
+            qdd_max=self.cfg.qdd_max,
+        )
+        self.bounds.update(info.bounds)
+        self._qd = qd
+
+    def _lost(self, t: float) -> str | None:
+        """A frame without the marker: predict, then hold and wait; a reason once too long."""
+        self._settled_since = None
+        if self._lost_since is None:
+            self._lost_since = t
+            self._coast = self._ff.copy()
+            self._rate.reset()
+            self._track = None
+        lost_for = t - self._lost_since
+        if lost_for >= self.cfg.lost_notice_s and not self._told_lost:
+            self._told_lost = True
+            self._tell(t, op.LOST_PART)
+        if lost_for > self.cfg.lost_grace_s:
+            return (
+                f"features lost: marker {self.marker_id} not seen for {lost_for:.2f} s "
+                f"(occluded or out of view; waited {self.cfg.lost_grace_s:g} s for it)"
+            )
+        # the constant-velocity prediction, then zero: decelerate within the limits and hold
+        self._command(self._coast if lost_for < self.cfg.predict_s else np.zeros(6))
+        return None
 
     def _frame(self) -> str | None:
         """Process one camera frame; returns a failure reason or None."""
@@ -164,19 +242,12 @@ class IbvsFollow(RobotLeaf):
         det = detect_marker(r.camera_image(), self.marker_id)
         t = r.time
         if det is None:
-            self._qd = np.zeros(6)  # hold still while the features are lost
-            self._settled_since = None
-            self._rate.reset()
-            self._track = None
-            if self._lost_since is None:
-                self._lost_since = t
-            if t - self._lost_since > self.cfg.lost_grace_s:
-                return (
-                    f"features lost: marker {self.marker_id} not seen for "
-                    f"{t - self._lost_since:.2f} s (occluded or out of view)"
-                )
-            return None
-        self._lost_since = None
+            return self._lost(t)
+        if self._lost_since is not None:
+            self._lost_since = None
+            if self._told_lost:
+                self._told_lost = False
+                self._tell(t, op.RESUMED)
         K = r.camera_intrinsics().K
         Z = point_depths(marker_pose(det.corners, self.side, K), self._obj_pts)
         target_rate = self._target_rate(t, feature_error(det.corners, self._s_star, K))
@@ -191,19 +262,14 @@ class IbvsFollow(RobotLeaf):
             latency_s=self.cfg.latency_s,
         )
         self._track = (t, r.tcp_pose() @ r.tcp_T_cam(), res.interaction)
-        twist = camera_to_tcp_twist(r.tcp_T_cam(), r.kinematics.fk(self._q_cmd), res.twist)
-        dt_frame = 1.0 / self.cfg.camera_rate_hz
-        _, qd, info = constrained_joint_step(
-            r.kinematics,
-            self._q_cmd,
-            twist,
-            dt_frame,
-            self.cfg.qd_scale,
-            qd_prev=self._qd,
-            qdd_max=self.cfg.qdd_max,
-        )
-        self.bounds.update(info.bounds)
-        self._qd = qd
+        self._ff = res.feedforward
+        self._command(res.twist)
+        if (
+            res.rms_px > self.cfg.slow_down_px
+            and t - self._told_slow >= self.cfg.feedback_interval_s
+        ):
+            self._told_slow = t
+            self._tell(t, op.SLOW_DOWN)
         self._rms = res.rms_px
         self._history.append((t, res.rms_px))
         self.bb.set(keys.IBVS_ERROR_PX, res.rms_px)
@@ -261,3 +327,4 @@ class IbvsFollow(RobotLeaf):
 
     def finish(self, new_status: Status) -> None:
         self.bb.set(keys.IBVS_HISTORY, list(self._history))
+        self.bb.set(keys.IBVS_EVENTS, list(self.events))

@@ -26,3 +26,4 @@ REPLAY = "replay"  # dict: replay statistics (duration_s, demo_duration_s, ratio
 FAILURE_REASON = "failure_reason"  # "<leaf>: <why>" of the first failure
 GUARD_TRIPPED = "guard_tripped"  # reason a guard pre-empted its child, or ""
 IBVS_HISTORY = "ibvs_history"  # list of (t [s], rms error [px]) per camera frame
+IBVS_EVENTS = "ibvs_events"  # list of (t [s], message): what the follower told the person

@@ -101,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
             ("wrist reading (incl. inertia)", f"{m['max_wrist_reading_n']:.2f} N"),
             ("IBVS final error", f"{m['ibvs_final_error_px']:.3f} px RMS"),
             ("recorded samples", f"{m['samples']}"),
+            (
+                "feedback to the person",
+                ", ".join(f"{msg!r} at {t:.1f} s" for t, msg in m.get("feedback", [])) or "none",
+            ),
             ("collision-free", "yes" if m["collision_free"] else "NO"),
             ("within joint limits", "yes" if m["within_limits"] else "NO"),
         ]

@@ -208,15 +208,21 @@ def teach(
     out_dir: str | Path | None = None,
     *,
     person: Any = None,
+    config: Any = None,
 ) -> TeachResult:
     """Teach with the method ``name`` in the cell seeded by ``seed``, in a namespace of its own
-    (cleared afterwards); a ConfigError names the valid methods. ``person``: as
+    (cleared afterwards); a ConfigError names the valid methods. ``person``, ``config``: as
     :func:`teach_in_sim`."""
     teaching_method(name)
     ns = f"/teach_{name.replace('-', '_')}_{uuid.uuid4().hex[:8]}"
     try:
         return teach_in_sim(
-            cell_cfg.replace(seed=int(seed)), name, out_dir=out_dir, namespace=ns, person=person
+            cell_cfg.replace(seed=int(seed)),
+            name,
+            out_dir=out_dir,
+            namespace=ns,
+            person=person,
+            config=config,
         )
     finally:
         clear_namespace(ns)

@@ -24,6 +24,8 @@
 ``dfp_error_vs_part_deg``      teaching (what the teaching measured, before any seating) [mm, deg]
 ``ibvs_final_error_px``        RMS distance of RF2's marker corners from RF1's [px] (IBVS only)
 ``ibvs_max_error_px``          largest IBVS feature error while following [px] (IBVS only)
+``feedback``                   ``[t, message]`` of what the follower told the person (slow
+                               down, lost the part, resumed, yielding) (IBVS only)
 ``max_wrist_reading_n``        largest wrist F/T force while the teaching leaf runs [N] (includes
                                the tool's inertia)
 ``max_robot_contact_force_n``  largest contact force on the robot's links and tool while the
@@ -103,6 +105,9 @@ def teaching_metrics(
     if hist:
         m["ibvs_final_error_px"] = float(hist[-1][1])
         m["ibvs_max_error_px"] = float(max(h[1] for h in hist))
+        m["feedback"] = [
+            [float(t), str(msg)] for t, msg in run.blackboard.get(keys.IBVS_EVENTS) or []
+        ]
     if skill is None:
         return m
     part_T_tcp = inv_T(truth.part_at_pick) @ skill.base_T_dgp  # the grasp, carried by the part

@@ -5,6 +5,18 @@
 - ``demonstrate``: the demonstrator takes the part and carries it into the holder; done when the
   hand has come to rest and the pause is over.
 - ``release``: the hand lets go of the part.
+
+What the robot tells the person while they demonstrate (:meth:`SimOperator.notify`) reaches
+them ``demonstrator.reaction_s`` later, and they react as a person does (parameters in the
+cell's ``[demonstrator]`` section, :class:`tendtree.sim.config.DemonstratorConfig`):
+
+- ``slow down``: they scale their pace by ``slow_down_factor`` (never below ``min_pace``) and
+  keep the slower pace for the rest of the demonstration;
+- ``I lost the part``: with ``stops_when_lost`` they stop where they are (the demonstration's
+  clock stands still; the pace eases to zero, :data:`tendtree.sim.demonstrator.
+  PACE_TIME_CONSTANT_S`);
+- ``resumed``: they carry on at their (possibly slowed) pace;
+- ``yielding to a push``: noted, nothing changes.
 """
 
 from __future__ import annotations
@@ -23,6 +35,11 @@ class SimOperator:
         self._done: set[str] = set()
         self._grasp: np.ndarray | None = None
         self.requests: list[tuple[float, str]] = []
+        #: (time heard, message) of every notification.
+        self.notes: list[tuple[float, str]] = []
+        self._due: list[tuple[float, str]] = []  # (time the person reacts, message)
+        self.pace = 1.0  # the person's own pace (lowered by "slow down")
+        self.stopped = False
 
     def request(self, task: str) -> None:
         self.requests.append((self.cell.time, task))
@@ -46,5 +63,27 @@ class SimOperator:
     def grasp_pose(self) -> np.ndarray | None:
         return None if self._grasp is None else self._grasp.copy()
 
+    def notify(self, message: str) -> None:
+        """Hear ``message``; the reaction comes ``reaction_s`` later (in :meth:`step`)."""
+        if message not in op.FEEDBACK:
+            raise ValueError(f"SimOperator: unknown feedback {message!r}")
+        t = self.cell.time
+        self.notes.append((t, message))
+        self._due.append((t + self.cell.cfg.demonstrator.reaction_s, message))
+
     def step(self) -> None:
-        """Nothing to do between ticks: the demonstrator moves on the cell's own clock."""
+        """React to the feedback whose reaction time has come (the demonstrator moves on the
+        cell's own clock)."""
+        t = self.cell.time
+        c = self.cell.cfg.demonstrator
+        while self._due and self._due[0][0] <= t:
+            _, message = self._due.pop(0)
+            if message == op.SLOW_DOWN:
+                self.pace = max(c.min_pace, self.pace * c.slow_down_factor)
+            elif message == op.LOST_PART and c.stops_when_lost:
+                self.stopped = True
+            elif message == op.RESUMED:
+                self.stopped = False
+            demo = self.cell.demonstrator
+            if demo is not None:
+                demo.pace_target = 0.0 if self.stopped else self.pace

@@ -62,6 +62,7 @@ class _SimPerson:
         self.rng = np.random.default_rng(seed)
         self.log = OperatorLog()
         self.requests: list[tuple[float, str]] = []
+        self.notes: list[tuple[float, str]] = []
         self._done: set[str] = set()
         self._grasp: np.ndarray | None = None
         self._active = False
@@ -97,6 +98,10 @@ class _SimPerson:
 
     def grasp_pose(self) -> np.ndarray | None:
         return None if self._grasp is None else self._grasp.copy()
+
+    def notify(self, message: str) -> None:
+        """Feedback is for the IBVS demonstrator; the guiding person only keeps it."""
+        self.notes.append((self.cell.time, message))
 
     # --- helpers ------------------------------------------------------------------------------
     def _begin_task(self) -> None:

@@ -226,6 +226,8 @@ class IbvsResult:
         rms_px: root mean square over points of the pixel distance ‖s_i − s*_i‖ [px].
         interaction: the interaction matrix L (2n, 6) at the current features and depths
             (what turns a camera twist into the error rate it causes).
+        feedforward: the feed-forward part of the twist, ``−L⁺ ∂e/∂t`` (6,) [m/s, rad/s]
+            (zeros for the proportional law): the target's own motion as the camera sees it.
         max_px: largest pixel distance of a point from its reference [px].
         gain: λ used [1/s].
         speed_scaled: whether the twist was scaled down to the speed limits.
@@ -234,6 +236,7 @@ class IbvsResult:
     twist: np.ndarray
     error: np.ndarray
     interaction: np.ndarray
+    feedforward: np.ndarray
     rms_px: float
     max_px: float
     gain: float
@@ -339,6 +342,7 @@ class IbvsController:
             L = 0.5 * (L_now + interaction_matrix(x_star, z_star))
         Lp = np.linalg.pinv(L, rcond=self.config.pinv_threshold)  # (6, 2n)
         lam = self._gain(e)
+        v_ff = np.zeros(6)
         if target_rate is None:
             v = -lam * (Lp @ e)
         else:
@@ -349,7 +353,8 @@ class IbvsController:
             U, sv, Vt = np.linalg.svd(L, full_matrices=False)
             k = min(self.config.feedforward_rank, int(np.sum(sv > sv[0] * 1e-12)))
             Lp_ff = (Vt[:k].T / sv[:k]) @ U[:, :k].T  # (6, 2n): L⁺ on the best k directions
-            v = -lam * (Lp @ (e + latency_s * rate)) - Lp_ff @ rate
+            v_ff = -(Lp_ff @ rate)
+            v = -lam * (Lp @ (e + latency_s * rate)) + v_ff
         mu = self.config.smooth_start_mu
         if mu > 0.0:
             if self._initial is None:
@@ -362,6 +367,7 @@ class IbvsController:
             twist=v,
             error=e,
             interaction=L_now,
+            feedforward=v_ff,
             rms_px=rms,
             max_px=mx,
             gain=lam,

@@ -26,3 +26,15 @@ def test_requests_poll_a_pipe_without_blocking():
         assert T is not None and abs(T[:3, 3] - robot.tcp_pose()[:3, 3]).max() < 1e-9
         oper.request(op.DEMONSTRATE)
         assert not oper.done(op.DEMONSTRATE)
+
+
+def test_feedback_is_printed_for_the_person():
+    robot = SimRobot()
+    out = io.StringIO()
+    oper = ConsoleOperator(robot, stream_in=io.StringIO(), stream_out=out)
+    for message in op.FEEDBACK:
+        oper.notify(message)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == len(op.FEEDBACK)
+    assert lines[0].startswith("--- Slow down") and "lost the part" in lines[1]
+    assert lines[2].startswith("--- Resumed")

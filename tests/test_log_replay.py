@@ -24,7 +24,7 @@ from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.errors import ConfigError
 
-OCCLUDE = (2.0, 1.0)  # the marker hides 2 s into the demonstration: teaching fails in ~7 s
+OCCLUDE = (2.0, 10.0)  # the marker hides 2 s into the demonstration: teaching fails ~3 s later
 
 
 def small_cell(**kw: object) -> CellConfig:

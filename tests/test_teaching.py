@@ -6,6 +6,7 @@ import numpy as np
 import py_trees
 import pytest
 
+from tendtree.behaviours import keys
 from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
 from tendtree.experiments.teach_sim import teach_in_sim
 from tendtree.sim.config import (
@@ -15,6 +16,7 @@ from tendtree.sim.config import (
     HolderConfig,
     PartConfig,
 )
+from tendtree.skills import operator as op
 from tendtree.skills import taught_skill
 from tendtree.trees.teaching import MarkerSpec, TeachingConfig, teaching_tree
 
@@ -62,6 +64,7 @@ def test_proportional_law_loses_the_part_at_020_m_s():
     assert not res.success
     assert "features lost" in res.run.reason
     assert res.metrics["ibvs_max_error_px"] > 50.0
+    assert events(res)[0] == op.SLOW_DOWN  # the person was told before it was lost
 
 
 def test_tree_structure_and_swappable_follower():
@@ -112,13 +115,27 @@ def test_teach_small_part_full_resolution():
     check_quality(res.metrics)
 
 
-def test_occluded_marker_fails_with_reason_and_robot_holds_still():
-    cfg = small()
-    res = teach_in_sim(cfg, occlude=(4.0, 2.0))  # hidden 2 s, far beyond the 0.5 s grace period
+def events(res) -> list[str]:
+    return [m for _, m in res.run.blackboard.get(keys.IBVS_EVENTS) or []]
+
+
+def test_a_hand_in_the_view_for_1_5_s_the_robot_waits_and_resumes():
+    res = teach_in_sim(fast(0.20), occlude=(3.0, 1.5))  # mid-demonstration
+    assert res.success, res.run.reason
+    check_tracking_quality(res.metrics)
+    said = events(res)
+    assert said[:2] == [op.LOST_PART, op.RESUMED] and set(said[2:]) <= {op.SLOW_DOWN}
+    t_lost, t_back = (t for t, _ in res.run.blackboard.get(keys.IBVS_EVENTS)[:2])
+    assert 1.2 < t_back - t_lost < 1.4  # told 0.2 s into the occlusion, back when it ended
+
+
+def test_a_hand_in_the_view_for_10_s_fails_with_its_reason_and_touches_nothing():
+    res = teach_in_sim(fast(0.20), occlude=(3.0, 10.0))
     assert not res.success
-    assert "IBVS follow" in res.run.reason and "features lost" in res.run.reason
-    # the failure came within grace + one camera frame after the marker vanished
-    assert "not seen for 0.5" in res.run.reason or "not seen for 0.6" in res.run.reason
+    assert "IBVS follow: features lost" in res.run.reason
+    assert "waited 3 s" in res.run.reason and "not seen for 3.0" in res.run.reason
+    assert events(res) == [op.LOST_PART]
+    assert res.metrics["max_contact_force_n"] <= 5.0  # the person stopped when told
 
 
 @pytest.mark.slow

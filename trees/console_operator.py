@@ -26,6 +26,15 @@ PROMPTS = {
 }
 
 
+#: What the person reads for each feedback message.
+FEEDBACK_TEXT = {
+    op.SLOW_DOWN: "Slow down: the robot is falling behind the part.",
+    op.LOST_PART: "I lost the part: hold it still where the camera can see the marker.",
+    op.RESUMED: "Resumed: the robot sees the part again, carry on.",
+    op.YIELDING: "Something pushes the tool: the robot gives way.",
+}
+
+
 class ConsoleOperator:
     """Implements :class:`tendtree.skills.operator.Operator` with terminal prompts."""
 
@@ -63,3 +72,7 @@ class ConsoleOperator:
     def grasp_pose(self) -> np.ndarray | None:
         self._poll()
         return None if self._grasp is None else self._grasp.copy()
+
+    def notify(self, message: str) -> None:
+        """Print the feedback (an unknown message is printed as it is)."""
+        print(f"--- {FEEDBACK_TEXT.get(message, message)}", file=self._out, flush=True)

@@ -139,6 +139,7 @@ class RemoteOperator:
         self._last_poll = -float("inf")
         #: (clock time, task) of every request, like SimOperator's.
         self.requests: list[tuple[float, str]] = []
+        self.notes: list[tuple[float, str]] = []
         #: Dashboard round trips made and their longest wall-clock duration [s].
         self.round_trips = 0
         self.max_round_trip_s = 0.0
@@ -196,6 +197,10 @@ class RemoteOperator:
 
     def grasp_pose(self) -> np.ndarray | None:
         return None if self._grasp is None else self._grasp.copy()
+
+    def notify(self, message: str) -> None:
+        """Keep the feedback (the controller's simulated person does not hear it)."""
+        self.notes.append((self.clock(), message))
 
     def close(self) -> None:
         """Close the dashboard connection."""
