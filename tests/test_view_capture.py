@@ -148,18 +148,18 @@ def test_a_full_queue_drops_frames_and_never_a_tick() -> None:
     assert res.ticks == 201 and cap.ticks == 201  # every tick ran: nobody read the frames
     assert move.count == 201  # Ready succeeds and Move runs in the first tick
     assert cap.frames.qsize() == 3
-    assert cap.dropped == 201 - 3
+    assert cap.dropped == 26 - 3  # a frame due at every look at the wall clock (8th tick)
     first = cap.frames.get_nowait()
     assert first["i"] == 0 and first["status"] == "RSR"  # Root, Ready, Move
 
 
 def test_frames_carry_the_whole_state_so_a_dropped_frame_loses_no_status() -> None:
     root, move = tree()
-    clock = StepClock(1 / 64)  # a frame every 16 ticks at 4 Hz
+    clock = StepClock(1 / 16)  # read every 8th tick: a frame every 32 ticks at 4 Hz
     cap = TickCapture(CaptureConfig(queue_size=1000, frame_hz=4.0), clock=clock)
-    run_tree(root, MovingRobot(), timeout_s=0.1, namespace=NS, post_tick=[cap.on_tick])
+    run_tree(root, MovingRobot(), timeout_s=0.2, namespace=NS, post_tick=[cap.on_tick])
     frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
-    assert [f["i"] for f in frames] == [0, 16, 32, 48]
+    assert [f["i"] for f in frames] == [0, 32, 64, 96]
     last = frames[-1]
     assert last["status"] == "RSR"
     assert last["feedback"] == {"1": "success", "2": f"tick {last['i'] + 1}"}
@@ -168,7 +168,7 @@ def test_frames_carry_the_whole_state_so_a_dropped_frame_loses_no_status() -> No
     assert last["bb"][f"{NS}/mode"]["value"] == "still moving"
     assert last["bb"][f"{NS}/mode"]["i"] == last["i"]  # written again every tick
     wrench = [s for f in frames for s in f["samples"]["wrench"]]
-    assert len(wrench) == 5  # 50 Hz of robot time up to the last frame (tick 48, 0.096 s)
+    assert len(wrench) == 10  # 50 Hz of robot time up to the last frame (tick 96, 0.192 s)
     assert wrench[1][0] == pytest.approx(0.02) and wrench[1][3] == pytest.approx(1.02)
 
 
@@ -195,7 +195,7 @@ def test_the_blackboard_tap_and_the_logger_both_see_every_write(
     assert bb(tmp_path / "both") == bb(tmp_path / "alone")
     frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
     counts = [f["bb"][f"{NS}/count"]["value"] for f in frames if f"{NS}/count" in f["bb"]]
-    assert counts == list(range(1, 27))  # every tick's write, in the frame of that tick
+    assert counts == [1, 9, 17, 25]  # the write of each frame's own tick (every 8th)
 
 
 def test_without_a_logger_the_tap_trims_what_it_has_read() -> None:
@@ -221,3 +221,21 @@ def test_latest_camera_frame_never_takes_a_new_image() -> None:
     assert latest_camera_frame(ur) is not None and ur.calls == 1  # a camera thread's newest
     sim = SimLike()
     assert latest_camera_frame(sim) is None and sim.calls == 0  # rendering would change the run
+
+
+def test_one_capture_follows_one_run_after_another() -> None:
+    cap = TickCapture(CaptureConfig(queue_size=1000), clock=StepClock(1.0))
+    root, _ = tree()
+    run_tree(root, MovingRobot(), timeout_s=0.01, namespace=NS, post_tick=[cap.on_tick])
+    assert [n["name"] for n in cap.nodes] == ["Root", "Ready", "Move"]
+    cap.tree_changed.clear()
+    other = py_trees.composites.Selector(
+        name="Other", memory=False, children=[py_trees.behaviours.Failure(name="Nope")]
+    )
+    run_tree(other, MovingRobot(), timeout_s=0.01, namespace=NS, post_tick=[cap.on_tick])
+    assert cap.tree_changed.is_set()
+    assert [n["name"] for n in cap.nodes] == ["Other", "Nope"]
+    frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
+    assert [f["i"] for f in frames] == [0, 6]  # the first run's first tick, the next run's
+    assert frames[-1]["status"] == "FF" and frames[-1]["bb"] == {}  # the new run's own state
+    assert frames[-1]["samples"]["wrench"][0][0] == 0.0  # its robot clock starts again

@@ -32,8 +32,11 @@ class Write:
     value: Any
 
 
+_BB = py_trees.blackboard.Blackboard
+
+
 def _stream() -> Any:
-    bb = py_trees.blackboard.Blackboard
+    bb = _BB
     if bb.activity_stream is None:  # off, or cleared by Blackboard.clear(): (re-)enable
         bb.enable_activity_stream(maximum_size=10**7)
     return bb.activity_stream
@@ -48,10 +51,18 @@ class ActivityTap:
         self._list: list[Any] | None = data
         self._seen = len(data)
 
+    def has_new(self) -> bool:
+        """Whether :meth:`read` would find anything (cheap: most ticks write nothing)."""
+        stream = _BB.activity_stream
+        return stream is None or stream.data is not self._list or len(stream.data) != self._seen
+
     def read(self) -> list[Write]:
         """The writes since the last call, in order."""
+        stream = _BB.activity_stream
+        data: list[Any] = stream.data if stream is not None else _stream().data
+        if data is self._list and len(data) == self._seen:
+            return []  # nothing new (most ticks)
         items: list[Any] = []
-        data = _stream().data
         if self._list is not None and data is not self._list:
             items.extend(self._list[self._seen :])  # the rest of the list someone swapped out
             self._seen = 0

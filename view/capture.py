@@ -82,8 +82,9 @@ class TickCapture:
         self.dropped = 0
         self.ticks = 0
         self._clock = clock
-        self._stop = threading.Event()
+        self._stop_flag = False
         self._stop_reason = ""
+        self._root: py_trees.behaviour.Behaviour | None = None
         self._behaviours: list[py_trees.behaviour.Behaviour] = []
         self._tap = ActivityTap()
         self._pending: dict[str, tuple[str, str, Any, int, float]] = {}
@@ -94,75 +95,103 @@ class TickCapture:
         self._next_camera = 0.0
         self._steps_seen = 0
         self._step_key = ""
-        self._streams_of: dict[str, Any] = {}
         self.tree_changed = threading.Event()
-        self._last: tuple[Any, int, float] | None = None
+        #: Called (on the tick thread) after a frame was queued or the tree changed: the
+        #: server's wake-up, so that it sleeps while there is nothing to send.
+        self.on_frame: Any = None
+        self._robot: Any = None
+        self._t = 0.0
 
     # --- the hook ------------------------------------------------------------------------------
     def on_tick(self, tree: py_trees.trees.BehaviourTree, robot: Any) -> None:
-        """Record the tick that has just run; hand a frame over when one is due."""
+        """Record the tick that has just run; hand a frame over when one is due.
+
+        Most ticks only look: the activity list unchanged, no sample due, the wall clock read
+        every 8th tick (a frame is due at most every 1/60 s: 8 ticks are 16 ms of robot time).
+        """
         i = self.ticks
-        self.ticks += 1
+        self.ticks = i + 1
         t = float(robot.time)
-        self._last = (robot, i, t)
-        if not self._behaviours:
+        self._robot, self._t = robot, t
+        look = not i & 7 or self._stop_flag
+        if tree.root is not self._root:  # the first tick, or the next run through this view
             self.attach(tree.root)
+            look = True
+        if self._tap.has_new():
+            self._take_writes(i, t)
+        if self._next_sample_t is None or t >= self._next_sample_t - 1e-9:
+            self._next_sample_t = t + 1.0 / self.config.stream_hz
+            self._sample(robot, t)
+        if look:
+            now = self._clock()
+            if now >= self._next_frame:
+                self._next_frame = now + 1.0 / self.config.frame_hz
+                self.push(self._frame(robot, i, t, now))
+        if self._stop_flag:
+            raise StopRequested(self._stop_reason)
+
+    def _take_writes(self, i: int, t: float) -> None:
         for w in self._tap.read():
             if w.key.endswith("/" + keys.IBVS_ERROR_PX) and isinstance(w.value, (int, float)):
                 self._add_sample("ibvs_error_px", t, [float(w.value)])
             else:
                 self._pending[w.key] = (w.op, w.client, w.value, i, t)
-        if self._next_sample_t is None or t >= self._next_sample_t - 1e-9:
-            self._next_sample_t = t + 1.0 / self.config.stream_hz
-            self._sample(robot, t)
-        now = self._clock()
-        if now >= self._next_frame:
-            self._next_frame = now + 1.0 / self.config.frame_hz
-            self.push(self._frame(robot, i, t, now))
-        if self._stop.is_set():
-            raise StopRequested(self._stop_reason)
 
     def attach(self, root: py_trees.behaviour.Behaviour) -> None:
-        """Take the tree's structure (done at the first tick if not called before)."""
+        """Take the tree's structure (done at a tree's first tick if not called before)."""
+        self._root = root
         self._behaviours = [n for _, _, n in walk(root)]
+        self._bb = {}
+        self._pending = {}
+        self._samples = {}
+        self._next_sample_t = None
+        self._next_frame = 0.0  # the new tree's first tick is shown
+        self._steps_seen = 0
+        self._step_key = ""
         self.nodes = tree_structure(root)
         self.tree_changed.set()
+        self._notify()
+
+    def _notify(self) -> None:
+        if self.on_frame is not None:
+            self.on_frame()
 
     # --- stop ----------------------------------------------------------------------------------
     def request_stop(self, reason: str = "STOP pressed in the web view") -> None:
         """Ask the runner to pre-empt the tree after the next tick (any thread)."""
         self._stop_reason = reason
-        self._stop.set()
+        self._stop_flag = True  # read by the tick thread; a bool store is atomic
 
     @property
     def stop_requested(self) -> bool:
-        return self._stop.is_set()
+        return self._stop_flag
 
     def final_frame(self) -> dict[str, Any] | None:
         """A frame of the last tick, for the end of a run that finished by itself; None when the
         tree was pre-empted (its statuses are INVALID now: the last frame sent stands)."""
-        if self._last is None or not self._behaviours:
+        if self._robot is None or not self._behaviours:
             return None
         if self._behaviours[0].status is Status.INVALID:
             return None
-        robot, i, t = self._last
-        return self._frame(robot, i, t, self._clock())
+        return self._frame(self._robot, self.ticks - 1, self._t, self._clock())
 
     # --- frames --------------------------------------------------------------------------------
     def push(self, frame: dict[str, Any]) -> bool:
         """Queue a frame without waiting; False (and counted) when the queue is full."""
         try:
             self.frames.put_nowait(frame)
-            return True
         except queue.Full:
             self.dropped += 1
             return False
+        self._notify()
+        return True
 
     def push_final(self, frame: dict[str, Any]) -> None:
         """Queue a frame that must arrive (the end of the run): make room by dropping the oldest."""
         while True:
             try:
                 self.frames.put_nowait(frame)
+                self._notify()
                 return
             except queue.Full:
                 try:

@@ -22,6 +22,7 @@ import asyncio
 import base64
 import contextlib
 import json
+import queue
 import socket
 import threading
 import time
@@ -87,6 +88,7 @@ class LiveFeed:
         self.last: str | None = None
         self.end: str | None = None
         self._task: asyncio.Task[None] | None = None
+        self._wake = asyncio.Event()
 
     def hello(self) -> str:
         return json.dumps({"type": "hello", "title": self.title, "nodes": self.capture.nodes})
@@ -106,8 +108,11 @@ class LiveFeed:
                 self.broadcast(self.hello())
             try:
                 frame = q.get_nowait()
-            except Exception:  # noqa: BLE001 - queue.Empty: nothing yet
-                await asyncio.sleep(0.02)
+            except queue.Empty:  # sleep until the capture queues a frame (or 0.5 s)
+                self._wake.clear()
+                if q.empty() and not self.capture.tree_changed.is_set():
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(self._wake.wait(), 0.5)
                 continue
             text = self.encode(_finite(frame))
             if frame.get("type") == "end":
@@ -129,9 +134,17 @@ class LiveFeed:
                 self.client_drops += 1
 
     async def start(self) -> None:
-        self._task = asyncio.get_running_loop().create_task(self.pump())
+        loop = asyncio.get_running_loop()
+
+        def wake() -> None:
+            with contextlib.suppress(RuntimeError):  # the loop has closed: nobody to wake
+                loop.call_soon_threadsafe(self._wake.set)
+
+        self.capture.on_frame = wake
+        self._task = loop.create_task(self.pump())
 
     async def stop(self) -> None:
+        self.capture.on_frame = None
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
