@@ -54,6 +54,7 @@ class Move(py_trees.behaviour.Behaviour):
         self.bb = self.attach_blackboard_client(name="Move", namespace=NS)
         self.bb.register_key("count", access=Access.WRITE)
         self.bb.register_key("mode", access=Access.WRITE)
+        self.bb.register_key("once", access=Access.WRITE)
         self.robot: MovingRobot | None = None
         self.terminated: list[Status] = []
         self.count = 0
@@ -70,6 +71,8 @@ class Move(py_trees.behaviour.Behaviour):
         self.count += 1
         self.bb.set("count", self.count)
         self.bb.set("mode", "moving" if self.count < 5 else "still moving")
+        if self.count == 23:  # a write in a tick the view need not look at without a logger
+            self.bb.set("once", "at tick 22")
         self.feedback_message = f"tick {self.count}"
         return Status.RUNNING
 
@@ -148,18 +151,18 @@ def test_a_full_queue_drops_frames_and_never_a_tick() -> None:
     assert res.ticks == 201 and cap.ticks == 201  # every tick ran: nobody read the frames
     assert move.count == 201  # Ready succeeds and Move runs in the first tick
     assert cap.frames.qsize() == 3
-    assert cap.dropped == 26 - 3  # a frame due at every look at the wall clock (8th tick)
+    assert cap.dropped == 21 - 3  # a frame due at every look at the wall clock (10th tick)
     first = cap.frames.get_nowait()
     assert first["i"] == 0 and first["status"] == "RSR"  # Root, Ready, Move
 
 
 def test_frames_carry_the_whole_state_so_a_dropped_frame_loses_no_status() -> None:
     root, move = tree()
-    clock = StepClock(1 / 16)  # read every 8th tick: a frame every 32 ticks at 4 Hz
+    clock = StepClock(1 / 16)  # read at every look: a frame every 4th look at 4 Hz
     cap = TickCapture(CaptureConfig(queue_size=1000, frame_hz=4.0), clock=clock)
     run_tree(root, MovingRobot(), timeout_s=0.2, namespace=NS, post_tick=[cap.on_tick])
     frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
-    assert [f["i"] for f in frames] == [0, 32, 64, 96]
+    assert [f["i"] for f in frames] == [0, 40, 80]
     last = frames[-1]
     assert last["status"] == "RSR"
     assert last["feedback"] == {"1": "success", "2": f"tick {last['i'] + 1}"}
@@ -168,7 +171,7 @@ def test_frames_carry_the_whole_state_so_a_dropped_frame_loses_no_status() -> No
     assert last["bb"][f"{NS}/mode"]["value"] == "still moving"
     assert last["bb"][f"{NS}/mode"]["i"] == last["i"]  # written again every tick
     wrench = [s for f in frames for s in f["samples"]["wrench"]]
-    assert len(wrench) == 10  # 50 Hz of robot time up to the last frame (tick 96, 0.192 s)
+    assert len(wrench) == 9  # 50 Hz of robot time up to the last frame (tick 80, 0.16 s)
     assert wrench[1][0] == pytest.approx(0.02) and wrench[1][3] == pytest.approx(1.02)
 
 
@@ -178,7 +181,7 @@ def test_the_blackboard_tap_and_the_logger_both_see_every_write(
 ) -> None:
     def run(hooks: list) -> None:
         root, _ = tree()
-        run_tree(root, MovingRobot(), timeout_s=0.05, namespace=NS, post_tick=hooks)
+        run_tree(root, MovingRobot(), timeout_s=0.07, namespace=NS, post_tick=hooks)
 
     alone = EpisodeLogger(tmp_path / "alone", namespace=NS)
     run([alone.on_tick])
@@ -195,15 +198,21 @@ def test_the_blackboard_tap_and_the_logger_both_see_every_write(
     assert bb(tmp_path / "both") == bb(tmp_path / "alone")
     frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
     counts = [f["bb"][f"{NS}/count"]["value"] for f in frames if f"{NS}/count" in f["bb"]]
-    assert counts == [1, 9, 17, 25]  # the write of each frame's own tick (every 8th)
+    assert counts == [1, 11, 21, 31]  # the write of each frame's own tick (every 10th)
+    once = frames[-1]["bb"][f"{NS}/once"]
+    assert (once["value"], once["i"], once["client"]) == ("at tick 22", 22, "Move")  # exact
 
 
-def test_without_a_logger_the_tap_trims_what_it_has_read() -> None:
+def test_without_a_logger_the_view_looks_at_every_8th_tick_and_misses_no_write() -> None:
     root, _ = tree()
-    cap = TickCapture(CaptureConfig(queue_size=10), clock=StepClock(1e-6))
+    cap = TickCapture(CaptureConfig(queue_size=1000), clock=StepClock(1.0))
     run_tree(root, MovingRobot(), timeout_s=2.0, namespace=NS, post_tick=[cap.on_tick])
     stream = py_trees.blackboard.Blackboard.activity_stream
     assert stream is not None and len(stream.data) < 5000  # 1000 ticks of reads and writes
+    frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
+    assert [f["i"] for f in frames] == list(range(0, 1001, 10))
+    once = next(f["bb"][f"{NS}/once"] for f in frames if f"{NS}/once" in f["bb"])
+    assert (once["value"], once["i"]) == ("at tick 22", 30)  # seen at the next look
 
 
 def test_latest_camera_frame_never_takes_a_new_image() -> None:

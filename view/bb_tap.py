@@ -50,6 +50,9 @@ class ActivityTap:
         data = _stream().data
         self._list: list[Any] | None = data
         self._seen = len(data)
+        #: The list was swapped by someone else since the last read before this one or at it
+        #: (an episode logger drains the stream: read it every tick).
+        self.swapped = False
 
     def has_new(self) -> bool:
         """Whether :meth:`read` would find anything (cheap: most ticks write nothing)."""
@@ -63,6 +66,7 @@ class ActivityTap:
         if data is self._list and len(data) == self._seen:
             return []  # nothing new (most ticks)
         items: list[Any] = []
+        self.swapped = data is not self._list
         if self._list is not None and data is not self._list:
             items.extend(self._list[self._seen :])  # the rest of the list someone swapped out
             self._seen = 0

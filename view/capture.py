@@ -36,6 +36,8 @@ from tendtree.trees.runner import StopRequested
 from tendtree.trees.structure import tree_structure, walk
 from tendtree.view.bb_tap import ActivityTap
 
+#: Ticks between two looks of the view when nobody else drains the activity stream.
+STRIDE = 10
 #: One letter per status in a frame's status string.
 STATUS_LETTER = {
     Status.INVALID: "I",
@@ -83,6 +85,8 @@ class TickCapture:
         self.ticks = 0
         self._clock = clock
         self._stop_flag = False
+        self._every_tick = True
+        self._first_tick = 0
         self._stop_reason = ""
         self._root: py_trees.behaviour.Behaviour | None = None
         self._behaviours: list[py_trees.behaviour.Behaviour] = []
@@ -106,23 +110,32 @@ class TickCapture:
     def on_tick(self, tree: py_trees.trees.BehaviourTree, robot: Any) -> None:
         """Record the tick that has just run; hand a frame over when one is due.
 
-        Most ticks only look: the activity list unchanged, no sample due, the wall clock read
-        every 8th tick (a frame is due at most every 1/60 s: 8 ticks are 16 ms of robot time).
+        Most ticks return at once: the view looks at every :data:`STRIDE`-th tick (20 ms of
+        robot time at 500 Hz: the wrench at 50 Hz, frames at most 50 per second), at a new
+        tree's first 16 ticks, at once when STOP was pressed, and at every tick when someone
+        else drains the blackboard's activity stream (the episode logger swaps its list each
+        tick, so each list must be read before it is gone). A write is stamped with the tick the
+        view saw it at: exact with a logger, else up to ``STRIDE - 1`` ticks late (the episode
+        log has the exact tick).
         """
         i = self.ticks
         self.ticks = i + 1
+        if i % STRIDE and not (self._every_tick or self._stop_flag) and tree.root is self._root:
+            return
         t = float(robot.time)
         self._robot, self._t = robot, t
-        look = not i & 7 or self._stop_flag
         if tree.root is not self._root:  # the first tick, or the next run through this view
             self.attach(tree.root)
-            look = True
+        if i - self._first_tick < 16:
+            self._every_tick = True  # until the tap knows whether a logger drains the stream
+        elif self._every_tick and not self._tap.swapped:
+            self._every_tick = False
         if self._tap.has_new():
             self._take_writes(i, t)
         if self._next_sample_t is None or t >= self._next_sample_t - 1e-9:
             self._next_sample_t = t + 1.0 / self.config.stream_hz
             self._sample(robot, t)
-        if look:
+        if not i % STRIDE or self._stop_flag or i == self._first_tick:
             now = self._clock()
             if now >= self._next_frame:
                 self._next_frame = now + 1.0 / self.config.frame_hz
@@ -140,6 +153,7 @@ class TickCapture:
     def attach(self, root: py_trees.behaviour.Behaviour) -> None:
         """Take the tree's structure (done at a tree's first tick if not called before)."""
         self._root = root
+        self._first_tick = self.ticks - 1 if self.ticks else 0
         self._behaviours = [n for _, _, n in walk(root)]
         self._bb = {}
         self._pending = {}
@@ -173,7 +187,7 @@ class TickCapture:
             return None
         if self._behaviours[0].status is Status.INVALID:
             return None
-        return self._frame(self._robot, self.ticks - 1, self._t, self._clock())
+        return self._frame(self._robot, self.ticks - 1, float(self._robot.time), self._clock())
 
     # --- frames --------------------------------------------------------------------------------
     def push(self, frame: dict[str, Any]) -> bool:
