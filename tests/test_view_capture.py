@@ -54,6 +54,7 @@ class Move(py_trees.behaviour.Behaviour):
         self.bb = self.attach_blackboard_client(name="Move", namespace=NS)
         self.bb.register_key("count", access=Access.WRITE)
         self.bb.register_key("mode", access=Access.WRITE)
+        self.bb.register_key("once", access=Access.WRITE)
         self.robot: MovingRobot | None = None
         self.terminated: list[Status] = []
         self.count = 0
@@ -70,6 +71,8 @@ class Move(py_trees.behaviour.Behaviour):
         self.count += 1
         self.bb.set("count", self.count)
         self.bb.set("mode", "moving" if self.count < 5 else "still moving")
+        if self.count == 23:  # a write in a tick the view need not look at without a logger
+            self.bb.set("once", "at tick 22")
         self.feedback_message = f"tick {self.count}"
         return Status.RUNNING
 
@@ -148,18 +151,18 @@ def test_a_full_queue_drops_frames_and_never_a_tick() -> None:
     assert res.ticks == 201 and cap.ticks == 201  # every tick ran: nobody read the frames
     assert move.count == 201  # Ready succeeds and Move runs in the first tick
     assert cap.frames.qsize() == 3
-    assert cap.dropped == 201 - 3
+    assert cap.dropped == 21 - 3  # a frame due at every look at the wall clock (10th tick)
     first = cap.frames.get_nowait()
     assert first["i"] == 0 and first["status"] == "RSR"  # Root, Ready, Move
 
 
 def test_frames_carry_the_whole_state_so_a_dropped_frame_loses_no_status() -> None:
     root, move = tree()
-    clock = StepClock(1 / 64)  # a frame every 16 ticks at 4 Hz
+    clock = StepClock(1 / 16)  # read at every look: a frame every 4th look at 4 Hz
     cap = TickCapture(CaptureConfig(queue_size=1000, frame_hz=4.0), clock=clock)
-    run_tree(root, MovingRobot(), timeout_s=0.1, namespace=NS, post_tick=[cap.on_tick])
+    run_tree(root, MovingRobot(), timeout_s=0.2, namespace=NS, post_tick=[cap.on_tick])
     frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
-    assert [f["i"] for f in frames] == [0, 16, 32, 48]
+    assert [f["i"] for f in frames] == [0, 40, 80]
     last = frames[-1]
     assert last["status"] == "RSR"
     assert last["feedback"] == {"1": "success", "2": f"tick {last['i'] + 1}"}
@@ -168,7 +171,7 @@ def test_frames_carry_the_whole_state_so_a_dropped_frame_loses_no_status() -> No
     assert last["bb"][f"{NS}/mode"]["value"] == "still moving"
     assert last["bb"][f"{NS}/mode"]["i"] == last["i"]  # written again every tick
     wrench = [s for f in frames for s in f["samples"]["wrench"]]
-    assert len(wrench) == 5  # 50 Hz of robot time up to the last frame (tick 48, 0.096 s)
+    assert len(wrench) == 9  # 50 Hz of robot time up to the last frame (tick 80, 0.16 s)
     assert wrench[1][0] == pytest.approx(0.02) and wrench[1][3] == pytest.approx(1.02)
 
 
@@ -178,7 +181,7 @@ def test_the_blackboard_tap_and_the_logger_both_see_every_write(
 ) -> None:
     def run(hooks: list) -> None:
         root, _ = tree()
-        run_tree(root, MovingRobot(), timeout_s=0.05, namespace=NS, post_tick=hooks)
+        run_tree(root, MovingRobot(), timeout_s=0.07, namespace=NS, post_tick=hooks)
 
     alone = EpisodeLogger(tmp_path / "alone", namespace=NS)
     run([alone.on_tick])
@@ -195,15 +198,21 @@ def test_the_blackboard_tap_and_the_logger_both_see_every_write(
     assert bb(tmp_path / "both") == bb(tmp_path / "alone")
     frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
     counts = [f["bb"][f"{NS}/count"]["value"] for f in frames if f"{NS}/count" in f["bb"]]
-    assert counts == list(range(1, 27))  # every tick's write, in the frame of that tick
+    assert counts == [1, 11, 21, 31]  # the write of each frame's own tick (every 10th)
+    once = frames[-1]["bb"][f"{NS}/once"]
+    assert (once["value"], once["i"], once["client"]) == ("at tick 22", 22, "Move")  # exact
 
 
-def test_without_a_logger_the_tap_trims_what_it_has_read() -> None:
+def test_without_a_logger_the_view_looks_at_every_8th_tick_and_misses_no_write() -> None:
     root, _ = tree()
-    cap = TickCapture(CaptureConfig(queue_size=10), clock=StepClock(1e-6))
+    cap = TickCapture(CaptureConfig(queue_size=1000), clock=StepClock(1.0))
     run_tree(root, MovingRobot(), timeout_s=2.0, namespace=NS, post_tick=[cap.on_tick])
     stream = py_trees.blackboard.Blackboard.activity_stream
     assert stream is not None and len(stream.data) < 5000  # 1000 ticks of reads and writes
+    frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
+    assert [f["i"] for f in frames] == list(range(0, 1001, 10))
+    once = next(f["bb"][f"{NS}/once"] for f in frames if f"{NS}/once" in f["bb"])
+    assert (once["value"], once["i"]) == ("at tick 22", 30)  # seen at the next look
 
 
 def test_latest_camera_frame_never_takes_a_new_image() -> None:
@@ -221,3 +230,21 @@ def test_latest_camera_frame_never_takes_a_new_image() -> None:
     assert latest_camera_frame(ur) is not None and ur.calls == 1  # a camera thread's newest
     sim = SimLike()
     assert latest_camera_frame(sim) is None and sim.calls == 0  # rendering would change the run
+
+
+def test_one_capture_follows_one_run_after_another() -> None:
+    cap = TickCapture(CaptureConfig(queue_size=1000), clock=StepClock(1.0))
+    root, _ = tree()
+    run_tree(root, MovingRobot(), timeout_s=0.01, namespace=NS, post_tick=[cap.on_tick])
+    assert [n["name"] for n in cap.nodes] == ["Root", "Ready", "Move"]
+    cap.tree_changed.clear()
+    other = py_trees.composites.Selector(
+        name="Other", memory=False, children=[py_trees.behaviours.Failure(name="Nope")]
+    )
+    run_tree(other, MovingRobot(), timeout_s=0.01, namespace=NS, post_tick=[cap.on_tick])
+    assert cap.tree_changed.is_set()
+    assert [n["name"] for n in cap.nodes] == ["Other", "Nope"]
+    frames = [cap.frames.get_nowait() for _ in range(cap.frames.qsize())]
+    assert [f["i"] for f in frames] == [0, 6]  # the first run's first tick, the next run's
+    assert frames[-1]["status"] == "FF" and frames[-1]["bb"] == {}  # the new run's own state
+    assert frames[-1]["samples"]["wrench"][0][0] == 0.0  # its robot clock starts again
