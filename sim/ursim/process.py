@@ -6,6 +6,7 @@ the controller always runs in its own process on UR's default ports, one at a ti
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import select
@@ -13,12 +14,17 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 UR_PORTS = (30004, 29999, 30003)
+#: Host-wide lock file: one controller started by :class:`UrsimProcess` at a time per host.
+#: How long a start waits for UR ports held by a controller that took no lock [s].
+PORT_WAIT_S = 60.0
+HOST_LOCK = Path(tempfile.gettempdir()) / f"tendtree-ursim-{os.getuid()}.lock"
 
 
 def port_free(port: int, host: str = "127.0.0.1") -> bool:
@@ -39,6 +45,10 @@ class UrsimProcess:
         args: extra command-line options (``--cell``, ``--kinematic``, ...).
         startup_timeout: seconds to wait for the ``URSIM READY`` line.
         env: extra environment variables.
+        lock_timeout: seconds to wait for another controller started by this class (in any
+            process of this host: parallel test runs, several checkouts) to stop. UR's ports
+            admit one controller per host, so starts queue on a host-wide lock file instead of
+            racing for the ports.
     """
 
     def __init__(
@@ -46,19 +56,57 @@ class UrsimProcess:
         args: Sequence[str] = (),
         startup_timeout: float = 60.0,
         env: dict[str, str] | None = None,
+        lock_timeout: float = 1800.0,
     ) -> None:
         self.args = list(args)
+        self.lock_timeout = lock_timeout
+        self._lock: IO[bytes] | None = None
         self.startup_timeout = startup_timeout
         self.env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env or {})}
         self.proc: subprocess.Popen[str] | None = None
         self.info: dict[str, Any] = {}
 
+    def _acquire_host_lock(self) -> None:
+        f = open(HOST_LOCK, "ab")  # noqa: SIM115 - held until stop()
+        deadline = time.monotonic() + self.lock_timeout
+        while True:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    f.close()
+                    raise RuntimeError(
+                        f"another simulated controller held {HOST_LOCK} for more than "
+                        f"{self.lock_timeout:.0f} s"
+                    ) from None
+                time.sleep(0.2)
+            else:
+                self._lock = f
+                return
+
+    def _release_host_lock(self) -> None:
+        if self._lock is not None:
+            self._lock.close()  # closing the file releases the lock
+            self._lock = None
+
     def start(self) -> UrsimProcess:
-        busy = [p for p in UR_PORTS if not port_free(p)]
-        if busy:
-            raise RuntimeError(
-                f"UR ports {busy} are in use on 127.0.0.1 (another controller running?)"
-            )
+        self._acquire_host_lock()
+        try:
+            return self._start()
+        except BaseException:
+            self._release_host_lock()
+            raise
+
+    def _start(self) -> UrsimProcess:
+        # a controller not started by this class (``tendtree ursim`` by hand, a real robot's
+        # tunnel) holds no lock: give it a short while, then say what is in the way
+        deadline = time.monotonic() + min(self.lock_timeout, PORT_WAIT_S)
+        while busy := [p for p in UR_PORTS if not port_free(p)]:
+            if time.monotonic() > deadline:
+                raise RuntimeError(
+                    f"UR ports {busy} are in use on 127.0.0.1 (another controller running?)"
+                )
+            time.sleep(0.2)
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "tendtree.sim.ursim", "--exit-with-parent", *self.args],
             stdout=subprocess.PIPE,
@@ -121,7 +169,10 @@ class UrsimProcess:
 
     def stop(self) -> str:
         """Terminate (then kill) the process group; returns its stderr."""
-        return self._kill()
+        try:
+            return self._kill()
+        finally:
+            self._release_host_lock()
 
     def __enter__(self) -> UrsimProcess:
         return self.start()
