@@ -6,11 +6,19 @@ import numpy as np
 import py_trees
 import pytest
 
-from tendtree.behaviours.ibvs_follow import IbvsFollow
+from tendtree.behaviours import keys
+from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
 from tendtree.experiments.teach_sim import teach_in_sim
-from tendtree.sim.config import CameraConfig, CellConfig, HolderConfig, PartConfig
+from tendtree.sim.config import (
+    CameraConfig,
+    CellConfig,
+    DemonstratorConfig,
+    HolderConfig,
+    PartConfig,
+)
+from tendtree.skills import operator as op
 from tendtree.skills import taught_skill
-from tendtree.trees.teaching import MarkerSpec, teaching_tree
+from tendtree.trees.teaching import MarkerSpec, TeachingConfig, teaching_tree
 
 
 def small(**kw) -> CellConfig:
@@ -25,6 +33,38 @@ def check_quality(m: dict) -> None:
     assert m["max_robot_contact_force_n"] < 1e-6
     assert m["collision_free"] and m["within_limits"]
     assert m["ibvs_final_error_px"] < 1.0
+
+
+def check_tracking_quality(m: dict) -> None:
+    # the bounds for a person's speeds
+    assert m["dfp_error_mm"] <= 0.5 and m["dfp_error_deg"] <= 0.3
+    assert m["max_contact_force_n"] < 1.0 and m["max_robot_contact_force_n"] < 1e-6
+    assert m["collision_free"] and m["within_limits"]
+
+
+def fast(speed: float, seed: int = 5) -> CellConfig:
+    return small(seed=seed, demonstrator=DemonstratorConfig(speed_m_s=speed))
+
+
+def law(name: str) -> TeachingConfig:
+    return TeachingConfig(follow=IbvsFollowConfig(law=name))
+
+
+def test_tracking_law_keeps_up_with_a_person_at_025_m_s():
+    res = teach_in_sim(fast(0.25), config=law("feedforward"))
+    assert res.success, res.run.reason
+    check_tracking_quality(res.metrics)
+    assert res.metrics["ibvs_max_error_px"] < 15.0  # the marker stays near its RF1 place
+    assert 5.0 < res.metrics["teach_time_s"] < 15.0
+
+
+def test_proportional_law_loses_the_part_at_020_m_s():
+    # the failure: v/λ of lag carries the marker out of the image
+    res = teach_in_sim(fast(0.20), config=law("proportional"))
+    assert not res.success
+    assert "features lost" in res.run.reason
+    assert res.metrics["ibvs_max_error_px"] > 50.0
+    assert events(res)[0] == op.SLOW_DOWN  # the person was told before it was lost
 
 
 def test_tree_structure_and_swappable_follower():
@@ -75,13 +115,27 @@ def test_teach_small_part_full_resolution():
     check_quality(res.metrics)
 
 
-def test_occluded_marker_fails_with_reason_and_robot_holds_still():
-    cfg = small()
-    res = teach_in_sim(cfg, occlude=(4.0, 2.0))  # hidden 2 s, far beyond the 0.5 s grace period
+def events(res) -> list[str]:
+    return [m for _, m in res.run.blackboard.get(keys.IBVS_EVENTS) or []]
+
+
+def test_a_hand_in_the_view_for_1_5_s_the_robot_waits_and_resumes():
+    res = teach_in_sim(fast(0.20), occlude=(3.0, 1.5))  # mid-demonstration
+    assert res.success, res.run.reason
+    check_tracking_quality(res.metrics)
+    said = events(res)
+    assert said[:2] == [op.LOST_PART, op.RESUMED] and set(said[2:]) <= {op.SLOW_DOWN}
+    t_lost, t_back = (t for t, _ in res.run.blackboard.get(keys.IBVS_EVENTS)[:2])
+    assert 1.2 < t_back - t_lost < 1.4  # told 0.2 s into the occlusion, back when it ended
+
+
+def test_a_hand_in_the_view_for_10_s_fails_with_its_reason_and_touches_nothing():
+    res = teach_in_sim(fast(0.20), occlude=(3.0, 10.0))
     assert not res.success
-    assert "IBVS follow" in res.run.reason and "features lost" in res.run.reason
-    # the failure came within grace + one camera frame after the marker vanished
-    assert "not seen for 0.5" in res.run.reason or "not seen for 0.6" in res.run.reason
+    assert "IBVS follow: features lost" in res.run.reason
+    assert "waited 3 s" in res.run.reason and "not seen for 3.0" in res.run.reason
+    assert events(res) == [op.LOST_PART]
+    assert res.metrics["max_contact_force_n"] <= 5.0  # the person stopped when told
 
 
 @pytest.mark.slow

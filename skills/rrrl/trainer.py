@@ -14,7 +14,7 @@ Episode-end ``terminated`` (insertion succeeded or failed for good) stops bootst
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -26,6 +26,7 @@ from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import WrenchNormaliser
 from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
+from tendtree.skills.rrrl.learner import Learner
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
 
 
@@ -160,6 +161,7 @@ def train(
     k_max: int | None = None,
     beta_steps: int | None = None,
     normaliser: WrenchNormaliser | None = None,
+    init_network: Mapping[str, torch.Tensor] | None = None,
 ) -> TrainResult:
     """Train a Double DQN with prioritized replay on ``env`` for ``episodes`` episodes.
 
@@ -179,6 +181,12 @@ def train(
             ``episodes × k_max``.
         normaliser: applied to every observation before the agent sees it (e.g. a
             :class:`WrenchNormaliser` for raw wrenches); None passes observations unchanged.
+        init_network: Q-network weights to start from (fine-tuning a trained policy; its
+            layer widths must be ``dqn_config.hidden_sizes``); None: a seeded random start.
+
+    Raises:
+        ConfigError: bad counts, a non-discrete action space, or ``init_network`` that does not
+            fit the network (named layer and shapes).
     """
     config = dqn_config if dqn_config is not None else DQNConfig()
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -194,8 +202,6 @@ def train(
         x = normaliser(obs) if normaliser is not None else obs
         return np.asarray(x, dtype=np.float32).reshape(-1)
 
-    agent_seed, action_seed, replay_seed = np.random.SeedSequence(seed).spawn(3)
-    rng = np.random.default_rng(action_seed)
     result = TrainResult(normaliser=normaliser, config=config, seed=seed, beta_steps=anneal)
     start = time.perf_counter()
     outside_time = 0.0
@@ -205,25 +211,10 @@ def train(
         obs_raw, _ = env.reset(seed=seed)
         outside_time += time.perf_counter() - t0
         obs = observe(obs_raw)
-        agent = DoubleDQN(
-            obs.size,
-            int(n_actions),
-            config,
-            seed=int(agent_seed.generate_state(1)[0] & 0x7FFFFFFF),
-        )
-        buffer = PrioritizedReplayBuffer(
-            obs.size,
-            capacity=config.buffer_size,
-            alpha=config.per_alpha,
-            beta_start=config.per_beta_start,
-            beta_end=config.per_beta_end,
-            beta_steps=anneal,
-            eps=config.per_eps,
-            seed=replay_seed,
-        )
+        learner = Learner(obs.size, int(n_actions), config, seed, anneal, init_network=init_network)
+        agent = learner.agent
         result.agent = agent
-        result.buffer = buffer
-        step = 0  # env steps so far: drives ε, β, C1 updates and C2 syncs
+        result.buffer = learner.buffer
 
         for episode in range(episodes):
             if episode > 0:
@@ -234,32 +225,21 @@ def train(
             episode_return, length, rl_steps = 0.0, 0, 0
             success = False
             while True:
-                epsilon = config.epsilon_at(step)
-                action = agent.act(obs, epsilon, rng)
+                action = learner.act(obs)
                 t0 = time.perf_counter()
                 next_raw, reward, terminated, truncated, info = env.step(action)
                 outside_time += time.perf_counter() - t0
                 next_obs = observe(next_raw)
-                if int(info.get("alpha", 1)) == 1:
-                    buffer.add(obs, action, float(reward), next_obs, bool(terminated))
-                    rl_steps += 1
-                step += 1
+                alpha = int(info.get("alpha", 1))
+                rl_steps += learner.observe(obs, action, reward, next_obs, terminated, alpha)
                 episode_return += float(reward)
                 length += 1
-
-                if len(buffer) >= config.learning_starts:
-                    beta = buffer.beta_at(step)
-                    for _ in range(config.updates_per_step):
-                        batch = buffer.sample(config.batch_size, beta)
-                        td_errors = agent.update(batch)
-                        buffer.update_priorities(batch.indices, td_errors)
-                if step % config.target_sync_steps == 0:
-                    agent.sync_target()
-
                 obs = next_obs
                 if terminated or truncated:
                     success = bool(info.get("success", False))
                     break
+            epsilon = learner.epsilon
+            step = learner.step
 
             result.success.append(success)
             result.returns.append(episode_return)
