@@ -106,6 +106,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
     p.add_argument(
+        "--policy",
+        metavar="CHECKPOINT",
+        help="the rrrl leaf's policy checkpoint (default: the shipped policy)",
+    )
+    p.add_argument(
         "--population",
         type=options.integer(1, 10_000),
         metavar="N",
@@ -135,6 +140,16 @@ def run(args: argparse.Namespace) -> int:
     if args.population is not None:
         return run_population(args)
     return run_execution(args)
+
+
+def _policy(args: argparse.Namespace) -> str:
+    """``--policy``, checked once here (a clear error before any trial), as an absolute path."""
+    if not args.policy:
+        return ""
+    from tendtree.skills.rrrl.checkpoint import Policy
+
+    Policy.from_file(args.policy)  # ArtefactError names the file and what is wrong
+    return str(Path(args.policy).resolve())
 
 
 def run_population(args: argparse.Namespace) -> int:
@@ -179,6 +194,7 @@ def run_population(args: argparse.Namespace) -> int:
         seed=seed,
         workers=workers,
         on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+        policy=_policy(args),
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -342,6 +358,7 @@ def run_execution(args: argparse.Namespace) -> int:
         if args.log
         else None,
         on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+        policy=_policy(args),
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")

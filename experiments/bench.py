@@ -67,7 +67,8 @@ class Task:
 
     A trial of a cell population (:mod:`tendtree.experiments.population_bench`) names the
     drawn cell it belongs to (``cell_index``) and, for the oracle skill, the cell that skill is
-    built from (``skill_cell``: the trial then needs no skill of its teaching method)."""
+    built from (``skill_cell``: the trial then needs no skill of its teaching method).
+    ``policy`` is the RRRL leaf's checkpoint ("" for the shipped policy)."""
 
     insertion: str
     group: str
@@ -78,6 +79,7 @@ class Task:
     label: str = ""
     skill_cell: CellConfig | None = None
     cell_index: int = -1
+    policy: str = ""
 
     @property
     def namespace(self) -> str:
@@ -165,6 +167,8 @@ def _run(task: Task) -> TrialResult:
     """One trial: a pure function of the task (skill, cell, leaf, group, seed) and the skills
     the process was given."""
 
+    leaf = {"policy_path": task.policy} if task.policy and task.insertion == "rrrl" else {}
+
     def tend(post_tick: Sequence[Any] = ()) -> TrialResult:
         return tend_in_sim(
             _task_skill(task),
@@ -173,6 +177,7 @@ def _run(task: Task) -> TrialResult:
             namespace=task.namespace,
             timeout_s=task.timeout_s,
             post_tick=post_tick,
+            **({"leaf": leaf} if leaf else {}),
         )
 
     if not _OBSERVE:
@@ -203,6 +208,7 @@ def run_bench(
     timeout_s: float = 120.0,
     on_result: Callable[[int, int], None] | None = None,
     observe: ObserverFactory | None = None,
+    policy: str = "",
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (teaching, insertion, group, trial) and return the results in task order.
 
@@ -219,6 +225,7 @@ def run_bench(
         on_result: called with (done, total) after each trial (progress display).
         observe: gives every trial an observer (:data:`ObserverFactory`); the skills must then
             be given as directories (the observer is told the trial's skill directory).
+        policy: the RRRL leaf's policy checkpoint ("" for the shipped one).
 
     Raises:
         ConfigError: bad counts, unknown group or insertion name, a skill given as is with
@@ -254,6 +261,7 @@ def run_bench(
             timeout_s,
             teaching,
             label(teaching, ins, grp, i),
+            policy=str(policy) if policy else "",
         )
         for teaching in skills
         for ins in insertions

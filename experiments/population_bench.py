@@ -36,6 +36,7 @@ def population_tasks(
     trials: int = 1,
     seed: int = 0,
     timeout_s: float = 120.0,
+    policy: str = "",
 ) -> list[Task]:
     """The tasks of a population bench, ordered by leaf, group, cell and trial.
 
@@ -61,6 +62,7 @@ def population_tasks(
             f"{ins}-{grp}-cell{c:03d}-{i:03d}",
             skill_cell=cell,
             cell_index=c,
+            policy=policy,
         )
         for ins in insertions
         for grp in groups
@@ -80,10 +82,18 @@ def run_population_bench(
     timeout_s: float = 120.0,
     on_result: Callable[[int, int], None] | None = None,
     observe: ObserverFactory | None = None,
+    policy: str = "",
 ) -> list[tuple[Task, TrialResult]]:
-    """Run every (leaf, group, cell, trial) of the population; results in task order."""
+    """Run every (leaf, group, cell, trial) of the population; results in task order
+    (``policy``: the RRRL leaf's checkpoint, "" for the shipped one)."""
     tasks = population_tasks(
-        cells, insertions=insertions, groups=groups, trials=trials, seed=seed, timeout_s=timeout_s
+        cells,
+        insertions=insertions,
+        groups=groups,
+        trials=trials,
+        seed=seed,
+        timeout_s=timeout_s,
+        policy=policy,
     )
     return run_tasks(tasks, {}, workers=workers, on_result=on_result, observe=observe)
 

@@ -76,3 +76,62 @@ def test_population_bench_cli_writes_rows_with_intervals_and_cells(tmp_path, cap
         assert set(c["results"]) == {"none/perfect"}
     assert data["population"]["population_seed"] == 3
     assert data["population"]["ranges"]["hole.friction"] == [0.3, 1.0]
+
+
+def test_worst_cells_and_cells_behind_read_the_per_cell_totals():
+    from tendtree.experiments.population_bench import cells_behind, worst_cells
+
+    def res(k, n, f):
+        return {"successes": k, "trials": n, "max_force_n": f}
+
+    report = [
+        {
+            "cell": 0,
+            "results": {"rrrl/uncertainty": res(2, 2, 9.0), "spiral/uncertainty": res(2, 2, 20.0)},
+        },
+        {
+            "cell": 1,
+            "results": {"rrrl/uncertainty": res(1, 2, 12.0), "spiral/uncertainty": res(2, 2, 25.0)},
+        },
+        {
+            "cell": 2,
+            "results": {"rrrl/uncertainty": res(1, 2, 14.0), "spiral/uncertainty": res(0, 2, 30.0)},
+        },
+    ]
+    # fewest successes first, the larger force first among equals
+    assert [w[0] for w in worst_cells(report, "rrrl")] == [2, 1, 0]
+    assert worst_cells(report, "spiral", top=1) == [(2, 0, 2, 30.0)]
+    assert cells_behind(report, "rrrl", "spiral") == [1]
+    assert cells_behind(report, "spiral", "rrrl") == [2]
+
+
+def test_a_bad_policy_checkpoint_is_refused_before_any_trial(tmp_path, capsys):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    out = tmp_path / "out"
+    rc = main(["bench", "--population", "1", "--policy", str(bad), "--out", str(out)])
+    assert rc == 2
+    assert "bad.pt" in capsys.readouterr().err
+    assert not (out / "bench.json").exists()
+
+
+def test_the_policy_reaches_the_rrrl_trials_only(monkeypatch):
+    from tendtree.experiments import bench
+
+    cells = draw_cells(1, 0)
+    tasks = population_tasks(
+        cells, insertions=["rrrl", "spiral"], groups=["perfect"], policy="/x/p.pt"
+    )
+    assert {t.policy for t in tasks} == {"/x/p.pt"}
+    seen = []
+
+    def fake_tend(*args, **kwargs):  # records what the trial asks of tend_in_sim
+        seen.append((args[2], kwargs.get("leaf")))
+        raise StopIteration
+
+    monkeypatch.setattr(bench, "tend_in_sim", fake_tend)
+    monkeypatch.setattr(bench, "_task_skill", lambda task: None)
+    for t in tasks:
+        with pytest.raises(StopIteration):
+            bench._run(t)
+    assert seen == [("rrrl", {"policy_path": "/x/p.pt"}), ("spiral", None)]
