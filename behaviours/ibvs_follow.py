@@ -22,6 +22,12 @@ with the reason. Feedback to the person (:meth:`Operator.notify`, also kept unde
 ``keys.IBVS_EVENTS``): ``SLOW_DOWN`` when the error exceeds ``slow_down_px`` (at most every
 ``feedback_interval_s``), ``LOST_PART`` once the marker has been missing ``lost_notice_s``,
 ``RESUMED`` when it is found again.
+
+Yield on contact (``yield_on_contact``): the wrist F/T, tared when following starts, is watched
+every control period; a push beyond ``yield_admittance.breakaway_n`` (the person carries the
+part into the cup, a hand pushes the tool) adds the freedrive admittance velocity along the push
+(:func:`~tendtree.skills.operator_models.freedrive_velocity`) to the IBVS motion, through the
+constrained step, instead of holding stiff; the person is told ``YIELDING``.
 """
 
 from __future__ import annotations
@@ -46,10 +52,17 @@ from tendtree.skills.ibvs import (
     point_depths,
 )
 from tendtree.skills.markers import detect_marker, marker_object_points, marker_pose
+from tendtree.skills.operator_models import FreedriveConfig, freedrive_velocity, reach_of
 from tendtree.skills.transforms import inv_T, log6
 
 #: The IBVS laws a follower can use.
 LAWS = ("feedforward", "proportional")
+
+
+def _yield_admittance() -> FreedriveConfig:
+    # 2.5 N dead band above the tool's inertia while following (~1.5 N at 0.4 m/s); a hand that
+    # pushes at 0.1 m/s meets 2.5 + 0.1/0.04 = 5 N while the arm gives way
+    return FreedriveConfig(gain=0.04, breakaway_n=2.5, max_speed=0.4)
 
 
 def _following_gains() -> IbvsConfig:
@@ -137,6 +150,15 @@ class IbvsFollowConfig(Config):
     qd_scale: float = field(
         0.5, "fraction of the joint speed limits IBVS may use", positive=True, bounds=(0.0, 1.0)
     )
+    yield_on_contact: bool = field(
+        True,
+        "a push on the tool beyond yield_admittance.breakaway_n makes the arm give way "
+        "(admittance along the push) instead of holding stiff",
+    )
+    yield_admittance: FreedriveConfig = field(
+        default_factory=_yield_admittance,
+        doc="how the arm gives way to a push while following (the freedrive admittance)",
+    )
     timeout_s: float = field(180.0, "longest demonstration accepted [s]", unit="s", positive=True)
     wait_for_operator: bool = field(
         True, "also require the operator to report the demonstration done"
@@ -192,6 +214,10 @@ class IbvsFollow(RobotLeaf):
         self._history: list[tuple[float, float]] = []
         self.events: list[tuple[float, str]] = []
         self.bounds: set[str] = set()
+        self.yielding = False
+        self.max_push_n = 0.0
+        if self.cfg.yield_on_contact:
+            self.robot.zero_ft()  # the tool's own weight is no push
 
     def _tell(self, t: float, message: str) -> None:
         self.events.append((t, message))
@@ -298,6 +324,33 @@ class IbvsFollow(RobotLeaf):
         weight = 1.0 if ramp <= 0.0 else min(1.0, (t - self._acquired_at) / ramp)
         return weight * rate
 
+    def _give_way(self, qd: np.ndarray) -> np.ndarray:
+        """One control period's joint velocity with the arm giving way to a push on the tool:
+        the IBVS motion plus the admittance velocity along the external force, through the
+        constrained step (limits and Q_c have the last word)."""
+        r = self.robot
+        T = r.tcp_pose()
+        f_ext = -T[:3, :3] @ r.wrench()[:3]  # the push on the tool, base axes
+        push = float(np.linalg.norm(f_ext))
+        self.max_push_n = max(self.max_push_n, push)
+        cfg = self.cfg.yield_admittance
+        if push <= cfg.breakaway_n:
+            if push < 0.5 * cfg.breakaway_n:  # hysteresis: one push, one report
+                self.yielding = False
+            return qd
+        if not self.yielding:
+            self.yielding = True
+            self._tell(r.time, op.YIELDING)
+        flange = r.kinematics.fk(self._q_cmd, "flange")
+        v = freedrive_velocity(f_ext, reach_of(flange[:3, 3]), cfg)
+        twist = r.kinematics.jacobian(self._q_cmd) @ qd
+        twist[:3] += v
+        _, qd_out, info = constrained_joint_step(
+            r.kinematics, self._q_cmd, twist, r.period, self.cfg.qd_scale
+        )
+        self.bounds.update(info.bounds)
+        return qd_out
+
     def step(self) -> Status:
         r = self.robot
         if r.time + 1e-9 >= self._next_frame:
@@ -305,7 +358,10 @@ class IbvsFollow(RobotLeaf):
             reason = self._frame()
             if reason:
                 return self.fail(reason)
-        self._q_cmd = self._q_cmd + self._qd * r.period
+        qd = self._qd
+        if self.cfg.yield_on_contact:
+            qd = self._give_way(qd)
+        self._q_cmd = self._q_cmd + qd * r.period
         r.servo_joints(self._q_cmd)
         if (
             self._settled_since is not None

@@ -56,6 +56,7 @@ def test_tracking_law_keeps_up_with_a_person_at_025_m_s():
     check_tracking_quality(res.metrics)
     assert res.metrics["ibvs_max_error_px"] < 15.0  # the marker stays near its RF1 place
     assert 5.0 < res.metrics["teach_time_s"] < 15.0
+    assert events(res) == []  # nothing to tell: no lag, no loss, no push
 
 
 def test_proportional_law_loses_the_part_at_020_m_s():
@@ -144,3 +145,26 @@ def test_dfp_accuracy_over_seeds(seed):
     res = teach_in_sim(small(seed=seed))
     assert res.success, res.run.reason
     check_quality(res.metrics)
+
+
+def pushed_into_the_cup(yield_on_contact: bool):
+    # a person who does not stop when told: with the marker hidden from the lift on, the robot
+    # soon holds and the hand carries the part up into the cup
+    cfg = small(seed=5, demonstrator=DemonstratorConfig(speed_m_s=0.20, stops_when_lost=False))
+    follow = IbvsFollowConfig(yield_on_contact=yield_on_contact)
+    return teach_in_sim(cfg, occlude=(0.3, 10.0), config=TeachingConfig(follow=follow))
+
+
+def test_the_arm_gives_way_when_the_hand_pushes_the_part_into_the_cup():
+    res = pushed_into_the_cup(True)
+    assert not res.success and "features lost" in res.run.reason
+    assert events(res) == [op.LOST_PART, op.YIELDING]  # the tree reports the push
+    assert res.metrics["max_robot_contact_force_n"] < 15.0  # 495 N held stiff (below)
+    assert res.metrics["max_wrist_reading_n"] < 10.0
+
+
+@pytest.mark.slow
+def test_held_stiff_the_same_push_is_hundreds_of_newtons():
+    res = pushed_into_the_cup(False)
+    assert op.YIELDING not in events(res)
+    assert res.metrics["max_robot_contact_force_n"] > 100.0
