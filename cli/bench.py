@@ -16,6 +16,7 @@ from typing import Any
 from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
+from tendtree.view.live import add_host_port_args
 
 #: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
 TRIALS = 20
@@ -106,6 +107,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
     p.add_argument(
+        "--view-trial",
+        metavar="LABEL",
+        help="serve the live web view of the trial LABEL (as its episode log is named, e.g. "
+        "rrrl-uncertainty-003) while it runs; its STOP pre-empts that trial",
+    )
+    add_host_port_args(p, "view-")
+    p.add_argument(
         "--population",
         type=options.integer(1, 10_000),
         metavar="N",
@@ -151,10 +159,10 @@ def run_population(args: argparse.Namespace) -> int:
     from tendtree.sim.population import draw_cells, ranges_summary
     from tendtree.skills.errors import TendtreeError
 
-    if args.skill or args.teaching or args.log:
+    if args.skill or args.teaching or args.log or args.view_trial:
         raise TendtreeError(
-            "--population uses the oracle skill of each drawn cell: --skill, --teaching and "
-            "--log do not apply"
+            "--population uses the oracle skill of each drawn cell: --skill, --teaching, "
+            "--log and --view-trial do not apply"
         )
     trials = 1 if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
@@ -278,9 +286,24 @@ def teach_report(method: str, res: Any) -> str:
     )
 
 
+def observer(args: argparse.Namespace) -> Any:
+    """The trials' observer factory of ``--log`` and ``--view-trial`` (None: neither)."""
+    from tendtree.episodes.observe import bench_trial_log
+
+    log_dir = str(Path(args.log).resolve()) if args.log else None
+    if args.view_trial:
+        from tendtree.view.bench_view import bench_trial_view
+        from tendtree.view.live import require_server
+
+        require_server()
+        return functools.partial(
+            bench_trial_view, args.view_trial, args.view_host, args.view_port, log_dir
+        )
+    return functools.partial(bench_trial_log, log_dir) if log_dir else None
+
+
 def run_execution(args: argparse.Namespace) -> int:
     """The execution bench (Table II), with Table I for ``--teaching``."""
-    from tendtree.episodes.observe import bench_trial_log
     from tendtree.experiments import table1
     from tendtree.experiments.bench import run_bench, teach_skills
     from tendtree.experiments.bench_report import write_outputs
@@ -338,9 +361,7 @@ def run_execution(args: argparse.Namespace) -> int:
         trials=trials,
         seed=seed,
         workers=workers,
-        observe=functools.partial(bench_trial_log, str(Path(args.log).resolve()))
-        if args.log
-        else None,
+        observe=observer(args),
         on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
     )
     wall = time.perf_counter() - t0

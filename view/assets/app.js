@@ -105,9 +105,12 @@ class Replay {
       this.plots.push(p);
     }
     if (doc.steps.length) {
+      const t = doc.steps.map((s) => s[1]);
       const p = new TT.Plot(plotsEl, "RRRL decisions", ["action", "alpha"], pick);
-      p.setData(doc.steps.map((s) => s[1]), doc.steps.map((s) => [num(s[2], "action"), num(s[2], "alpha")]));
-      this.plots.push(p);
+      p.setData(t, doc.steps.map((s) => [num(s[2], "action"), num(s[2], "alpha")]));
+      const q = new TT.Plot(plotsEl, "RRRL state [N]", ["fx", "fy", "fz"], pick);
+      q.setData(t, doc.steps.map((s) => stateOf(s[2])));
+      this.plots.push(p, q);
     }
     const t0 = this.timeAt(0), t1 = this.timeAt(last);
     for (const p of this.plots) p.range = [t0, t1 > t0 ? t1 : t0 + 1];
@@ -160,6 +163,11 @@ class Replay {
     showFailure(fail && i >= fail.i ? fail : null, this.doc.failures, (x) => this.go(x));
     for (const p of this.plots) { p.cursor = t; p.draw(); }
   }
+}
+
+function stateOf(rec) { // the first three components of a decision's state (the force)
+  const st = rec && Array.isArray(rec.state) ? rec.state : [];
+  return [0, 1, 2].map((k) => (typeof st[k] === "number" ? st[k] : null));
 }
 
 function num(rec, key) {
@@ -233,7 +241,9 @@ class Live {
       holder_wrench: ["holder_wrench [N]", ["fx", "fy", "fz"], (r) => [r[0], r[1], r[2], r[3]]],
       ibvs_error_px: ["ibvs_error_px [px]", ["rms"], (r) => r],
       step: ["RRRL decisions", ["action", "alpha"], (r) => [r[0], num(r[1], "action"), num(r[1], "alpha")]],
+      step_state: ["RRRL state [N]", ["fx", "fy", "fz"], (r) => [r[0], ...stateOf(r[1])]],
     };
+    if (name === "step") this.addSamples("step_state", rows);
     const spec = SPEC[name];
     if (!spec) return;
     if (!this.plots[name]) this.plots[name] = new TT.Plot($("plots"), spec[0], spec[1], null);
