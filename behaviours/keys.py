@@ -31,3 +31,4 @@ TRAINING = "training"  # dict: the last training episode (success, k, return, of
 FAILURE_REASON = "failure_reason"  # "<leaf>: <why>" of the first failure
 GUARD_TRIPPED = "guard_tripped"  # reason a guard pre-empted its child, or ""
 IBVS_HISTORY = "ibvs_history"  # list of (t [s], rms error [px]) per camera frame
+IBVS_EVENTS = "ibvs_events"  # list of (t [s], message): what the follower told the person
