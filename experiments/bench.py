@@ -24,9 +24,10 @@ Outputs (:func:`tendtree.experiments.bench_report.write_outputs`): ``table.md`` 
 successes per group and the maximum holder-side contact force, the paper's figures beside its
 rows), ``trials.csv`` (one row per trial), ``forces.png`` (holder-side contact force during the
 insertion, like the paper's Figs. 7-8) and ``bench.json`` (``{"rows": [{"teaching",
-"insertion", "group", "successes", "trials", "max_force_n", "mean_insert_time_s"}, ...],
-...}``; the mean insertion time is over successful trials; ``teaching`` is ``"skill"`` for a
-skill given as is).
+"insertion", "group", "successes", "trials", "wilson_low", "wilson_high", "max_force_n",
+"p95_force_n", "mean_insert_time_s"}, ...], ...}``; the interval is the 95 % Wilson interval of
+the success rate, the force figures are over the trials' maxima, the mean insertion time is
+over successful trials; ``teaching`` is ``"skill"`` for a skill given as is).
 """
 
 from __future__ import annotations
