@@ -49,6 +49,7 @@ class ForceGuard(py_trees.decorators.Decorator):
         if not limit_n > 0.0:
             raise ConfigError(f"ForceGuard.limit_n must be > 0 [N], got {limit_n!r}")
         self.limit_n = float(limit_n)
+        self.namespace = namespace
         self.bb = self.attach_blackboard_client(name=name, namespace=namespace)
         self.bb.register_key(keys.GUARD_TRIPPED, access=Access.WRITE)
         self.bb.register_key(keys.FAILURE_REASON, access=Access.WRITE)

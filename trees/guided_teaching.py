@@ -36,6 +36,7 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
 from tendtree.behaviours.capture_reference import CaptureReference
 from tendtree.behaviours.move_to_pose import MoveToPose
+from tendtree.behaviours.namespace import tag_namespace
 from tendtree.behaviours.operator_request import DefineGrasp
 from tendtree.behaviours.pick import Pick, PickConfig
 from tendtree.behaviours.release import Release
@@ -90,7 +91,7 @@ def guided_teaching_tree(
     meta = skill_metadata(method, metadata)
     side, mid = marker.side_m, marker.marker_id
     guide_and_record = move_and_record("Guide and record", mark_slot(guide, "guide"), ns)
-    return py_trees.composites.Sequence(
+    root = py_trees.composites.Sequence(
         name="Teach",
         memory=True,
         children=[
@@ -118,3 +119,4 @@ def guided_teaching_tree(
             ),
         ],
     )
+    return tag_namespace(root, ns)

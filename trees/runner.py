@@ -8,11 +8,22 @@ Observers (episode logs, video, progress displays, ground-truth probes) are py_t
 handlers: :func:`run_tree` registers each ``hook(tree, robot)`` of ``post_tick`` with
 ``BehaviourTree.add_post_tick_handler``, in order; they run after every tick, before the robot
 steps.
+
+**An episode owns its namespace.** The tree carries it (:func:`tendtree.behaviours.namespace
+.tag_namespace`, set by the factories), so it is given once; the runner refuses a namespace that
+another run of this process is using, unsets before the run every value under the namespace
+except the tree's inputs (keys it reads and does not write: the caller set them), so a value
+left by an earlier episode cannot leak into this one's result, and checks at set-up that every
+key a leaf reads has a writer (:func:`tendtree.behaviours.wiring.check_inputs`). The result's
+``reason`` is the failure that ended the run ("" on success); failures the tree recovered from
+(a Selector that tried another leaf) are listed in ``recovered`` (:mod:`tendtree.trees.failures`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,8 +32,11 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
-from tendtree.behaviours.namespace import snapshot
+from tendtree.behaviours.namespace import namespace_keys, normalised, snapshot, tree_namespace
+from tendtree.behaviours.wiring import check_inputs, input_keys
+from tendtree.skills.errors import TendtreeError
 from tendtree.skills.robot import Robot
+from tendtree.trees.failures import FailureLog
 
 #: An observer called after every tick with the tree and the robot it drives.
 TickHook = Callable[[py_trees.trees.BehaviourTree, Any], None]
@@ -30,13 +44,25 @@ TickHook = Callable[[py_trees.trees.BehaviourTree, Any], None]
 
 @dataclass
 class RunResult:
-    """Outcome of one run: final status, ticks, robot-clock duration [s] and the failure reason."""
+    """Outcome of one run.
+
+    Attributes:
+        status: SUCCESS or FAILURE (a timeout is a FAILURE).
+        ticks: ticks run.
+        duration_s: robot-clock duration [s].
+        reason: ``"<node>: <why>"`` of the failure that ended the run; "" on success.
+        blackboard: the namespace's values at the end, by their relative names.
+        recovered: (node path, reason) of each failure the tree recovered from, in order.
+        namespace: the blackboard namespace the episode ran under.
+    """
 
     status: Status
     ticks: int
     duration_s: float
     reason: str = ""
     blackboard: dict[str, Any] = field(default_factory=dict)
+    recovered: list[tuple[str, str]] = field(default_factory=list)
+    namespace: str = DEFAULT_NAMESPACE
 
     @property
     def success(self) -> bool:
@@ -48,7 +74,7 @@ def run_tree(
     robot: Robot,
     *,
     timeout_s: float,
-    namespace: str = DEFAULT_NAMESPACE,
+    namespace: str | None = None,
     setup_kwargs: dict[str, Any] | None = None,
     post_tick: Sequence[TickHook] = (),
     ticks_per_period: int = 1,
@@ -59,12 +85,69 @@ def run_tree(
         root: the tree's root behaviour.
         robot: the robot every leaf receives in ``setup(robot=...)``.
         timeout_s: time budget on the robot clock [s].
-        namespace: the episode's blackboard namespace (to read the result and failure reason).
+        namespace: the episode's blackboard namespace; default: the tree's own
+            (:func:`~tendtree.behaviours.namespace.tree_namespace`), else ``/tendtree``. Given,
+            it must be the tree's (for a tree whose behaviours declare none, it is used).
         setup_kwargs: further resources for ``setup`` (e.g. ``operator=``).
         post_tick: observers ``hook(tree, robot)``, called after every tick in this order.
         ticks_per_period: ``sync()`` calls per tick (1: tick at the control rate).
     """
+    declared = tree_namespace(root)
+    ns = declared or normalised(namespace or DEFAULT_NAMESPACE)
+    if namespace is not None and normalised(namespace) != ns:
+        raise TendtreeError(
+            f"run_tree(namespace={namespace!r}) but the tree '{root.name}' runs under {ns}: "
+            "leave namespace out (the tree carries it)"
+        )
+    with _owned(ns):
+        return _run(root, robot, ns, timeout_s, setup_kwargs, post_tick, ticks_per_period)
+
+
+_ACTIVE: set[str] = set()
+_ACTIVE_LOCK = threading.Lock()
+
+
+def _overlaps(a: str, b: str) -> bool:
+    a, b = a.rstrip("/") + "/", b.rstrip("/") + "/"
+    return a.startswith(b) or b.startswith(a)
+
+
+@contextmanager
+def _owned(ns: str) -> Iterator[None]:
+    """Hold ``ns`` for one run; refuse it while another run of this process holds it (or a
+    namespace inside it, or one it lies in)."""
+    with _ACTIVE_LOCK:
+        busy = sorted(a for a in _ACTIVE if _overlaps(a, ns))
+        if busy:
+            raise TendtreeError(
+                f"the blackboard namespace {ns} is in use by another episode ({busy[0]}): give "
+                "each episode its own namespace"
+            )
+        _ACTIVE.add(ns)
+    try:
+        yield
+    finally:
+        with _ACTIVE_LOCK:
+            _ACTIVE.discard(ns)
+
+
+def _run(
+    root: py_trees.behaviour.Behaviour,
+    robot: Robot,
+    ns: str,
+    timeout_s: float,
+    setup_kwargs: dict[str, Any] | None,
+    post_tick: Sequence[TickHook],
+    ticks_per_period: int,
+) -> RunResult:
+    inputs = input_keys(root)
+    for key in namespace_keys(ns):
+        if key not in inputs:
+            py_trees.blackboard.Blackboard.unset(key)
+    check_inputs(root)
     tree = py_trees.trees.BehaviourTree(root)
+    failures = FailureLog()
+    tree.add_visitor(failures)
     for hook in post_tick:
         tree.add_post_tick_handler(lambda t, hook=hook: hook(t, robot))  # type: ignore[misc]
     tree.setup(robot=robot, **(setup_kwargs or {}))
@@ -87,11 +170,15 @@ def run_tree(
         if timed_out:
             root.stop(Status.INVALID)  # pre-empt: every running leaf stops its motion
         robot.stop()
-    bb = snapshot(namespace)
-    reason = str(bb.get(keys.FAILURE_REASON, "") or "")
     if timed_out:
         status = Status.FAILURE
-        reason = (
-            reason or f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
+        reason = failures.reason or (
+            f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
         )
-    return RunResult(status, ticks, robot.time - t0, reason, bb)
+    elif status is Status.SUCCESS:
+        reason = ""
+    else:
+        reason = failures.reason or f"{root.name}: failed"
+    key = ns.rstrip("/") + "/" + keys.FAILURE_REASON
+    py_trees.blackboard.Blackboard.set(key, reason)  # the run's verdict, not the first failure
+    return RunResult(status, ticks, robot.time - t0, reason, snapshot(ns), failures.recovered, ns)

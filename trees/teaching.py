@@ -34,6 +34,7 @@ from tendtree.behaviours.compute_dfp import ComputeDFP
 from tendtree.behaviours.hold_for_camera import HoldForCamera
 from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
 from tendtree.behaviours.move_to_pose import MoveToPose
+from tendtree.behaviours.namespace import tag_namespace
 from tendtree.behaviours.operator_request import DefineGrasp, OperatorRequest
 from tendtree.behaviours.record_trajectory import RecordTrajectory
 from tendtree.behaviours.save_skill import SaveTaughtSkill
@@ -121,7 +122,7 @@ def teaching_tree(
     )
     grasp = define_grasp or DefineGrasp(namespace=ns)
     follow_and_record = move_and_record("Follow and record", mark_slot(follower, "follow"), ns)
-    return py_trees.composites.Sequence(
+    root = py_trees.composites.Sequence(
         name="Teach",
         memory=True,
         children=[
@@ -152,6 +153,7 @@ def teaching_tree(
             ),
         ],
     )
+    return tag_namespace(root, ns)
 
 
 def hold_before_captures(

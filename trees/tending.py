@@ -31,7 +31,7 @@ tending task is a few lines::
     ns = "/cell1"
     tree = tending_tree(skill, InsertSpiral(spiral=SpiralConfig(pitch=0.4e-3), namespace=ns),
                         namespace=ns, guard_limit_n=30.0)
-    result = run_tree(tree, robot, timeout_s=120.0, namespace=ns)
+    result = run_tree(tree, robot, timeout_s=120.0)  # the tree carries its namespace
 
 This module imports no simulator: the same tree drives a real UR5e.
 :func:`tendtree.experiments.tend_sim.tend_in_sim` runs one episode in a fresh simulated cell
@@ -52,6 +52,7 @@ from tendtree.behaviours.force_guard import ForceGuard
 from tendtree.behaviours.insertion import InsertionConfig
 from tendtree.behaviours.insertion_leaves import make_insertion_leaf
 from tendtree.behaviours.move_to_pose import MoveToPose
+from tendtree.behaviours.namespace import tag_namespace
 from tendtree.behaviours.pick import Pick, PickConfig
 from tendtree.behaviours.release import Release
 from tendtree.behaviours.replay_trajectory import ReplayConfig, ReplayTrajectory
@@ -205,7 +206,7 @@ def tending_tree(
             py_trees.behaviours.Failure(name="Insertion failed"),
         ],
     )
-    return py_trees.composites.Sequence(
+    root = py_trees.composites.Sequence(
         name="Tend",
         memory=True,
         children=[
@@ -225,3 +226,4 @@ def tending_tree(
             Retreat(distance_m=cfg.retreat_m, namespace=ns),
         ],
     )
+    return tag_namespace(root, ns)
