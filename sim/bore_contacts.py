@@ -43,20 +43,29 @@ class BoreContacts:
     """Switches the part's contacts with the bore pieces on and off, period by period.
 
     Args:
-        model: the compiled cell (its bore pieces are named ``bore<k>``, ``mouth<k>``,
-            ``chamfer<k>`` in the body ``holder``).
+        model: the compiled cell (its bore pieces are named ``<prefix>bore<k>``,
+            ``<prefix>mouth<k>``, ``<prefix>chamfer<k>`` in the body ``body``).
         geometry: the cell's geometry (part rims).
+        body: the holder's body (one BoreContacts per station: ``holder``, ``holder_B``, ...).
+        prefix: the station's name prefix of its pieces ("" for the first holder).
     """
 
-    def __init__(self, model: mujoco.MjModel, geometry: CellGeometry) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        geometry: CellGeometry,
+        body: str = "holder",
+        prefix: str = "",
+    ) -> None:
         self._model = model
-        holder = model.body("holder").id
+        holder = model.body(body).id
+        pieces = tuple(prefix + p for p in BORE_PIECES)
         signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
         ids, axes, low, top, reach = [], [], [], [], 0.0
         for g in range(model.ngeom):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
-            prefix = name.rstrip("0123456789")
-            if model.geom_bodyid[g] != holder or prefix not in BORE_PIECES or prefix == name:
+            kind = name.rstrip("0123456789")
+            if model.geom_bodyid[g] != holder or kind not in pieces or kind == name:
                 continue
             flat = np.zeros(9)
             mujoco.mju_quat2Mat(flat, model.geom_quat[g])

@@ -16,8 +16,11 @@ import numpy as np
 from tendtree.sim.bore_contacts import BoreContacts
 from tendtree.sim.config import CellConfig
 from tendtree.sim.demonstrator import Demonstrator
+from tendtree.sim.layout import Station
 from tendtree.sim.scene import ENV, FAR_FROM_PART, ROBOT, build
+from tendtree.sim.stations import PRIMARY_STATION
 from tendtree.skills import ur5e
+from tendtree.skills.errors import ConfigError, KinematicsError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.transforms import inv_T, make_T, rot_x
 
@@ -53,6 +56,16 @@ class SimCell:
         self.model, self.geometry = build(self.cfg)
         self.data = mujoco.MjData(self.model)
         self.bore_contacts = BoreContacts(self.model, self.geometry)
+        self.stations = {st.name: st for st in self.geometry.stations}
+        #: The other stations' holders: (station, its bore contacts, its sensor's slice).
+        self._extra = [
+            (
+                st,
+                BoreContacts(self.model, self.geometry, st.body, st.prefix),
+                _wrench_slice(self.model, f"{st.prefix}holder_force", f"{st.prefix}holder_torque"),
+            )
+            for st in self.geometry.stations[1:]
+        ]
         self.dt = float(self.model.opt.timestep)
         self.rng = np.random.default_rng(self.cfg.seed)
         m = self.model
@@ -86,6 +99,12 @@ class SimCell:
         self._holder_noisy = self.cfg.ft.holder_noise_n > 0
         self.holder_wrench_filtered = np.zeros(6)
         self.max_holder_force = 0.0
+        k = len(self._extra)
+        self._extra_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6 * k) if k else None
+        self._extra_bias = np.zeros(6 * k)
+        self._extra_filtered = np.zeros(6 * k)
+        #: Largest filtered holder-side force of every station since the reset [N].
+        self.max_station_force = {st.name: 0.0 for st in self.geometry.stations}
         self.time = 0.0
         self.reset(q0)
 
@@ -96,7 +115,16 @@ class SimCell:
 
         kin = Kinematics(self.geometry.flange_T_tcp)
         target = self.geometry.base_T_part_pick @ self.part_T_grasp @ make_T(p=[0.0, 0.0, -0.15])
-        return kin.ik(target, ur5e.HOME_Q)
+        try:
+            return kin.ik(target, ur5e.HOME_Q)
+        except KinematicsError:
+            # far round from home the solver may leave the joint range: start it turned toward
+            # the part about the base axis
+            home = kin.fk(ur5e.HOME_Q)[:2, 3]
+            turn = math.atan2(target[1, 3], target[0, 3]) - math.atan2(home[1], home[0])
+            seed = ur5e.HOME_Q.copy()
+            seed[0] += (turn + math.pi) % (2 * math.pi) - math.pi
+            return kin.ik(target, seed)
 
     def reset(self, q0: np.ndarray | None = None) -> None:
         """Put robot, part and hand back to the start; clear sensors and the seal."""
@@ -120,6 +148,8 @@ class SimCell:
         self.demonstrator = None
         self.time = 0.0
         self.bore_contacts.reset()
+        for _, contacts, _ in self._extra:
+            contacts.reset()
         mujoco.mj_forward(m, d)
         # let the part settle on the table, robot held by its servo
         for _ in range(50):
@@ -129,6 +159,11 @@ class SimCell:
         self._holder_lp.reset(np.zeros(6))
         self.holder_wrench_filtered = np.zeros(6)
         self.max_holder_force = 0.0
+        if self._extra_lp is not None:
+            self._extra_bias = self._extra_raw()
+            self._extra_lp.reset(np.zeros(len(self._extra_bias)))
+            self._extra_filtered[:] = 0.0
+        self.max_station_force = dict.fromkeys(self.max_station_force, 0.0)
 
     # --- stepping -------------------------------------------------------------------------
     def step(self) -> None:
@@ -141,6 +176,8 @@ class SimCell:
             mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
             d.mocap_quat[self._hand_mocap] = q
         self.bore_contacts.update(d)
+        for _, contacts, _ in self._extra:
+            contacts.update(d)
         mujoco.mj_step(m, d)
         self.time += self.dt
         self._update_seal()
@@ -152,6 +189,24 @@ class SimCell:
         f = float(np.sqrt(fw.dot(fw)))  # np.linalg.norm's own arithmetic, without its checks
         if f > self.max_holder_force:
             self.max_holder_force = f
+            self.max_station_force[PRIMARY_STATION] = f
+        if self._extra_lp is not None:
+            self._step_extra_holders()
+
+    def _extra_raw(self) -> np.ndarray:
+        return np.concatenate([self.data.sensordata[sl] for _, _, sl in self._extra])
+
+    def _step_extra_holders(self) -> None:
+        """The other stations' holder-side sensors: filtered, noisy like the first, maxima."""
+        assert self._extra_lp is not None
+        w = self._extra_raw() - self._extra_bias
+        if self._holder_noisy:
+            w = w + self.rng.standard_normal(len(w)) * np.tile(self._holder_noise, len(self._extra))
+        self._extra_filtered = self._extra_lp(w)
+        for i, (st, _, _) in enumerate(self._extra):
+            f = float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))
+            if f > self.max_station_force[st.name]:
+                self.max_station_force[st.name] = f
 
     def _holder_raw(self) -> np.ndarray:
         return self.data.sensordata[self._s_holder].copy()
@@ -299,10 +354,21 @@ class SimCell:
         d = self.data
         return make_T(d.xmat[self._part_body].reshape(3, 3).copy(), d.xpos[self._part_body].copy())
 
-    def seated_part_pose(self) -> np.ndarray:
-        """True pose of a fully seated part (bottom on the bore floor, on the bore axis)."""
-        g = self.geometry
-        return g.base_T_holder_true @ make_T(p=[0.0, 0.0, g.holder_top_z - g.bore_depth])
+    def station(self, name: str | None = None) -> Station:
+        """The station called ``name`` (default: the first, the ``[holder]``)."""
+        if name is None:
+            return self.geometry.stations[0]
+        try:
+            return self.stations[name]
+        except KeyError:
+            raise ConfigError(
+                f"the cell has no station {name!r} (stations: {', '.join(self.stations)})"
+            ) from None
+
+    def seated_part_pose(self, station: str | None = None) -> np.ndarray:
+        """True pose of a fully seated part (bottom on the bore floor, on the bore axis) in
+        ``station`` (default: the first)."""
+        return self.station(station).seated_part_pose()
 
     @property
     def part_T_grasp(self) -> np.ndarray:
@@ -321,21 +387,27 @@ class SimCell:
         )
         return self.grasp_pose_true() @ make_T(p=[err[0], err[1], 0.0])
 
-    def seated_depth(self) -> float:
-        """How deep the part's bottom is below the holder's top face [m] (negative: above)."""
-        g = self.geometry
-        T_h = g.base_T_holder_true
-        p = inv_T(T_h) @ np.append(self.part_pose()[:3, 3], 1.0)
-        return float(g.holder_top_z - p[2])
+    def seated_depth(self, station: str | None = None) -> float:
+        """How deep the part's bottom is below the holder's top face [m] (negative: above) of
+        ``station`` (default: the first)."""
+        st = self.station(station)
+        p = inv_T(st.base_T_true) @ np.append(self.part_pose()[:3, 3], 1.0)
+        return float(st.top_z - p[2])
 
-    def part_offset_from_bore(self) -> float:
-        """Horizontal distance of the part's bottom centre from the bore axis [m]."""
-        p = inv_T(self.geometry.base_T_holder_true) @ np.append(self.part_pose()[:3, 3], 1.0)
+    def part_offset_from_bore(self, station: str | None = None) -> float:
+        """Horizontal distance of the part's bottom centre from the bore axis of ``station``
+        [m] (default: the first)."""
+        p = inv_T(self.station(station).base_T_true) @ np.append(self.part_pose()[:3, 3], 1.0)
         return float(np.hypot(p[0], p[1]))
 
-    def holder_force(self) -> float:
-        """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80)."""
-        return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+    def holder_force(self, station: str | None = None) -> float:
+        """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80) of
+        ``station`` (default: the first)."""
+        if station is None or station == PRIMARY_STATION:
+            return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+        self.station(station)  # a clear error for an unknown name
+        i = [st.name for st, _, _ in self._extra].index(station)
+        return float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))
 
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[self._jnt_qpos].copy()

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from tendtree.sim.stations import StationConfig, TrayConfig
 from tendtree.skills.config_io import Config, field
 
 #: Horizontal distance from the base axis a UR5e reaches comfortably with the tool down [m].
@@ -194,7 +195,7 @@ class CupConfig(Config):
     )
     diameter_mm: float = field(
         18.0,
-        "cup lip diameter [mm] (at most the part's diameter + 2 mm)",
+        "cup lip diameter [mm] (at most the part's diameter: the lip seals on its top face)",
         unit="mm",
         bounds=(5.0, 60.0),
     )
@@ -243,6 +244,13 @@ class CellConfig(Config):
     ft: FTConfig = field(default_factory=FTConfig)
     cup: CupConfig = field(default_factory=CupConfig)
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
+    station: tuple[StationConfig, ...] = field(
+        (), "more stations ([[station]] tables, sim/stations.py); the first is [holder]"
+    )
+    input_tray: TrayConfig = field(
+        default_factory=TrayConfig, doc="where parts come from (the part starts in slot 0)"
+    )
+    output_tray: TrayConfig = field(default_factory=TrayConfig, doc="where parts are placed")
 
     def check(self) -> None:
         floor_mm = self.holder.height_mm - MIN_BORE_FLOOR_MM
@@ -261,10 +269,13 @@ class CellConfig(Config):
                 f"{outer_mm:.4g} mm block plus a part's width on each side need "
                 f"{outer_mm + 2 * self.part.diameter_mm:.4g} mm",
             )
-        hi = self.part.diameter_mm + 2.0
+        hi = self.part.diameter_mm
         if self.cup.diameter_mm > hi:
             raise self.error(
                 "cup.diameter_mm",
-                f"= {self.cup.diameter_mm!r} does not fit on the part: at most "
-                f"part.diameter_mm + 2 = {hi!r} mm",
+                f"= {self.cup.diameter_mm!r} does not fit on the part: the lip must seal on "
+                f"the part's top face, at most part.diameter_mm = {hi!r} mm",
             )
+        from tendtree.sim.layout import check_layout  # the floor plan reads this module
+
+        check_layout(self)

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from tendtree.sim.config import HOLDER_WALL_MM, CellConfig
+from tendtree.sim.layout import Station, part_start_pose, stations, tray_frame
 from tendtree.skills import ur5e
 from tendtree.skills.kinematics import BoxObstacle, Capsule
 from tendtree.skills.markers import marker_texture
@@ -65,6 +66,7 @@ class CellGeometry:
     tool_capsules: tuple[Capsule, ...]
     obstacles: tuple[BoxObstacle, ...]  # where the robot believes them (holder's believed pose)
     part_rims: tuple[tuple[float, float], ...]  # (height [m], radius [m]): see part_rims()
+    stations: tuple[Station, ...] = ()  # every holder, the first is the one above
 
 
 def _f(v: Any) -> str:
@@ -128,7 +130,9 @@ def _ring(
     return out
 
 
-def _chamfer(n: int, r_in: float, c: float, top: float, thick: float = 0.004) -> list[str]:
+def _chamfer(
+    n: int, r_in: float, c: float, top: float, thick: float = 0.004, prefix: str = ""
+) -> list[str]:
     """n boxes tilted 45° whose inner faces form the cone from (r_in, top - c) to (r_in + c, top)
     (box x along the face normal into the solid, as for :func:`_ring`)."""
     out = []
@@ -144,7 +148,7 @@ def _chamfer(n: int, r_in: float, c: float, top: float, thick: float = 0.004) ->
         # columns: box x = normal into the solid, box y = tangent, box z = slant (outward-up)
         R = rot_z(a) @ np.column_stack([[nr, 0, nz], [0, 1, 0], [-nz, 0, nr]])
         out.append(
-            f'<geom name="chamfer{k}" type="box" size="{thick / 2:.9g} {half_w:.9g} {slant / 2:.9g}" '
+            f'<geom name="{prefix}chamfer{k}" type="box" size="{thick / 2:.9g} {half_w:.9g} {slant / 2:.9g}" '
             f'pos="{_f((rc * np.cos(a), rc * np.sin(a), zc))}" quat="{_f(_quat(R))}" '
             'rgba="0.5 0.5 0.55 1"/>'
         )
@@ -170,6 +174,25 @@ def part_mesh_vertices(radius: float, height: float, chamfer: float, n: int = 48
     return np.vstack(rows)
 
 
+def _holder_geoms(st: Station) -> list[str]:
+    """The geoms of a station's holder in its body frame: the floor block, the bore's ring, and
+    with a chamfer the mouth ring and the chamfer cone (names prefixed by the station's)."""
+    R_bore, H, chamfer, n = st.bore_radius, st.top_z, st.chamfer, st.segments
+    floor_z = H - st.bore_depth
+    wall = HOLDER_WALL_MM / 1e3
+    p = st.prefix
+    geoms = [
+        f'<geom name="{p}bore_floor" type="cylinder" size="{R_bore + wall} {floor_z / 2}" '
+        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>'
+    ]
+    geoms += _ring(f"{p}bore", n, R_bore, 0.010, floor_z, H - chamfer)
+    if chamfer > 0:
+        # the top face: a full-height ring widened by the chamfer (thin boxes collide badly)
+        geoms += _ring(f"{p}mouth", n, R_bore + chamfer, 0.010 - chamfer, floor_z, H)
+        geoms += _chamfer(n, R_bore, chamfer, H, prefix=p)
+    return geoms
+
+
 def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     """Compile the cell for ``cfg``; returns the model and its derived geometry."""
     rp = cfg.part.diameter_mm / 2e3
@@ -177,7 +200,6 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     R_bore = (cfg.part.diameter_mm + cfg.hole.clearance_mm) / 2e3
     depth = cfg.hole.depth_mm / 1e3
     H = cfg.holder.height_mm / 1e3
-    chamfer = min(cfg.hole.chamfer_mm / 1e3, depth / 2)
     cup_len = cfg.cup.length_mm / 1e3
     r_cup = cfg.cup.diameter_mm / 2e3
     tcp_len = ADAPTER_LEN + cup_len
@@ -217,19 +239,9 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     arm = arm.replace('<body name="link', '<body gravcomp="1" name="link')
 
     # --- holder (true pose) in its box ---------------------------------------------------
-    floor_z = H - depth
     wall = HOLDER_WALL_MM / 1e3
-    holder_geoms = [
-        f'<geom name="bore_floor" type="cylinder" size="{R_bore + wall} {floor_z / 2}" '
-        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>'
-    ]
-    holder_geoms += _ring("bore", cfg.hole.segments, R_bore, 0.010, floor_z, H - chamfer)
-    if chamfer > 0:
-        # the top face: a full-height ring widened by the chamfer (thin boxes collide badly)
-        holder_geoms += _ring(
-            "mouth", cfg.hole.segments, R_bore + chamfer, 0.010 - chamfer, floor_z, H
-        )
-        holder_geoms += _chamfer(cfg.hole.segments, R_bore, chamfer, H)
+    all_stations = stations(cfg)
+    holder_geoms = _holder_geoms(all_stations[0])
     box_geoms = []
     obstacles: list[BoxObstacle] = []
     if cfg.holder.box:
@@ -256,9 +268,38 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
         )
     )
     hpos, hquat = true[:3, 3], _quat(true[:3, :3])
+    extra_stations = []
+    for st in all_stations[1:]:
+        extra_stations.append(
+            f'<body name="{st.body}" pos="{_f(st.base_T_true[:3, 3])}" '
+            f'quat="{_f(_quat(st.base_T_true[:3, :3]))}">'
+            f'<site name="{st.prefix}holder_ft" pos="0 0 0" size="0.004" group="4"/>'
+            + "".join(_holder_geoms(st))
+            + "</body>"
+        )
+        r_out = st.outer_radius
+        obstacles.append(
+            BoxObstacle(
+                st.body,
+                st.base_T_believed @ make_T(p=[0, 0, st.top_z / 2]),
+                (r_out, r_out, st.top_z / 2),
+            )
+        )
+    tray_geoms = []
+    for tname, tray in (("input_tray", cfg.input_tray), ("output_tray", cfg.output_tray)):
+        if not tray.enabled:
+            continue
+        T = tray_frame(tray)
+        half = (tray.size_mm[0] / 2e3, tray.size_mm[1] / 2e3, tray.height_mm / 2e3)
+        c = T @ make_T(p=[0.0, 0.0, -half[2]])
+        tray_geoms.append(
+            f'<geom name="{tname}" type="box" size="{_f(half)}" pos="{_f(c[:3, 3])}" '
+            f'quat="{_f(_quat(c[:3, :3]))}" rgba="0.35 0.45 0.35 1"/>'
+        )
+        obstacles.append(BoxObstacle(tname, c, half))
 
     # --- part at the pick place -----------------------------------------------------------
-    pick = make_T(rot_z(np.radians(cfg.pick.yaw_deg)), np.asarray(cfg.pick.position_m, float))
+    pick = part_start_pose(cfg)
     side = cfg.part.marker_mm / 1e3
     plate = side * (1 + 2 * 0.6 / 6)  # black square + a 0.6-module quiet zone on each side
     ppos, pquat = pick[:3, 3] + np.array([0, 0, 0.0]), _quat(pick[:3, :3])
@@ -293,6 +334,8 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
       {"".join(holder_geoms)}
       {"".join(box_geoms)}
     </body>
+    {"".join(extra_stations)}
+    {"".join(tray_geoms)}
     <body name="part" pos="{_f(ppos)}" quat="{_f(pquat)}">
       <freejoint name="part_free"/>
       <inertial pos="0 0 {hp / 2}" mass="{cfg.part.mass_kg}"
@@ -319,6 +362,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
     <torque name="wrist_torque" site="ft_site"/>
     <force name="holder_force" site="holder_ft"/>
     <torque name="holder_torque" site="holder_ft"/>
+    {"".join(f'<force name="{st.prefix}holder_force" site="{st.prefix}holder_ft"/><torque name="{st.prefix}holder_torque" site="{st.prefix}holder_ft"/>' for st in all_stations[1:])}
   </sensor>
 </mujoco>"""
     spec = mujoco.MjSpec.from_string(xml)
@@ -361,5 +405,6 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
         tool_capsules=tool_caps,
         obstacles=tuple(obstacles),
         part_rims=part_rims(rp, hp, cfg.part.chamfer_mm / 1e3),
+        stations=all_stations,
     )
     return model, geom

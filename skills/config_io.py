@@ -269,6 +269,11 @@ def _coerce(key: str, typ: Any, value: Any) -> Any:
         return value
     if origin is tuple:
         args = typ.__args__
+        item = args[0] if len(args) == 2 and args[1] is Ellipsis else None
+        if isinstance(item, type) and dataclasses.is_dataclass(item):  # an array of tables
+            if not isinstance(value, (list, tuple)):
+                raise ConfigError(f"[[{key}]] must be an array of tables, got {value!r}", key=key)
+            return tuple(_coerce(f"{key}[{i}]", item, v) for i, v in enumerate(value))
         if len(args) == 2 and args[1] is Ellipsis:
             args = (args[0],) * (len(value) if isinstance(value, (list, tuple)) else 0)
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
@@ -311,10 +316,14 @@ def to_dict(obj: Any) -> dict[str, Any]:
         if dataclasses.is_dataclass(v):
             out[f.name] = to_dict(v)
         elif isinstance(v, tuple):
-            out[f.name] = list(v)
+            out[f.name] = [to_dict(x) if dataclasses.is_dataclass(x) else x for x in v]
         else:
             out[f.name] = v
     return out
+
+
+def _is_table_array(v: Any) -> bool:
+    return isinstance(v, tuple) and bool(v) and all(dataclasses.is_dataclass(x) for x in v)
 
 
 def _toml_value(v: Any) -> str:
@@ -334,19 +343,24 @@ def to_toml(obj: Any, docs: bool = True) -> str:
     field's documentation (from ``metadata['doc']``) as a comment."""
     lines: list[str] = []
     tables: list[str] = []
+    arrays: list[str] = []
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         doc = f.metadata.get("doc", "")
         if dataclasses.is_dataclass(v):
             tables.append(f.name)
             continue
+        if _is_table_array(v):
+            arrays.append(f.name)
+            continue
         if docs and doc:
             lines.append(f"# {doc}")
         lines.append(f"{f.name} = {_toml_value(v)}")
-    for name in tables:
-        sec = getattr(obj, name)
+    sections = [(f"[{name}]", getattr(obj, name)) for name in tables]
+    sections += [(f"[[{name}]]", sec) for name in arrays for sec in getattr(obj, name)]
+    for header, sec in sections:
         lines.append("")
-        lines.append(f"[{name}]")
+        lines.append(header)
         for f in dataclasses.fields(sec):
             doc = f.metadata.get("doc", "")
             val = _toml_value(

@@ -30,7 +30,7 @@ def _non_default() -> CellConfig:
         holder=HolderConfig(position_m=(0.4, 0.3, 0.01), yaw_deg=-30.0, box=False),
         base_error=BaseErrorConfig(offset_mm=(2.5, -1.25)),
         camera=CameraConfig(width=320, height=240, noise_px=0.0),
-        cup=CupConfig(bending_stiffness=35.5),
+        cup=CupConfig(bending_stiffness=35.5, diameter_mm=14.0),
     )
 
 
@@ -49,7 +49,7 @@ def _write(tmp_path: Path, text: str) -> Path:
         ("[base_error]\noffset_mm = [0.0, 12.0]\n", "base_error.offset_mm[1]"),
         ("[holder]\nposition_m = [0.9, 0.0, 0.0]\n", "holder.position_m"),  # out of reach
         ("[part]\ndiameter_mm = 12.0\n", "part.marker_mm"),  # 13 mm marker no longer fits
-        ("[cup]\ndiameter_mm = 25.0\n", "cup.diameter_mm"),  # wider than the 20 mm part + 2
+        ("[cup]\ndiameter_mm = 21.0\n", "cup.diameter_mm"),  # wider than the 20 mm part
         ("[camera]\nnoise_px = nan\n", "camera.noise_px"),
     ],
 )

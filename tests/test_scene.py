@@ -12,6 +12,7 @@ from tendtree.sim.config import (
     BaseErrorConfig,
     CameraConfig,
     CellConfig,
+    CupConfig,
     HolderConfig,
     HoleConfig,
     PartConfig,
@@ -26,7 +27,11 @@ VARIANTS = {
     "default": CellConfig(camera=SMALL),
     "clearance_0.2mm": CellConfig(camera=SMALL, hole=HoleConfig(clearance_mm=0.2)),
     "no_hole_chamfer": CellConfig(camera=SMALL, hole=HoleConfig(chamfer_mm=0.0)),
-    "part_16mm": CellConfig(camera=SMALL, part=PartConfig(diameter_mm=16.0, marker_mm=11.0)),
+    "part_16mm": CellConfig(
+        camera=SMALL,
+        part=PartConfig(diameter_mm=16.0, marker_mm=11.0),
+        cup=CupConfig(diameter_mm=14.0),
+    ),
     "part_30mm": CellConfig(camera=SMALL, part=PartConfig(diameter_mm=30.0)),
     "holder_moved_rotated": CellConfig(
         camera=SMALL, holder=HolderConfig(position_m=(0.5, 0.1, 0.0), yaw_deg=35.0)

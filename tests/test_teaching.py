@@ -8,7 +8,7 @@ import pytest
 
 from tendtree.behaviours.ibvs_follow import IbvsFollow
 from tendtree.experiments.teach_sim import teach_in_sim
-from tendtree.sim.config import CameraConfig, CellConfig, HolderConfig, PartConfig
+from tendtree.sim.config import CameraConfig, CellConfig, CupConfig, HolderConfig, PartConfig
 from tendtree.skills import taught_skill
 from tendtree.trees.teaching import MarkerSpec, teaching_tree
 
@@ -69,6 +69,7 @@ def test_teach_small_part_full_resolution():
     cfg = CellConfig(
         part=PartConfig(diameter_mm=16.0, marker_mm=10.0),
         holder=HolderConfig(position_m=(0.40, 0.32, 0.0), yaw_deg=25.0),
+        cup=CupConfig(diameter_mm=14.0),
     )
     res = teach_in_sim(cfg)
     assert res.success, res.run.reason
