@@ -36,6 +36,11 @@ class HoleConfig(Config):
         0.5, "chamfer width at the bore mouth [mm] (0 for none)", unit="mm", bounds=(0.0, 3.0)
     )
     segments: int = field(32, "number of boxes forming the round bore wall", bounds=(12, 96))
+    friction: float = field(
+        0.4,
+        "sliding friction coefficient between the part and the bore (wall, chamfer, floor) [1]",
+        bounds=(0.1, 1.5),
+    )
 
 
 @dataclass(frozen=True)
@@ -181,6 +186,19 @@ class FTConfig(Config):
     holder_noise_n: float = field(
         0.02, "std of the holder-side sensor's noise [N]", unit="N", bounds=(0.0, 2.0)
     )
+    drift_n_per_s: float = field(
+        0.0,
+        "rate at which the wrist sensor's bias wanders, in a random fixed direction [N/s] "
+        "(torque: 1/100 of it [N·m/s]); a tare removes the drift so far",
+        unit="N/s",
+        bounds=(0.0, 2.0),
+    )
+    latency_ms: float = field(
+        0.0,
+        "age of the wrist reading when the controller sees it [ms] (whole control periods)",
+        unit="ms",
+        bounds=(0.0, 20.0),
+    )
 
 
 @dataclass(frozen=True)
@@ -208,19 +226,98 @@ class CupConfig(Config):
     seal_force_n: float = field(
         40.0, "the seal breaks beyond this pull-off force [N]", unit="N", bounds=(5.0, 200.0)
     )
+    axial_damping: float = field(
+        10.0, "bellows axial damping [N·s/m]", unit="N·s/m", bounds=(0.5, 200.0)
+    )
+    bending_damping: float = field(
+        0.1, "bellows bending damping [N·m·s/rad]", unit="N·m·s/rad", bounds=(0.005, 5.0)
+    )
+    friction: float = field(
+        0.4,
+        "sliding friction coefficient between the cup's lip and the part when they touch "
+        "unsealed (the approach to a grasp, a release) [1]; sealed, the weld holds the part",
+        bounds=(0.1, 1.5),
+    )
+
+
+@dataclass(frozen=True)
+class ControlConfig(Config):
+    SECTION: ClassVar[str] = "control"
+
+    latency_ms: float = field(
+        0.0,
+        "delay between the controller's joint command and the servo acting on it [ms] (whole "
+        "control periods)",
+        unit="ms",
+        bounds=(0.0, 20.0),
+    )
 
 
 @dataclass(frozen=True)
 class DemonstratorConfig(Config):
+    """The simulated person who carries the part (:mod:`tendtree.sim.demonstrator`).
+
+    Each leg between via points is a minimum-jerk (bell-shaped) speed profile whose peak is
+    ``speed_m_s``; people carry parts at 0.1-0.5 m/s peaks. How the person reacts to what the
+    robot tells them (``slow down``, ``I lost the part``, ``resumed``) is set by the last four
+    fields (:class:`tendtree.sim.operator.SimOperator`).
+    """
+
     SECTION: ClassVar[str] = "demonstrator"
 
     speed_m_s: float = field(
-        0.08, "mean speed of the hand between via points [m/s]", unit="m/s", bounds=(0.01, 0.5)
+        0.08,
+        "peak speed of the hand on each leg (minimum-jerk profile: the mean is 1/1.875 of it) "
+        "[m/s]",
+        unit="m/s",
+        bounds=(0.01, 0.5),
     )
     tremor_mm: float = field(0.4, "hand tremor amplitude (std) [mm]", unit="mm", bounds=(0.0, 5.0))
     tremor_hz: float = field(6.0, "tremor centre frequency [Hz]", unit="Hz", bounds=(0.5, 20.0))
     pause_s: float = field(
         1.0, "the hand rests this long at the end [s]", unit="s", bounds=(0.0, 10.0)
+    )
+    via_pause_s: float = field(
+        0.0,
+        "the hand pauses this long at every intermediate via point [s]",
+        unit="s",
+        bounds=(0.0, 10.0),
+    )
+    careful_fraction: float = field(
+        0.33,
+        "the last leg (into the bore) at this fraction of the peak speed [-]",
+        bounds=(0.05, 1.0),
+    )
+    occlusion_start_s: float = field(
+        0.0,
+        "a hand crosses the camera's view this long after the demonstration starts [s]",
+        unit="s",
+        bounds=(0.0, 600.0),
+    )
+    occlusion_s: float = field(
+        0.0,
+        "for this long (the marker is hidden; 0: never) [s]",
+        unit="s",
+        bounds=(0.0, 600.0),
+    )
+    reaction_s: float = field(
+        0.3,
+        "the person reacts to what the robot says after this long [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    slow_down_factor: float = field(
+        0.7,
+        "told to slow down, the person scales their pace by this (1: ignores it) [-]",
+        bounds=(0.1, 1.0),
+    )
+    min_pace: float = field(
+        0.3,
+        "the person never slows below this fraction of their own pace [-]",
+        bounds=(0.05, 1.0),
+    )
+    stops_when_lost: bool = field(
+        True, "told the robot lost the part, the person stops until it has found it again"
     )
 
 
@@ -243,6 +340,7 @@ class CellConfig(Config):
     camera: CameraConfig = field(default_factory=CameraConfig)
     ft: FTConfig = field(default_factory=FTConfig)
     cup: CupConfig = field(default_factory=CupConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
     demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
     station: tuple[StationConfig, ...] = field(
         (), "more stations ([[station]] tables, sim/stations.py); the first is [holder]"

@@ -112,6 +112,7 @@ def _ring(
     z1: float,
     extra_r: float = 0.0,
     rgba: str = "0.55 0.55 0.6 1",
+    contact: str = "",
 ) -> list[str]:
     """n boxes whose inner faces are tangent to a circle of radius r_in, from z0 to z1.
 
@@ -125,13 +126,19 @@ def _ring(
         pos = (rc * np.cos(a), rc * np.sin(a), (z0 + z1) / 2)
         out.append(
             f'<geom name="{name}{k}" type="box" size="{thick / 2:.9g} {half_w:.9g} {(z1 - z0) / 2:.9g}" '
-            f'pos="{_f(pos)}" euler="0 0 {a:.9g}" rgba="{rgba}"/>'
+            f'pos="{_f(pos)}" euler="0 0 {a:.9g}" rgba="{rgba}"{contact}/>'
         )
     return out
 
 
 def _chamfer(
-    n: int, r_in: float, c: float, top: float, thick: float = 0.004, prefix: str = ""
+    n: int,
+    r_in: float,
+    c: float,
+    top: float,
+    thick: float = 0.004,
+    contact: str = "",
+    prefix: str = "",
 ) -> list[str]:
     """n boxes tilted 45° whose inner faces form the cone from (r_in, top - c) to (r_in + c, top)
     (box x along the face normal into the solid, as for :func:`_ring`)."""
@@ -150,9 +157,18 @@ def _chamfer(
         out.append(
             f'<geom name="{prefix}chamfer{k}" type="box" size="{thick / 2:.9g} {half_w:.9g} {slant / 2:.9g}" '
             f'pos="{_f((rc * np.cos(a), rc * np.sin(a), zc))}" quat="{_f(_quat(R))}" '
-            'rgba="0.5 0.5 0.55 1"/>'
+            f'rgba="0.5 0.5 0.55 1"{contact}/>'
         )
     return out
+
+
+def contact_friction(mu: float) -> str:
+    """Geom attributes that make ``mu`` the sliding friction of every contact of the geom.
+
+    MuJoCo takes the larger friction of two geoms of equal priority; a geom of higher priority
+    sets the contact's parameters alone. The other coefficients are the scene default's.
+    """
+    return f' friction="{mu:.9g} 0.005 0.0001" priority="1"'
 
 
 def part_rims(radius: float, height: float, chamfer: float) -> tuple[tuple[float, float], ...]:
@@ -174,22 +190,25 @@ def part_mesh_vertices(radius: float, height: float, chamfer: float, n: int = 48
     return np.vstack(rows)
 
 
-def _holder_geoms(st: Station) -> list[str]:
+def _holder_geoms(st: Station, contact: str = "") -> list[str]:
     """The geoms of a station's holder in its body frame: the floor block, the bore's ring, and
-    with a chamfer the mouth ring and the chamfer cone (names prefixed by the station's)."""
+    with a chamfer the mouth ring and the chamfer cone (names prefixed by the station's;
+    ``contact``: their friction attribute)."""
     R_bore, H, chamfer, n = st.bore_radius, st.top_z, st.chamfer, st.segments
     floor_z = H - st.bore_depth
     wall = HOLDER_WALL_MM / 1e3
     p = st.prefix
     geoms = [
         f'<geom name="{p}bore_floor" type="cylinder" size="{R_bore + wall} {floor_z / 2}" '
-        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"/>'
+        f'pos="0 0 {floor_z / 2}" rgba="0.5 0.5 0.55 1"{contact}/>'
     ]
-    geoms += _ring(f"{p}bore", n, R_bore, 0.010, floor_z, H - chamfer)
+    geoms += _ring(f"{p}bore", n, R_bore, 0.010, floor_z, H - chamfer, contact=contact)
     if chamfer > 0:
         # the top face: a full-height ring widened by the chamfer (thin boxes collide badly)
-        geoms += _ring(f"{p}mouth", n, R_bore + chamfer, 0.010 - chamfer, floor_z, H)
-        geoms += _chamfer(n, R_bore, chamfer, H, prefix=p)
+        geoms += _ring(
+            f"{p}mouth", n, R_bore + chamfer, 0.010 - chamfer, floor_z, H, contact=contact
+        )
+        geoms += _chamfer(n, R_bore, chamfer, H, contact=contact, prefix=p)
     return geoms
 
 
@@ -222,14 +241,14 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
   <camera name="wrist_cam" pos="{_f(cam_pos)}" xyaxes="{_f(cam_xy)}" fovy="{fovy}"/>
   <site name="tcp" pos="0 0 {tcp_len}" size="0.003" rgba="0 1 0 1" group="4"/>
   <body name="cup" pos="0 0 {ADAPTER_LEN}" gravcomp="1">
-    <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="0.1" armature="1e-3"/>
-    <joint name="cup_axial" type="slide" axis="0 0 1" stiffness="{cfg.cup.axial_stiffness}" damping="10"
+    <joint name="cup_bend" type="ball" stiffness="{cfg.cup.bending_stiffness}" damping="{cfg.cup.bending_damping}" armature="1e-3"/>
+    <joint name="cup_axial" type="slide" axis="0 0 1" stiffness="{cfg.cup.axial_stiffness}" damping="{cfg.cup.axial_damping}"
            range="-0.012 0.012" armature="1e-3"/>
     <inertial pos="0 0 {cup_len / 2}" mass="{CUP_MASS}" diaginertia="1e-5 1e-5 2e-6"/>
     <geom class="robot" name="bellows" type="cylinder" size="{r_cup * 0.85} {cup_len / 2 - 0.002}"
           pos="0 0 {cup_len / 2 - 0.002}" rgba="0.1 0.3 0.8 1" mass="0"/>
     <geom class="robot" name="cup_lip" type="cylinder" size="{r_cup} 0.002" pos="0 0 {cup_len - 0.002}"
-          rgba="0.1 0.2 0.6 1" mass="0"/>
+          rgba="0.1 0.2 0.6 1" mass="0"{contact_friction(cfg.cup.friction)}/>
     <site name="cup_lip" pos="0 0 {cup_len}" size="0.003" group="4"/>
   </body>
 </body>"""
@@ -240,8 +259,9 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
 
     # --- holder (true pose) in its box ---------------------------------------------------
     wall = HOLDER_WALL_MM / 1e3
+    bore_mu = contact_friction(cfg.hole.friction)
     all_stations = stations(cfg)
-    holder_geoms = _holder_geoms(all_stations[0])
+    holder_geoms = _holder_geoms(all_stations[0], bore_mu)
     box_geoms = []
     obstacles: list[BoxObstacle] = []
     if cfg.holder.box:
@@ -274,7 +294,7 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
             f'<body name="{st.body}" pos="{_f(st.base_T_true[:3, 3])}" '
             f'quat="{_f(_quat(st.base_T_true[:3, :3]))}">'
             f'<site name="{st.prefix}holder_ft" pos="0 0 0" size="0.004" group="4"/>'
-            + "".join(_holder_geoms(st))
+            + "".join(_holder_geoms(st, bore_mu))
             + "</body>"
         )
         r_out = st.outer_radius

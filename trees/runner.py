@@ -17,6 +17,10 @@ left by an earlier episode cannot leak into this one's result, and checks at set
 key a leaf reads has a writer (:func:`tendtree.behaviours.wiring.check_inputs`). The result's
 ``reason`` is the failure that ended the run ("" on success); failures the tree recovered from
 (a Selector that tried another leaf) are listed in ``recovered`` (:mod:`tendtree.trees.failures`).
+
+A hook may ask for the run to end by raising :class:`StopRequested` (the web view's STOP
+button does): the tick it observed completes, the other hooks still see that tick, and the tree
+is then pre-empted exactly as on a time-out.
 """
 
 from __future__ import annotations
@@ -40,6 +44,18 @@ from tendtree.trees.failures import FailureLog
 
 #: An observer called after every tick with the tree and the robot it drives.
 TickHook = Callable[[py_trees.trees.BehaviourTree, Any], None]
+
+
+class StopRequested(Exception):  # noqa: N818 - a request, not an error
+    """Raised by a post-tick hook to end the run after this tick (pre-empted as on a time-out).
+
+    Args:
+        reason: why the run was stopped; the run's failure reason becomes ``stopped: <reason>``.
+    """
+
+    def __init__(self, reason: str = "stop requested") -> None:
+        super().__init__(reason)
+        self.reason = reason
 
 
 @dataclass
@@ -67,6 +83,24 @@ class RunResult:
     @property
     def success(self) -> bool:
         return self.status is Status.SUCCESS
+
+
+def _tick(tree: py_trees.trees.BehaviourTree, failures: FailureLog) -> None:
+    """``BehaviourTree.tick`` walking the tree once, showing every node ticked to ``failures``.
+
+    py_trees' ``tick`` walks the whole tree a second time after the tick, for visitors that want
+    every node; the failure log needs only the nodes ticked, in tick order, so it sees them as
+    the tick yields them and that second walk is skipped. Handlers and the tick count behave as
+    in ``tick``.
+    """
+    for handler in tree.pre_tick_handlers:
+        handler(tree)
+    failures.initialise()
+    for node in tree.root.tick():
+        failures.run(node)
+    for handler in tree.post_tick_handlers:
+        handler(tree)
+    tree.count += 1
 
 
 def run_tree(
@@ -147,21 +181,28 @@ def _run(
     check_inputs(root)
     tree = py_trees.trees.BehaviourTree(root)
     failures = FailureLog()
-    tree.add_visitor(failures)
+    stops: list[str] = []
+
+    def call(t: py_trees.trees.BehaviourTree, hook: TickHook) -> None:
+        try:
+            hook(t, robot)
+        except StopRequested as e:
+            stops.append(e.reason)
+
     for hook in post_tick:
-        tree.add_post_tick_handler(lambda t, hook=hook: hook(t, robot))  # type: ignore[misc]
+        tree.add_post_tick_handler(lambda t, hook=hook: call(t, hook))  # type: ignore[misc]
     tree.setup(robot=robot, **(setup_kwargs or {}))
     t0 = robot.time
     ticks = 0
     status = Status.RUNNING
     try:
         while True:
-            tree.tick()
+            _tick(tree, failures)
             ticks += 1
             status = root.status
             if status in (Status.SUCCESS, Status.FAILURE):
                 break
-            if robot.time - t0 >= timeout_s:
+            if stops or robot.time - t0 >= timeout_s:
                 break
             for _ in range(ticks_per_period):
                 robot.sync()
@@ -172,9 +213,12 @@ def _run(
         robot.stop()
     if timed_out:
         status = Status.FAILURE
-        reason = failures.reason or (
-            f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
-        )
+        if stops:
+            reason = f"stopped: {stops[0]}"
+        else:
+            reason = failures.reason or (
+                f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
+            )
     elif status is Status.SUCCESS:
         reason = ""
     else:
