@@ -16,6 +16,10 @@ share one blackboard contract:
   ``time_s`` (robot-clock duration [s]), ``t_start``/``t_end`` (robot clock [s]),
   ``max_wrench_n`` (largest wrist force magnitude [N]), ``depth_m`` (final depth [m]) and
   ``max_depth_m`` [m], also when it fails or is pre-empted;
+- **writes** ``PART_GRASP`` on success: the grasp pose of the part where it will be once
+  released (the DFP's height and orientation, the lateral position from the TCP corrected by
+  the cup's deflection, :func:`tendtree.skills.part_estimate.part_grasp_estimate`), so that a
+  later step can pick it again;
 - **stops force mode** when it ends, also when pre-empted (``terminate(INVALID)``).
 
 :class:`InsertionLeaf` implements all of that; a subclass starts its motion in :meth:`begin`
@@ -37,6 +41,7 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
 from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import TendtreeError
+from tendtree.skills.part_estimate import CupCompliance, part_grasp_estimate
 from tendtree.skills.robot import ForceModeCommand
 
 
@@ -103,6 +108,10 @@ class InsertionConfig(Config):
         bounds=(0.0, 1.0),
     )
     gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2].", bounds=(0.0, 2.0))
+    cup: CupCompliance = field(
+        default_factory=CupCompliance,
+        doc="the cup's compliance, to estimate where the part is when it is released",
+    )
 
     @property
     def min_depth_m(self) -> float:
@@ -136,7 +145,7 @@ class InsertionLeaf(RobotLeaf):
         super().__init__(name, namespace)
         self.cfg = config or InsertionConfig()
         self.reads(keys.PRE_INSERT, keys.BASE_T_DFP)
-        self.writes(keys.INSERTION)
+        self.writes(keys.INSERTION, keys.PART_GRASP)
         self.pre = np.eye(4)
         self.dfp = np.eye(4)
         self._max_f = 0.0
@@ -216,6 +225,10 @@ class InsertionLeaf(RobotLeaf):
                 self._deep_since = r.time
             if r.time - self._deep_since >= self.settle_s():
                 self._result = self._record(True, "")
+                # released, the part drops to the bore floor: the DFP's height, the part's
+                # lateral position from the TCP and the cup's deflection
+                grasp = part_grasp_estimate(r.tcp_pose(), r.wrench(), self.cfg.cup, self.dfp)
+                self.bb.set(keys.PART_GRASP, grasp)
                 return Status.SUCCESS
         else:
             self._deep_since = None

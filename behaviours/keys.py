@@ -21,6 +21,10 @@ PRE_INSERT = "base_T_pre_insert"  # pose above the DFP where insertion starts (4
 INSERTION = "insertion"  # dict: result of the insertion leaf (success, depth_m, time_s, ...)
 STEP_LOG = "step_log"  # list of per-decision records of learned leaves (state, action, alpha, ...)
 REPLAY = "replay"  # dict: replay statistics (duration_s, demo_duration_s, ratio, end_error_m, ...)
+PART_GRASP = "base_T_part_grasp"  # TCP pose that grasps the part where it was left (4, 4)
+EXTRACTION = "extraction"  # dict: result of the extraction leaf (success, rise_m, max_wrench_n...)
+PLACE_TARGET = "base_T_place"  # TCP pose (as the part is held) with the part set down (4, 4)
+PLACEMENT = "placement"  # dict: result of the place leaf (success, lateral_error_m, ...)
 
 # --- any tree ---------------------------------------------------------------------------------
 FAILURE_REASON = "failure_reason"  # "<leaf>: <why>" of the first failure

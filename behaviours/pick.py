@@ -1,6 +1,7 @@
 """Pick the part at the taught grasp pose with the suction cup.
 
-Blackboard: reads ``BASE_T_DGP`` (the taught grasp pose, TCP frame, tool z into the part).
+Blackboard: reads ``BASE_T_DGP`` (the taught grasp pose, TCP frame, tool z into the part), or
+the key given as ``grasp_key`` (``PART_GRASP``: re-picking where the part was left).
 
 The leaf starts above the DGP (a :class:`~tendtree.behaviours.move_to_pose.MoveToPose` with a
 tool offset brings it there) and runs four phases on the robot clock:
@@ -75,6 +76,10 @@ class Pick(RobotLeaf):
 
     Args:
         config: pick parameters.
+        grasp_key: the grasp pose's key (the taught DGP, or ``PART_GRASP``: where an insertion
+            or a placing left the part).
+        lift: lift after sealing (False: succeed as soon as the cup holds, still pressing; an
+            :class:`~tendtree.behaviours.extract.Extract` then pulls the part out).
         name: the leaf's name.
         namespace: the episode's blackboard namespace.
     """
@@ -83,12 +88,15 @@ class Pick(RobotLeaf):
         self,
         config: PickConfig | None = None,
         *,
+        grasp_key: str = keys.BASE_T_DGP,
+        lift: bool = True,
         name: str = "Pick",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or PickConfig()
-        self.reads(keys.BASE_T_DGP)
+        self.grasp_key, self.lift = grasp_key, bool(lift)
+        self.reads(grasp_key)
         self._phase = "descend"
         self._line: TcpLine | None = None
         self._t_phase = 0.0
@@ -97,7 +105,7 @@ class Pick(RobotLeaf):
         self._phase, self._line, self._t_phase = phase, line, self.robot.time
 
     def start(self) -> None:
-        dgp = np.asarray(self.bb.get(keys.BASE_T_DGP), float)
+        dgp = np.asarray(self.bb.get(self.grasp_key), float)
         self.robot.set_suction(True)
         goal = dgp @ make_T(p=[0.0, 0.0, self.cfg.press_m])
         self._begin("descend", TcpLine(self.robot.tcp_pose(), goal, self.cfg.descend_speed))
@@ -108,6 +116,9 @@ class Pick(RobotLeaf):
         if self._phase in ("descend", "seal"):
             if r.suction_sealed():  # stop pressing as soon as the cup holds
                 T = r.tcp_pose()
+                if not self.lift:
+                    r.servo_tcp(T)
+                    return Status.SUCCESS
                 lift = TcpLine(T, T @ make_T(p=[0.0, 0.0, -self.cfg.lift_m]), self.cfg.lift_speed)
                 self._begin("lift", lift)
                 return Status.RUNNING

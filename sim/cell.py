@@ -78,6 +78,7 @@ class SimCell:
         self._hand_mocap = m.body_mocapid[m.body("hand").id]
         self._eq_suction = m.equality("suction").id
         self._eq_hand = m.equality("hand_grip").id
+        self._hand_solref: np.ndarray | None = None
         self._site_lip = m.site("cup_lip").id
         self._site_top = m.site("part_top").id
         self._site_tcp = m.site("tcp").id
@@ -341,6 +342,43 @@ class SimCell:
         self._show_hand(True)
         self.demonstrator = demo
         return demo
+
+    def put_part(self, base_T_part: np.ndarray) -> None:
+        """Set the part down at ``base_T_part`` (bottom centre, z along its axis), at rest: a
+        test's or a bench's starting state (the cup must not hold it)."""
+        if self.sealed:
+            raise ConfigError("put_part: the cup holds the part; release it first")
+        T = np.asarray(base_T_part, float)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
+        adr = self._part_qpos
+        self.data.qpos[adr : adr + 3] = T[:3, 3]
+        self.data.qpos[adr + 3 : adr + 7] = q
+        dof = self.model.jnt_dofadr[self.model.joint("part_free").id]
+        self.data.qvel[dof : dof + 6] = 0.0
+        self.bore_contacts.reset()
+        for _, contacts, _ in self._extra:
+            contacts.reset()
+        mujoco.mj_forward(self.model, self.data)
+
+    def clamp_part(self, on: bool = True) -> None:
+        """A clamp (the demonstrator's hand, invisible) holds the part where it is now: it
+        cannot be pulled away (a seized part); ``on=False`` lets go."""
+        d = self.data
+        if on:
+            T = self.part_pose()
+            self.model.eq_data[self._eq_hand, 3:6] = 0.0
+            self.model.eq_data[self._eq_hand, 6:10] = np.array([1.0, 0, 0, 0])
+            d.mocap_pos[self._hand_mocap] = T[:3, 3]
+            q = np.zeros(4)
+            mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
+            d.mocap_quat[self._hand_mocap] = q
+            if self._hand_solref is None:
+                self._hand_solref = self.model.eq_solref[self._eq_hand].copy()
+            self.model.eq_solref[self._eq_hand] = (0.004, 1.0)  # as stiff as the contacts
+        elif self._hand_solref is not None:
+            self.model.eq_solref[self._eq_hand] = self._hand_solref
+        d.eq_active[self._eq_hand] = 1 if on else 0
 
     def end_demonstration(self) -> None:
         """The hand lets go of the part."""
