@@ -34,14 +34,15 @@ def _project(base_T_cam: np.ndarray, K: CameraIntrinsics, pts: np.ndarray) -> np
     return np.c_[K.fx * p[:, 0] / p[:, 2] + K.cx, K.fy * p[:, 1] / p[:, 2] + K.cy]
 
 
-def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
-    """The ideal taught skill of ``cell`` (see the module docstring).
+def oracle_skill(cell: SimCell, rate_hz: float = 100.0, station: str | None = None) -> TaughtSkill:
+    """The ideal taught skill of ``cell`` (see the module docstring) at one of its stations.
 
     The cell is not touched: the demonstration runs on a scratch cell of the same configuration.
 
     Args:
         cell: the cell whose configuration (seed included) defines the skill.
         rate_hz: sampling rate of the recorded trajectory [Hz].
+        station: the station whose bore the part is carried into (default: the first).
 
     Returns:
         A valid TaughtSkill with ``metadata["teaching_method"] == "oracle"``.
@@ -56,7 +57,8 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
     dvsp = dgp @ dgp_T_dvsp
     tcp_T_cam = g.tcp_T_cam
     cam_T_obj = relative_pose(tcp_T_cam, dvsp, dgp)
-    demo = scratch.start_demonstration()
+    st = scratch.station(station)
+    demo = scratch.start_demonstration(st.seated_part_pose())
     t = np.arange(demo.segments[0].t0, demo.t_end, 1.0 / rate_hz)
     T_tcp = np.array([demo.pose(ti) @ part_T_dgp @ dgp_T_dvsp for ti in t])  # (N, 4, 4)
     qs = [kin.ik(T_tcp[0], scratch.joint_positions())]
@@ -81,7 +83,7 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
         base_T_dgp=dgp,
         base_T_dvsp=dvsp,
         cam_T_obj=cam_T_obj,
-        base_T_dfp=scratch.seated_part_pose() @ part_T_dgp,
+        base_T_dfp=st.seated_part_pose() @ part_T_dgp,
         tcp_T_cam=tcp_T_cam,
         intrinsics=K,
         marker_id=cell.cfg.part.marker_id,
@@ -92,7 +94,7 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0) -> TaughtSkill:
         metadata={
             "robot": "UR5e",
             "tool": "suction cup + eye-in-hand camera",
-            "cell": {"seed": cell.cfg.seed, "bore_depth_m": g.bore_depth},
+            "cell": {"seed": cell.cfg.seed, "bore_depth_m": st.bore_depth, "station": st.name},
             "teaching_method": "oracle",
         },
         timestamps={"servo_start": 0.0, "servo_end": float(t[-1] - t[0])},

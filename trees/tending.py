@@ -17,7 +17,9 @@
     │       └── Insertion failed                  Failure: the episode fails
     └── Retreat                                   the cup leaves the part
 
-The insertion leaves share one blackboard contract (:mod:`tendtree.behaviours.insertion`), so
+The subtrees are the public building blocks of :mod:`tendtree.trees.building_blocks` (a
+multi-step task composes them: :mod:`tendtree.trees.machine_tending`). The insertion leaves
+share one blackboard contract (:mod:`tendtree.behaviours.insertion`), so
 they swap by name (the registry :mod:`tendtree.behaviours.insertion_leaves`) or as a leaf. A new
 tending task is a few lines::
 
@@ -60,6 +62,7 @@ from tendtree.behaviours.retreat import Retreat
 from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
+from tendtree.trees.building_blocks import load_skill
 from tendtree.trees.structure import mark_slot
 
 
@@ -145,15 +148,6 @@ def insertion_leaf(
     return make_insertion_leaf(insertion, config, namespace=namespace, **leaf_kwargs)
 
 
-def _set(ns: str, key: str, value: Any) -> py_trees.behaviour.Behaviour:
-    return py_trees.behaviours.SetBlackboardVariable(
-        name=f"Set {key}",
-        variable_name=f"{ns.rstrip('/')}/{key}",
-        variable_value=value,
-        overwrite=True,
-    )
-
-
 def tending_tree(
     skill: TaughtSkill,
     insertion: str | py_trees.behaviour.Behaviour = "rrrl",
@@ -184,15 +178,7 @@ def tending_tree(
     leaf = mark_slot(
         insertion_leaf(insertion, namespace=ns, config=cfg.insert, **cfg.leaf), "insertion"
     )
-    skill_to_bb = py_trees.composites.Sequence(
-        name="Skill to blackboard",
-        memory=True,
-        children=[
-            _set(ns, keys.TAUGHT_SKILL, skill),
-            _set(ns, keys.BASE_T_DGP, skill.base_T_dgp),
-            _set(ns, keys.BASE_T_DFP, skill.base_T_dfp),
-        ],
-    )
+    skill_to_bb = load_skill(skill, namespace=ns)
     insert_and_release = py_trees.composites.Sequence(
         name="Insert and release",
         memory=True,

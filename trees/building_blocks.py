@@ -1,0 +1,239 @@
+"""Public subtrees to compose tending tasks from: each a function that returns a py_trees
+behaviour, with the blackboard keys it reads and writes.
+
+=====================  ===============================================  =======================
+subtree                reads                                            writes
+=====================  ===============================================  =======================
+load_skill             (the skill given)                                TAUGHT_SKILL,
+                                                                        BASE_T_DGP, BASE_T_DFP
+approach_and_pick      BASE_T_DGP or ``grasp_key`` (e.g. PART_GRASP)    --
+replay                 TAUGHT_SKILL, BASE_T_DFP                         PRE_INSERT, REPLAY
+move_to_pre_insert     BASE_T_DFP                                       PRE_INSERT
+guarded_insertion      PRE_INSERT, BASE_T_DFP                           INSERTION, PART_GRASP,
+                                                                        GUARD_TRIPPED
+release_and_retreat    --                                               --
+extract_part           PART_GRASP                                       EXTRACTION
+place_part             PLACE_TARGET                                     PLACEMENT, PART_GRASP
+=====================  ===============================================  =======================
+
+Every key is relative to the episode's namespace; every subtree is built with the namespace of
+the tree it goes into (the runner refuses a mismatch when the tree is set up). Composites say
+``memory=`` explicitly: a step's sequence remembers where it is.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import py_trees
+
+from tendtree.behaviours import keys
+from tendtree.behaviours.extract import Extract, ExtractConfig
+from tendtree.behaviours.force_guard import ForceGuard
+from tendtree.behaviours.move_to_pose import MoveToPose
+from tendtree.behaviours.pick import Pick, PickConfig
+from tendtree.behaviours.place import Place, PlaceConfig
+from tendtree.behaviours.release import Release
+from tendtree.behaviours.replay_trajectory import ReplayConfig, ReplayTrajectory
+from tendtree.behaviours.retreat import Retreat
+from tendtree.skills.taught_skill import TaughtSkill
+
+
+def _set(ns: str, key: str, value: Any) -> py_trees.behaviour.Behaviour:
+    return py_trees.behaviours.SetBlackboardVariable(
+        name=f"Set {key}",
+        variable_name=f"{ns.rstrip('/')}/{key}",
+        variable_value=value,
+        overwrite=True,
+    )
+
+
+def load_skill(
+    skill: TaughtSkill, *, namespace: str, name: str = "Skill to blackboard"
+) -> py_trees.behaviour.Behaviour:
+    """Put a taught skill (of one station) on the blackboard: ``TAUGHT_SKILL``, its DGP
+    (``BASE_T_DGP``) and its DFP (``BASE_T_DFP``)."""
+    return py_trees.composites.Sequence(
+        name=name,
+        memory=True,
+        children=[
+            _set(namespace, keys.TAUGHT_SKILL, skill),
+            _set(namespace, keys.BASE_T_DGP, skill.base_T_dgp),
+            _set(namespace, keys.BASE_T_DFP, skill.base_T_dfp),
+        ],
+    )
+
+
+def set_pose(key: str, base_T: Any, *, namespace: str) -> py_trees.behaviour.Behaviour:
+    """Write a fixed pose (4, 4) under ``key`` (e.g. ``PLACE_TARGET``)."""
+    return _set(namespace, key, base_T)
+
+
+def approach_and_pick(
+    *,
+    namespace: str,
+    grasp_key: str = keys.BASE_T_DGP,
+    pick: PickConfig | None = None,
+    lift: bool = True,
+    speed_scale: float = 0.3,
+    name: str = "Approach and pick",
+) -> py_trees.behaviour.Behaviour:
+    """Move ``pick.standoff_m`` above the grasp pose under ``grasp_key`` (the taught DGP, or
+    ``PART_GRASP`` where an insertion or a placing left the part), descend, seal, and lift
+    (``lift=False``: end sealed, still pressing, for an extraction)."""
+    cfg = pick or PickConfig()
+    return py_trees.composites.Sequence(
+        name=name,
+        memory=True,
+        children=[
+            MoveToPose(
+                grasp_key,
+                tool_offset=(0.0, 0.0, -cfg.standoff_m),
+                speed_scale=speed_scale,
+                name="Approach the grasp",
+                namespace=namespace,
+            ),
+            Pick(cfg, grasp_key=grasp_key, lift=lift, namespace=namespace),
+        ],
+    )
+
+
+def replay(*, namespace: str, config: ReplayConfig | None = None) -> py_trees.behaviour.Behaviour:
+    """Carry the part along the taught path to the pre-insertion pose (writes ``PRE_INSERT``)."""
+    return ReplayTrajectory(config or ReplayConfig(), namespace=namespace)
+
+
+def move_to_pre_insert(
+    *,
+    namespace: str,
+    pre_insert_m: float,
+    clearance_m: float = 0.05,
+    speed_scale: float = 0.3,
+    name: str = "Move to the pre-insertion pose",
+) -> py_trees.behaviour.Behaviour:
+    """Without a taught path: move ``clearance_m`` above the pre-insertion pose over
+    ``BASE_T_DFP``, then straight down to it (``pre_insert_m`` above the DFP along the tool
+    axis); writes the pose reached as ``PRE_INSERT``."""
+    return py_trees.composites.Sequence(
+        name=name,
+        memory=True,
+        children=[
+            MoveToPose(
+                keys.BASE_T_DFP,
+                tool_offset=(0.0, 0.0, -(pre_insert_m + clearance_m)),
+                speed_scale=speed_scale,
+                name="Move above the bore",
+                namespace=namespace,
+            ),
+            MoveToPose(
+                keys.BASE_T_DFP,
+                tool_offset=(0.0, 0.0, -pre_insert_m),
+                write_key=keys.PRE_INSERT,
+                speed_scale=speed_scale,
+                name="Move down to the pre-insertion pose",
+                namespace=namespace,
+            ),
+        ],
+    )
+
+
+def guarded_insertion(
+    leaf: py_trees.behaviour.Behaviour,
+    *,
+    namespace: str,
+    guard_limit_n: float = 50.0,
+    retreat_m: float = 0.05,
+    name: str = "Insert or back off",
+) -> py_trees.behaviour.Behaviour:
+    """The insertion ``leaf`` under a force guard; when it fails or the guard trips, back off
+    ``retreat_m`` holding the part and fail (the tree decides what follows)."""
+    back_off = py_trees.composites.Sequence(
+        name="Back off",
+        memory=True,
+        children=[
+            Retreat(distance_m=retreat_m, name="Back off with the part", namespace=namespace),
+            py_trees.behaviours.Failure(name="Insertion failed"),
+        ],
+    )
+    guarded = ForceGuard(leaf, limit_n=guard_limit_n, namespace=namespace)
+    return py_trees.composites.Selector(name=name, memory=True, children=[guarded, back_off])
+
+
+def release_and_retreat(
+    *, namespace: str, retreat_m: float = 0.05, name: str = "Release and retreat"
+) -> py_trees.behaviour.Behaviour:
+    """Switch the suction off, wait for the seal to drop, back the cup off ``retreat_m``."""
+    return py_trees.composites.Sequence(
+        name=name,
+        memory=True,
+        children=[
+            Release(namespace=namespace),
+            Retreat(distance_m=retreat_m, namespace=namespace),
+        ],
+    )
+
+
+#: The re-pick of a part in a bore: closer approach, a deeper press (the estimate's height may
+#: be off by the cup's compression), no lift (the extraction pulls).
+REGRASP = PickConfig(standoff_m=0.01, press_m=0.004, seal_timeout_s=0.5)
+
+
+def extract_part(
+    *,
+    namespace: str,
+    pick: PickConfig | None = None,
+    extract: ExtractConfig | None = None,
+    lift_m: float = 0.05,
+    name: str = "Extract",
+) -> py_trees.behaviour.Behaviour:
+    """Pick the part again where ``PART_GRASP`` says it is, pull it out of its bore in force
+    mode (:class:`~tendtree.behaviours.extract.Extract`), lift it ``lift_m`` clear."""
+    return py_trees.composites.Sequence(
+        name=name,
+        memory=True,
+        children=[
+            approach_and_pick(
+                namespace=namespace,
+                grasp_key=keys.PART_GRASP,
+                pick=pick or REGRASP,
+                lift=False,
+                name="Pick it again",
+            ),
+            Extract(extract, name="Pull it out", namespace=namespace),
+            Retreat(distance_m=lift_m, name="Lift it clear", namespace=namespace),
+        ],
+    )
+
+
+def place_part(
+    *,
+    namespace: str,
+    place: PlaceConfig | None = None,
+    clearance_m: float = 0.05,
+    standoff_m: float = 0.01,
+    speed_scale: float = 0.3,
+    name: str = "Place",
+) -> py_trees.behaviour.Behaviour:
+    """Move ``clearance_m`` above ``PLACE_TARGET``, then ``standoff_m`` above it, and set the
+    part down there (:class:`~tendtree.behaviours.place.Place`; writes ``PART_GRASP``)."""
+    return py_trees.composites.Sequence(
+        name=name,
+        memory=True,
+        children=[
+            MoveToPose(
+                keys.PLACE_TARGET,
+                tool_offset=(0.0, 0.0, -(standoff_m + clearance_m)),
+                speed_scale=speed_scale,
+                name="Move above the target",
+                namespace=namespace,
+            ),
+            MoveToPose(
+                keys.PLACE_TARGET,
+                tool_offset=(0.0, 0.0, -standoff_m),
+                speed_scale=speed_scale,
+                name="Move down to the target",
+                namespace=namespace,
+            ),
+            Place(place, namespace=namespace),
+        ],
+    )
