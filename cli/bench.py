@@ -22,6 +22,8 @@ TRIALS = 20
 ACTION_TRIALS = 200
 #: Seed of ``--actions`` unless ``--seed`` is given.
 ACTION_SEED = 2021
+#: The tasks ``--task`` benches.
+TASKS = ("tending", "machine-tending")
 
 
 def _groups() -> tuple[str, ...]:
@@ -125,16 +127,89 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="compare the action sets instead: random policy, 20 steps, 10 N",
     )
+    p.add_argument(
+        "--task",
+        choices=TASKS,
+        default="tending",
+        help="tending (Table II) or machine-tending: input tray, insert in A, extract, insert "
+        "in B, extract, output tray, each holder displaced 2-4 mm (the two-station example "
+        "cell unless --cell), every step judged by ground truth",
+    )
     add_json_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.task == "machine-tending":
+        return run_machine_tending(args)
     if args.actions:
         return run_actions(args)
     if args.population is not None:
         return run_population(args)
     return run_execution(args)
+
+
+def run_machine_tending(args: argparse.Namespace) -> int:
+    """``--task machine-tending``: the five-step task, one row, every step by ground truth."""
+    from tendtree.experiments.machine_tending import (
+        bench_row,
+        example_cell,
+        run_machine_tending_bench,
+    )
+    from tendtree.skills.errors import TendtreeError
+
+    if args.skill or args.teaching or args.log or args.actions or args.population is not None:
+        raise TendtreeError(
+            "--task machine-tending uses the oracle skill of each station: --skill, "
+            "--teaching, --log, --actions and --population do not apply"
+        )
+    leaves = ["rrrl"] if args.insertion == list(insertion_names()) else args.insertion
+    if len(leaves) != 1:
+        raise TendtreeError("--task machine-tending takes one --insertion leaf")
+    insertion = leaves[0]
+    trials = TRIALS if args.trials is None else args.trials
+    seed = 0 if args.seed is None else args.seed
+    cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None)) if args.cell else example_cell()
+    workers = min(args.workers, os.cpu_count() or 1)
+    if not cfg.station:
+        raise TendtreeError("--task machine-tending needs a cell with a [[station]] (see --help)")
+    print(
+        f"machine tending, {trials} episodes (seeds {seed}-{seed + trials - 1}), insertion "
+        f"{insertion}, oracle skills of stations A and {cfg.station[0].name}"
+    )
+    bar = Progress("bench", 1.0)
+    t0 = time.perf_counter()  # wall clock: reported only
+    results = run_machine_tending_bench(
+        trials,
+        cell_cfg=cfg,
+        seed=seed,
+        insertion=insertion,
+        workers=workers,
+        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} episodes"),
+    )
+    wall = time.perf_counter() - t0
+    bar.close(f"{len(results)} episodes in {wall:.0f} s")
+    row = bench_row(results, insertion) | {
+        "wall_s": wall,
+        "wall_per_episode_s": wall / max(len(results), 1) * workers,
+        "workers": workers,
+        "seed": seed,
+    }
+    print(f"  episodes with every step correct  {row['successes']}/{row['trials']}")
+    for name, n in row["steps"].items():
+        print(f"  {name:<32}  {n}/{row['trials']}")
+    print(f"  max holder force per insertion    {row['max_force_n']:.1f} N")
+    print(f"  mean episode                      {row['mean_episode_time_s']:.1f} s (robot clock)")
+    for r in results:
+        if not r.success:
+            bad = [f"{n}: {t or 'node failed'}" for n, t in r.truth.items() if not r.steps[n]]
+            print(f"  seed {r.seed}: {bad[0] if bad else r.reason} ({r.reason})", file=sys.stderr)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"rows": [row], "episodes": [r.summary() for r in results]}
+    write_json(str(out / "bench.json"), summary)
+    write_json(args.json, summary)
+    return 0
 
 
 def run_population(args: argparse.Namespace) -> int:

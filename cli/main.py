@@ -17,6 +17,7 @@ COMMANDS = (
     "teach",
     "tend",
     "bench",
+    "run",
     "train",
     "show",
     "log",

@@ -134,3 +134,35 @@ def skill_dir_out(text: str) -> Path:
             f"{p} is not empty and holds no taught skill ({SKILL_JSON}); it is never replaced"
         )
     return p
+
+
+def key_value(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` (a factory's argument): KEY a Python identifier."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE with KEY a name, got {text!r}")
+    return key, value
+
+
+def add_arg_option(p: argparse.ArgumentParser) -> None:
+    """``--arg KEY=VALUE`` (repeatable): arguments of a tree factory."""
+    p.add_argument(
+        "--arg",
+        type=key_value,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an argument of the tree factory (repeatable); converted by its annotation",
+    )
+
+
+def factory_args(pairs: Sequence[tuple[str, str]]) -> dict[str, str]:
+    """The ``--arg`` pairs as a dict; a key given twice is refused (a ConfigError)."""
+    from tendtree.skills.errors import ConfigError
+
+    out: dict[str, str] = {}
+    for k, v in pairs:
+        if k in out:
+            raise ConfigError(f"--arg {k} given twice")
+        out[k] = v
+    return out

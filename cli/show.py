@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.cli import options
 from tendtree.trees.catalogue import build_tree, shipped_trees
 from tendtree.trees.show import FORMATS, render
 
@@ -15,7 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "show",
         help="render a behaviour tree (ascii, unicode, dot, png, svg) without a robot",
         description="Render a tree offline. TREE is 'teaching', 'tending' (with --insertion), a "
-        "baseline's name, or a factory 'package.module:function'. Swap slots (the "
+        "baseline's name, or a factory 'package.module:function' (its arguments "
+        "with --arg KEY=VALUE; anything that is not a function annotated to return a py_trees "
+        "behaviour is refused without being called). Swap slots (the "
         "leaves a factory lets you replace) are drawn dashed red. PNG/SVG need "
         "Graphviz (apt-get install graphviz).",
     )
@@ -28,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="rrrl",
         help="the tending tree's insertion leaf",
     )
+    options.add_arg_option(p)
     p.add_argument("--list", action="store_true", help="list the shipped trees and exit")
     p.set_defaults(func=run)
 
@@ -36,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     if args.list or not args.tree:
         print("\n".join(sorted(shipped_trees())))
         return 0 if args.list else 2
-    root = build_tree(args.tree, insertion=args.insertion)
+    root = build_tree(args.tree, insertion=args.insertion, args=options.factory_args(args.arg))
     title = f"{args.tree}" + (f" (insertion={args.insertion})" if args.tree == "tending" else "")
     pictured = args.format in ("png", "svg")
     result = render(root, args.format, args.out, title=title if pictured else None)

@@ -22,8 +22,10 @@ from __future__ import annotations
 import functools
 import importlib
 import inspect
+import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from pathlib import Path
 
 import numpy as np
 import py_trees
@@ -85,16 +87,55 @@ def _returns_behaviour(fn: Callable[..., object]) -> bool:
     return isinstance(hint, type) and issubclass(hint, (Behaviour, py_trees.trees.BehaviourTree))
 
 
-def factory_from_spec(spec: str) -> Callable[[], Behaviour | py_trees.trees.BehaviourTree]:
-    """The tree factory named by ``package.module:function``, checked before it is ever called.
+def _coerce_arg(spec: str, name: str, hint: object, value: object) -> object:
+    """A ``--arg`` value (a string) converted by the parameter's annotation: numbers, bools and
+    strings; anything else is passed on unchanged."""
+    if not isinstance(value, str):
+        return value
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    members = typing.get_args(hint) if union else (hint,)
+    candidates = [t for t in members if t is not type(None)]
+    for t in candidates:
+        try:
+            if t is bool:
+                if value.lower() in ("true", "1", "yes"):
+                    return True
+                if value.lower() in ("false", "0", "no"):
+                    return False
+                raise ValueError(value)
+            if t in (int, float):
+                return t(value)
+            if t is str:
+                return value
+            if t is Path:
+                return Path(value)
+        except ValueError:
+            continue
+    if candidates and all(t in (bool, int, float) for t in candidates):
+        names = "/".join(getattr(t, "__name__", str(t)) for t in candidates)
+        raise ConfigError(f"tree {spec!r}: --arg {name}={value!r} is not a {names}")
+    return value
+
+
+def factory_from_spec(
+    spec: str,
+    args: Mapping[str, object] | None = None,
+    context: Mapping[str, object] | None = None,
+) -> Callable[[], Behaviour | py_trees.trees.BehaviourTree]:
+    """The tree factory named by ``package.module:function``, checked before it is ever called,
+    bound to ``args`` (``--arg KEY=VALUE``: strings converted by the parameters' annotations).
 
     Only a Python function whose return annotation is a py_trees ``Behaviour`` (or
-    ``BehaviourTree``) subclass and whose parameters all have defaults is accepted: a name such
-    as ``os:system`` must never be called just to find out that it does not build a tree.
+    ``BehaviourTree``) subclass is accepted, and every parameter without a default must be
+    given in ``args``: a name such as ``os:system`` must never be called just to find out that
+    it does not build a tree.
+
+    ``context`` holds what the caller can offer (``cell_config`` for ``tendtree run``): an
+    entry is passed only to a factory with a parameter of that name that ``args`` leaves out.
 
     Raises:
         ConfigError: missing module or function, a callable that does not declare a behaviour as
-            its result, or parameters without defaults.
+            its result, an unknown argument, or a parameter without default left out.
     """
     mod_name, _, fn_name = spec.partition(":")
     if not mod_name or not fn_name:
@@ -112,21 +153,46 @@ def factory_from_spec(spec: str) -> Callable[[], Behaviour | py_trees.trees.Beha
             "annotated to return a py_trees behaviour, e.g. "
             "'def my_tree() -> py_trees.behaviour.Behaviour' (it was not called)"
         )
+    given = dict(args or {})
+    params = inspect.signature(fn).parameters
+    for k, v in (context or {}).items():
+        if k in params and k not in given:
+            given[k] = v
+    named = {
+        n: p
+        for n, p in params.items()
+        if p.kind not in (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+        and p.kind is not inspect.Parameter.POSITIONAL_ONLY
+    }
+    unknown = sorted(set(given) - set(named))
+    if unknown and not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        raise ConfigError(
+            f"tree {spec!r}: unknown argument(s) {', '.join(unknown)}; the factory takes "
+            f"{', '.join(named) or 'none'}"
+        )
     required = [
-        p.name
-        for p in inspect.signature(fn).parameters.values()
+        n
+        for n, p in params.items()
         if p.default is inspect.Parameter.empty
         and p.kind not in (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+        and n not in given
     ]
     if required:
         raise ConfigError(
             f"tree {spec!r}: the factory needs arguments without defaults "
-            f"({', '.join(required)}); give them defaults to draw it"
+            f"({', '.join(required)}); give them with --arg KEY=VALUE"
         )
-    return typing.cast(Callable[[], Behaviour | py_trees.trees.BehaviourTree], fn)
+    try:
+        hints = typing.get_type_hints(fn)
+    except Exception:  # unresolvable annotations: the values stay strings
+        hints = {}
+    bound = {k: _coerce_arg(spec, k, hints.get(k, object), v) for k, v in given.items()}
+    return functools.partial(fn, **bound)
 
 
-def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
+def build_tree(
+    spec: str, *, insertion: str = "rrrl", args: Mapping[str, object] | None = None
+) -> Behaviour:
     """Build a tree by name without a robot.
 
     Args:
@@ -134,6 +200,7 @@ def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
             ``package.module:function`` (see :func:`factory_from_spec`) called without
             arguments (it may also return a ``py_trees.trees.BehaviourTree``).
         insertion: the insertion leaf of ``tending``, a registered name.
+        args: a factory's arguments (``--arg KEY=VALUE``); only for a factory.
 
     Raises:
         ConfigError: unknown name, missing module or function, or a factory that does not
@@ -143,8 +210,10 @@ def build_tree(spec: str, *, insertion: str = "rrrl") -> Behaviour:
         raise ConfigError(
             f"--insertion must be one of {', '.join(insertion_names())}, got {insertion!r}"
         )
+    if args and ":" not in spec:
+        raise ConfigError(f"--arg applies to a factory 'package.module:function', not {spec!r}")
     if ":" in spec:
-        root = factory_from_spec(spec)()
+        root = factory_from_spec(spec, args)()
     elif spec == "tending":
         root = _tending(insertion)
     else:
