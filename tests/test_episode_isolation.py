@@ -71,7 +71,7 @@ def test_a_second_episode_in_the_same_namespace_sees_nothing_of_the_first(robot)
     )
     assert second.success and second.reason == ""
     assert keys.INSERTION not in second.blackboard
-    assert second.blackboard[keys.FAILURE_REASON] == ""
+    assert second.blackboard.get(keys.FAILURE_REASON, "") == ""
     # a failing third episode reports its own leaf, not the first one's
     third_leaf = MoveToPose(keys.BASE_T_DGP, name="Move to nowhere", namespace=NS)
     bad = np.eye(4)

@@ -19,6 +19,7 @@ ALLOWED = {
     "experiments": {"skills", "behaviours", "trees", "sim", "experiments"},
     "episodes": {"skills", "behaviours", "trees", "sim", "experiments", "episodes"},
     "view": {"skills", "behaviours", "trees", "sim", "experiments", "episodes", "view"},
+    "testing": {"skills", "behaviours", "trees", "sim", "experiments", "testing"},
     "cli": {"skills", "behaviours", "trees", "sim", "experiments", "episodes", "view", "cli"},
 }
 #: Third-party packages a layer must not import: skills has no behaviour trees, the leaves

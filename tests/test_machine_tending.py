@@ -40,9 +40,7 @@ def test_the_tree_has_its_five_steps_and_every_input_has_a_writer():
     uses = {u.key.rsplit("/", 1)[-1]: u for u in key_uses(tree)}
     # the re-picks read where the insertions left the part; the place reads its target
     assert "Pick" in uses[keys.PART_GRASP].readers
-    assert {"RRRL insert (A)", "RRRL insert (B)", "Place"} <= set(
-        uses[keys.PART_GRASP].writers
-    )
+    assert {"RRRL insert (A)", "RRRL insert (B)", "Place"} <= set(uses[keys.PART_GRASP].writers)
 
 
 def test_each_station_gets_its_own_displacement_of_2_to_4_mm():

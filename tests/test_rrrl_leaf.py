@@ -9,6 +9,7 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.rrrl_insert import RRRLInsert
+from tendtree.behaviours.wiring import WiringError
 from tendtree.sim.insertion_env import InsertionEnv
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.insertion import RRRLConfig
@@ -89,11 +90,12 @@ def test_a_config_that_does_not_match_the_policy_is_refused_at_setup():
         leaf.setup(robot=env.robot)
 
 
-def test_missing_keys_fail_with_a_reason():
+def test_missing_keys_are_refused_at_set_up_naming_the_key():
     env = InsertionEnv()
     env.reset(seed=0)
     env.controller.stop(env.robot)
     root, _ = _tree()
-    result = run_tree(root, env.robot, timeout_s=1.0, namespace=NS)
-    assert not result.success
-    assert "base_T_pre_insert" in result.reason
+    t0 = env.robot.time
+    with pytest.raises(WiringError, match=f"reads {NS}/base_T_pre_insert, which nothing writes"):
+        run_tree(root, env.robot, timeout_s=1.0, namespace=NS)
+    assert env.robot.time == t0  # refused before the first tick

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import py_trees
+from py_trees.blackboard import Blackboard
 from py_trees.common import Status
 
 from tendtree.behaviours import keys
@@ -211,18 +212,22 @@ def _run(
         if timed_out:
             root.stop(Status.INVALID)  # pre-empt: every running leaf stops its motion
         robot.stop()
+    key = ns.rstrip("/") + "/" + keys.FAILURE_REASON
+    first = str(py_trees.blackboard.Blackboard.get(key) or "") if Blackboard.exists(key) else ""
     if timed_out:
         status = Status.FAILURE
         if stops:
             reason = f"stopped: {stops[0]}"
         else:
-            reason = failures.reason or (
+            reason = (failures.reason if failures.recovered else first) or (
                 f"timeout: the tree did not finish within {timeout_s:.1f} s (robot clock)"
             )
     elif status is Status.SUCCESS:
         reason = ""
+    elif not failures.recovered and first:
+        reason = first  # no recovery: the episode's first failure, in the leaf's own words
     else:
-        reason = failures.reason or f"{root.name}: failed"
-    key = ns.rstrip("/") + "/" + keys.FAILURE_REASON
-    py_trees.blackboard.Blackboard.set(key, reason)  # the run's verdict, not the first failure
+        reason = failures.reason or first or f"{root.name}: failed"
+    if reason != first:  # the run's verdict, not a failure the tree recovered from
+        py_trees.blackboard.Blackboard.set(key, reason)
     return RunResult(status, ticks, robot.time - t0, reason, snapshot(ns), failures.recovered, ns)
