@@ -26,7 +26,13 @@ EXTRACTION = "extraction"  # dict: result of the extraction leaf (success, rise_
 PLACE_TARGET = "base_T_place"  # TCP pose (as the part is held) with the part set down (4, 4)
 PLACEMENT = "placement"  # dict: result of the place leaf (success, lateral_error_m, ...)
 
+# --- learning by exploration on the robot ----------------------------------------------------
+BASE_T_SEATED = "base_T_seated"  # TCP pose measured with the part seated in the bore (4, 4)
+TRAINING_DFP = "base_T_training_dfp"  # the DFP one training search believes: seated + offset
+TRAINING = "training"  # dict: the last training episode (success, k, return, offset_m, ...)
+
 # --- any tree ---------------------------------------------------------------------------------
 FAILURE_REASON = "failure_reason"  # "<leaf>: <why>" of the first failure
 GUARD_TRIPPED = "guard_tripped"  # reason a guard pre-empted its child, or ""
 IBVS_HISTORY = "ibvs_history"  # list of (t [s], rms error [px]) per camera frame
+IBVS_EVENTS = "ibvs_events"  # list of (t [s], message): what the follower told the person

@@ -1,7 +1,7 @@
 """Pick the part at the taught grasp pose with the suction cup.
 
 Blackboard: reads ``BASE_T_DGP`` (the taught grasp pose, TCP frame, tool z into the part), or
-the key given as ``grasp_key`` (``PART_GRASP``: re-picking where the part was left).
+the key given as ``target_key`` (``PART_GRASP``: re-picking where the part was left).
 
 The leaf starts above the DGP (a :class:`~tendtree.behaviours.move_to_pose.MoveToPose` with a
 tool offset brings it there) and runs four phases on the robot clock:
@@ -76,7 +76,8 @@ class Pick(RobotLeaf):
 
     Args:
         config: pick parameters.
-        grasp_key: the grasp pose's key (the taught DGP, or ``PART_GRASP``: where an insertion
+        target_key: the blackboard key of the grasp pose (``BASE_T_DGP``; taking a seated part
+            out of its holder grasps it at ``BASE_T_DFP``; ``PART_GRASP``: where an insertion
             or a placing left the part).
         lift: lift after sealing (False: succeed as soon as the cup holds, still pressing; an
             :class:`~tendtree.behaviours.extract.Extract` then pulls the part out).
@@ -88,24 +89,27 @@ class Pick(RobotLeaf):
         self,
         config: PickConfig | None = None,
         *,
-        grasp_key: str = keys.BASE_T_DGP,
+        target_key: str = keys.BASE_T_DGP,
         lift: bool = True,
         name: str = "Pick",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or PickConfig()
-        self.grasp_key, self.lift = grasp_key, bool(lift)
-        self.reads(grasp_key)
+        self.target_key, self.lift = target_key, bool(lift)
+        self.reads(target_key)
         self._phase = "descend"
         self._line: TcpLine | None = None
         self._t_phase = 0.0
+
+    def sealed_at(self, base_T_tcp: np.ndarray) -> None:
+        """Called once, with the TCP pose, when the cup has sealed on the part (a hook)."""
 
     def _begin(self, phase: str, line: TcpLine | None) -> None:
         self._phase, self._line, self._t_phase = phase, line, self.robot.time
 
     def start(self) -> None:
-        dgp = np.asarray(self.bb.get(self.grasp_key), float)
+        dgp = np.asarray(self.bb.get(self.target_key), float)
         self.robot.set_suction(True)
         goal = dgp @ make_T(p=[0.0, 0.0, self.cfg.press_m])
         self._begin("descend", TcpLine(self.robot.tcp_pose(), goal, self.cfg.descend_speed))
@@ -116,6 +120,7 @@ class Pick(RobotLeaf):
         if self._phase in ("descend", "seal"):
             if r.suction_sealed():  # stop pressing as soon as the cup holds
                 T = r.tcp_pose()
+                self.sealed_at(T)
                 if not self.lift:
                     r.servo_tcp(T)
                     return Status.SUCCESS

@@ -6,11 +6,20 @@ import numpy as np
 import py_trees
 import pytest
 
-from tendtree.behaviours.ibvs_follow import IbvsFollow
+from tendtree.behaviours import keys
+from tendtree.behaviours.ibvs_follow import IbvsFollow, IbvsFollowConfig
 from tendtree.experiments.teach_sim import teach_in_sim
-from tendtree.sim.config import CameraConfig, CellConfig, CupConfig, HolderConfig, PartConfig
+from tendtree.sim.config import (
+    CameraConfig,
+    CellConfig,
+    CupConfig,
+    DemonstratorConfig,
+    HolderConfig,
+    PartConfig,
+)
+from tendtree.skills import operator as op
 from tendtree.skills import taught_skill
-from tendtree.trees.teaching import MarkerSpec, teaching_tree
+from tendtree.trees.teaching import MarkerSpec, TeachingConfig, teaching_tree
 
 
 def small(**kw) -> CellConfig:
@@ -25,6 +34,39 @@ def check_quality(m: dict) -> None:
     assert m["max_robot_contact_force_n"] < 1e-6
     assert m["collision_free"] and m["within_limits"]
     assert m["ibvs_final_error_px"] < 1.0
+
+
+def check_tracking_quality(m: dict) -> None:
+    # the bounds for a person's speeds
+    assert m["dfp_error_mm"] <= 0.5 and m["dfp_error_deg"] <= 0.3
+    assert m["max_contact_force_n"] < 1.0 and m["max_robot_contact_force_n"] < 1e-6
+    assert m["collision_free"] and m["within_limits"]
+
+
+def fast(speed: float, seed: int = 5) -> CellConfig:
+    return small(seed=seed, demonstrator=DemonstratorConfig(speed_m_s=speed))
+
+
+def law(name: str) -> TeachingConfig:
+    return TeachingConfig(follow=IbvsFollowConfig(law=name))
+
+
+def test_tracking_law_keeps_up_with_a_person_at_025_m_s():
+    res = teach_in_sim(fast(0.25), config=law("feedforward"))
+    assert res.success, res.run.reason
+    check_tracking_quality(res.metrics)
+    assert res.metrics["ibvs_max_error_px"] < 15.0  # the marker stays near its RF1 place
+    assert 5.0 < res.metrics["teach_time_s"] < 15.0
+    assert events(res) == []  # nothing to tell: no lag, no loss, no push
+
+
+def test_proportional_law_loses_the_part_at_020_m_s():
+    # the failure: v/λ of lag carries the marker out of the image
+    res = teach_in_sim(fast(0.20), config=law("proportional"))
+    assert not res.success
+    assert "features lost" in res.run.reason
+    assert res.metrics["ibvs_max_error_px"] > 50.0
+    assert events(res)[0] == op.SLOW_DOWN  # the person was told before it was lost
 
 
 def test_tree_structure_and_swappable_follower():
@@ -76,13 +118,27 @@ def test_teach_small_part_full_resolution():
     check_quality(res.metrics)
 
 
-def test_occluded_marker_fails_with_reason_and_robot_holds_still():
-    cfg = small()
-    res = teach_in_sim(cfg, occlude=(4.0, 2.0))  # hidden 2 s, far beyond the 0.5 s grace period
+def events(res) -> list[str]:
+    return [m for _, m in res.run.blackboard.get(keys.IBVS_EVENTS) or []]
+
+
+def test_a_hand_in_the_view_for_1_5_s_the_robot_waits_and_resumes():
+    res = teach_in_sim(fast(0.20), occlude=(3.0, 1.5))  # mid-demonstration
+    assert res.success, res.run.reason
+    check_tracking_quality(res.metrics)
+    said = events(res)
+    assert said[:2] == [op.LOST_PART, op.RESUMED] and set(said[2:]) <= {op.SLOW_DOWN}
+    t_lost, t_back = (t for t, _ in res.run.blackboard.get(keys.IBVS_EVENTS)[:2])
+    assert 1.2 < t_back - t_lost < 1.4  # told 0.2 s into the occlusion, back when it ended
+
+
+def test_a_hand_in_the_view_for_10_s_fails_with_its_reason_and_touches_nothing():
+    res = teach_in_sim(fast(0.20), occlude=(3.0, 10.0))
     assert not res.success
-    assert "IBVS follow" in res.run.reason and "features lost" in res.run.reason
-    # the failure came within grace + one camera frame after the marker vanished
-    assert "not seen for 0.5" in res.run.reason or "not seen for 0.6" in res.run.reason
+    assert "IBVS follow: features lost" in res.run.reason
+    assert "waited 3 s" in res.run.reason and "not seen for 3.0" in res.run.reason
+    assert events(res) == [op.LOST_PART]
+    assert res.metrics["max_contact_force_n"] <= 5.0  # the person stopped when told
 
 
 @pytest.mark.slow
@@ -91,3 +147,26 @@ def test_dfp_accuracy_over_seeds(seed):
     res = teach_in_sim(small(seed=seed))
     assert res.success, res.run.reason
     check_quality(res.metrics)
+
+
+def pushed_into_the_cup(yield_on_contact: bool):
+    # a person who does not stop when told: with the marker hidden from the lift on, the robot
+    # soon holds and the hand carries the part up into the cup
+    cfg = small(seed=5, demonstrator=DemonstratorConfig(speed_m_s=0.20, stops_when_lost=False))
+    follow = IbvsFollowConfig(yield_on_contact=yield_on_contact)
+    return teach_in_sim(cfg, occlude=(0.3, 10.0), config=TeachingConfig(follow=follow))
+
+
+def test_the_arm_gives_way_when_the_hand_pushes_the_part_into_the_cup():
+    res = pushed_into_the_cup(True)
+    assert not res.success and "features lost" in res.run.reason
+    assert events(res) == [op.LOST_PART, op.YIELDING]  # the tree reports the push
+    assert res.metrics["max_robot_contact_force_n"] < 15.0  # 495 N held stiff (below)
+    assert res.metrics["max_wrist_reading_n"] < 10.0
+
+
+@pytest.mark.slow
+def test_held_stiff_the_same_push_is_hundreds_of_newtons():
+    res = pushed_into_the_cup(False)
+    assert op.YIELDING not in events(res)
+    assert res.metrics["max_robot_contact_force_n"] > 100.0

@@ -93,7 +93,7 @@ def approach_and_pick(
                 name="Approach the grasp",
                 namespace=namespace,
             ),
-            Pick(cfg, grasp_key=grasp_key, lift=lift, namespace=namespace),
+            Pick(cfg, target_key=grasp_key, lift=lift, namespace=namespace),
         ],
     )
 
