@@ -408,6 +408,11 @@ def run_execution(args: argparse.Namespace) -> int:
     extra: dict[str, Any] = {}
     table1_rows = None
     if args.skill:
+        from tendtree.cli.common import load_cell_for_skill
+        from tendtree.skills.taught_skill import load
+
+        meta = load(args.skill)[0].metadata
+        cfg = load_cell_for_skill(argparse.Namespace(cell=args.cell, seed=None), meta, args.skill)
         skills: dict[str, Any] = {"skill": args.skill}
         extra["skill"] = args.skill
     else:

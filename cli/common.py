@@ -39,6 +39,18 @@ def load_cell(args: Any) -> CellConfig:
     return cfg
 
 
+def load_cell_for_skill(args: Any, metadata: dict[str, Any], skill_dir: str) -> CellConfig:
+    """The cell to use the skill in: the skill's own unless ``--cell`` is given, which must then
+    be the same cell (:func:`tendtree.sim.cell_identity.cell_for_skill`); ``--seed`` applies."""
+    from tendtree.sim.cell_identity import cell_for_skill
+
+    given = CellConfig.load(args.cell) if getattr(args, "cell", None) else None
+    cfg = cell_for_skill(metadata, given, where=f"the skill {skill_dir}")
+    if getattr(args, "seed", None) is not None:
+        cfg = cfg.replace(seed=int(args.seed))
+    return cfg
+
+
 class Progress:
     """A one-line progress display on stderr (when stderr is a terminal; the last line always)."""
 

@@ -7,7 +7,13 @@ import sys
 
 from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli import options
-from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
+from tendtree.cli.common import (
+    Progress,
+    add_cell_args,
+    add_json_arg,
+    load_cell_for_skill,
+    write_json,
+)
 from tendtree.episodes.observe import add_observe_args, observe
 from tendtree.view.live import LiveView, add_view_args
 
@@ -23,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="tend once in the simulated cell with a taught skill",
         description="Pick the part at the taught grasp pose, replay the taught path to above "
         "the desired final pose, insert it with the chosen leaf, release and "
-        "retreat. Success is judged by the cell's ground truth.",
+        "retreat. Success is judged by the cell's ground truth. The cell is the one the "
+        "skill was taught in (recorded in it); a --cell that is another cell is refused.",
     )
     p.add_argument("--skill", required=True, metavar="DIR", help="taught-skill directory")
     p.add_argument(
@@ -37,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs=2,
         type=options.number(-10.0, 10.0),
         metavar=("DX", "DY"),
-        help="displace the holder from where the robot believes it [mm]",
+        help="displace the holder from where the robot believes it (x, y in the robot base "
+        "frame, whatever the holder's yaw) [mm]",
     )
     add_cell_args(p)
     add_json_arg(p)
@@ -52,10 +60,10 @@ def run(args: argparse.Namespace) -> int:
     from tendtree.sim.config import BaseErrorConfig
     from tendtree.skills.taught_skill import load
 
-    cfg = load_cell(args)
+    skill, _, _ = load(args.skill)
+    cfg = load_cell_for_skill(args, skill.metadata, args.skill)
     if args.offset_mm:
         cfg = cfg.replace(base_error=BaseErrorConfig(offset_mm=tuple(args.offset_mm)))
-    skill, _, _ = load(args.skill)
     spec = tend_run_spec(
         cfg, args.skill, insertion=args.insertion, timeout_s=TIMEOUT_S, namespace=NAMESPACE
     )

@@ -158,7 +158,8 @@ def run_exploration(args: argparse.Namespace) -> int:
         from tendtree.skills.ur.robot import URRobot
 
         skill, _, _ = load(args.skill)
-        depth = float(skill.metadata.get("cell", {}).get("bore_depth_m", 0.02))
+        meta = skill.metadata
+        depth = float(meta.get("bore_depth_m", meta.get("cell", {}).get("bore_depth_m", 0.02)))
         session = make_session(
             out, bore_depth_m=depth, episodes=args.episodes, seed=args.seed, init=args.init
         )

@@ -33,10 +33,12 @@ from tendtree.behaviours.base import DEFAULT_NAMESPACE
 from tendtree.behaviours.namespace import clear_namespace
 from tendtree.experiments.teaching_metrics import TeachingTruth, teaching_metrics
 from tendtree.sim.cell import SimCell
+from tendtree.sim.cell_identity import skill_metadata
 from tendtree.sim.config import CellConfig
 from tendtree.sim.operator import SimOperator
 from tendtree.sim.operators import SimHandGuideOperator, SimPendantOperator
 from tendtree.sim.sim_robot import SimRobot
+from tendtree.sim.stations import PRIMARY_STATION
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.operator import Operator
 from tendtree.skills.taught_skill import TaughtSkill
@@ -75,7 +77,7 @@ class SimPerson(Operator, Protocol):
 
 def cell_summary(cfg: CellConfig) -> dict[str, Any]:
     """The cell parameters a taught skill records (JSON-native)."""
-    return cfg.to_dict()
+    return skill_metadata(cfg, PRIMARY_STATION)["cell"]
 
 
 def marker_of_cell(cell_cfg: CellConfig) -> MarkerSpec:
@@ -140,7 +142,7 @@ def teach_in_sim(
         marker_of_cell(cell_cfg),
         namespace=namespace,
         out_dir=out_dir,
-        metadata={"cell": cell_summary(cell_cfg)},
+        metadata=skill_metadata(cell_cfg, PRIMARY_STATION),
         **options,
     )
     teaching_leaf = next(n for n in root.iterate() if getattr(n, SLOT_ATTR, None) == m.slot)

@@ -33,7 +33,7 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.ibvs_follow import IbvsFollowConfig
 from tendtree.behaviours.insertion import InsertionConfig
 from tendtree.behaviours.namespace import clear_namespace
-from tendtree.experiments.teach_sim import TeachResult, cell_summary, marker_of_cell
+from tendtree.experiments.teach_sim import TeachResult, marker_of_cell
 from tendtree.experiments.teaching_metrics import TeachingTruth, teaching_metrics
 from tendtree.experiments.tend_sim import TrialResult, judge, trial_fields
 from tendtree.experiments.ursim_session import (
@@ -42,8 +42,10 @@ from tendtree.experiments.ursim_session import (
     session_metrics,
     ursim_session,
 )
+from tendtree.sim.cell_identity import skill_metadata
 from tendtree.sim.config import CellConfig
 from tendtree.sim.scene import build
+from tendtree.sim.stations import PRIMARY_STATION
 from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.ibvs import IbvsConfig
@@ -134,7 +136,8 @@ def teach_via_ursim(
             config=config or ursim_teaching_config(),
             out_dir=out_dir,
             namespace=namespace,
-            metadata={"cell": cell_summary(cell_cfg), "backend": "ur_rtde 1.6.5 / ursim"},
+            metadata=skill_metadata(cell_cfg, PRIMARY_STATION)
+            | {"backend": "ur_rtde 1.6.5 / ursim"},
         )
         if camera_settle_s > 0 and isinstance(root, py_trees.composites.Sequence):
             hold_before_captures(root, camera_settle_s, namespace)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from tendtree.sim.cell import SimCell
+from tendtree.sim.cell_identity import skill_metadata
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.reference_pose import DVSP_LIFT_M, relative_pose
 from tendtree.skills.robot import CameraIntrinsics
@@ -94,7 +95,8 @@ def oracle_skill(cell: SimCell, rate_hz: float = 100.0, station: str | None = No
         metadata={
             "robot": "UR5e",
             "tool": "suction cup + eye-in-hand camera",
-            "cell": {"seed": cell.cfg.seed, "bore_depth_m": st.bore_depth, "station": st.name},
+            **skill_metadata(cell.cfg, st.name),
+            "bore_depth_m": st.bore_depth,
             "teaching_method": "oracle",
         },
         timestamps={"servo_start": 0.0, "servo_end": float(t[-1] - t[0])},

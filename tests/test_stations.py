@@ -133,3 +133,26 @@ def test_a_part_dropped_into_the_second_station_seats_there_and_weighs_on_its_se
     assert cell.part_offset_from_bore("A") > 0.2  # nowhere near its bore
     with pytest.raises(ConfigError, match="no station 'C'"):
         cell.seated_depth("C")
+
+
+@pytest.mark.parametrize("command", ["doctor", "cell"])
+def test_doctor_and_cell_refuse_an_overlap_naming_both_parts(tmp_path, capsys, command):
+    from tendtree.cli.main import main
+
+    p = tmp_path / "bad.toml"
+    p.write_text("[holder]\nbox = false\nposition_m = [0.45, -0.14, 0.0]\n")
+    assert main([command, "--cell", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "pick.position_m" in err and "pick place overlaps the holder" in err
+
+
+def test_tendtree_cell_prints_stations_and_trays_that_load_back(tmp_path, capsys):
+    from tendtree.cli.main import main
+
+    p = tmp_path / "two.toml"
+    p.write_text(TWO_STATIONS)
+    assert main(["cell", "--cell", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "[[station]]" in out and 'name = "B"' in out and "[output_tray]" in out
+    (tmp_path / "again.toml").write_text(out)
+    assert CellConfig.load(tmp_path / "again.toml") == CellConfig.load(p)
