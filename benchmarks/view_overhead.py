@@ -15,7 +15,8 @@ keeps what the view's code costs the tick.
 one page open, and prints, every ``--every-s`` seconds, the process's resident memory, the
 page's JavaScript heap, the frames sent and dropped, and the ticks: a tick is never dropped, so
 the view's tick count must equal the runner's and every tick's robot time must be one period
-after the last.
+after the last. ``--soak-control`` runs the same episodes with no view and no page, to tell
+what the episodes themselves do to memory.
 
 The page is Debian's Chromium (``/usr/bin/chromium``) driven by Playwright. This script prints,
 it never asserts.
@@ -23,12 +24,13 @@ it never asserts.
 Usage::
 
     python benchmarks/view_overhead.py [--rounds 3] [--insertion none] [--json F]
-    python benchmarks/view_overhead.py --soak-s 600 [--every-s 30] [--json F]
+    python benchmarks/view_overhead.py --soak-s 600 [--every-s 30] [--soak-control] [--json F]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -207,39 +209,47 @@ def overhead(args: argparse.Namespace, skill: Any, cfg: Any) -> dict[str, Any]:
 def soak(args: argparse.Namespace, skill: Any, cfg: Any) -> dict[str, Any]:
     from tendtree.view.live import LiveView
 
-    view = LiveView("soak", port=0, quiet=True)
+    control = args.soak_control
+    view = None if control else LiveView("soak", port=0, quiet=True)
     samples = []
     ticks = 0
     episodes = 0
     gaps = 0
     t0 = time.monotonic()
     next_sample = 0.0
-    with chromium_page(view.url) as page:
+    with contextlib.ExitStack() as stack:
+        page = None if view is None else stack.enter_context(chromium_page(view.url))
         while time.monotonic() - t0 < args.soak_s:
-            res = episode(skill, cfg, args.insertion, view.hooks)
+            res = episode(skill, cfg, args.insertion, view.hooks if view else [])
             ticks += res["ticks"]
             gaps += res["clock_gaps"]
             episodes += 1
             now = time.monotonic() - t0
             if now >= next_sample:
                 next_sample = now + args.every_s
-                heap = page.evaluate("performance.memory ? performance.memory.usedJSHeapSize : 0")
-                row = {
+                row: dict[str, Any] = {
                     "wall_s": round(now, 1),
                     "episodes": episodes,
                     "run_ticks": ticks,
-                    "view_ticks": view.capture.ticks,
                     "rss_mb": round(rss_mb(), 1),
-                    "page_heap_mb": round(heap / 2**20, 2),
-                    "frames_sent": view.feed.sent,
-                    "dropped_capture": view.capture.dropped,
-                    "dropped_page": view.feed.client_drops,
                     "clock_gaps": gaps,
                 }
+                if view is not None and page is not None:
+                    heap = page.evaluate(
+                        "performance.memory ? performance.memory.usedJSHeapSize : 0"
+                    )
+                    row |= {
+                        "view_ticks": view.capture.ticks,
+                        "page_heap_mb": round(heap / 2**20, 2),
+                        "frames_sent": view.feed.sent,
+                        "dropped_capture": view.capture.dropped,
+                        "dropped_page": view.feed.client_drops,
+                    }
                 samples.append(row)
                 print(json.dumps(row), flush=True)
-        view.close()
-    return {"soak_s": args.soak_s, "samples": samples}
+        if view is not None:
+            view.close()
+    return {"soak_s": args.soak_s, "control": control, "samples": samples}
 
 
 def main() -> None:
@@ -253,6 +263,11 @@ def main() -> None:
     p.add_argument("--insertion", default="none")
     p.add_argument("--soak-s", type=float, default=0.0, help="soak for this many seconds")
     p.add_argument("--every-s", type=float, default=30.0)
+    p.add_argument(
+        "--soak-control",
+        action="store_true",
+        help="soak without the view and the page (what the episodes alone do to memory)",
+    )
     p.add_argument("--json", metavar="F")
     a = p.parse_args()
     cfg = CellConfig()

@@ -97,6 +97,7 @@ def test_the_live_page_follows_the_run_and_stop_leaves_the_robot_still(
     page = page_of(browser, view.url)
     try:
         assert page.inner_text("#mode") == "live"
+        assert page.is_hidden("#controls") and page.is_visible("#stop")  # no slider when live
         ticker.start()
         page.wait_for_function(f"document.querySelectorAll('#tree .node').length === {len(names)}")
         assert page.locator("#tree .node .name").all_inner_texts() == names
@@ -166,6 +167,7 @@ def test_the_replay_slider_reaches_the_failing_tick_and_shows_its_reason(
         page = page_of(browser, server.url())
         try:
             assert page.inner_text("#mode") == "replay"
+            assert page.is_hidden("#stop") and page.is_visible("#slider")  # nothing to stop
             names = page.locator("#tree .node .name").all_inner_texts()
             assert names == [n["name"] for n in log.nodes]
             assert page.input_value("#slider") == "0"

@@ -183,6 +183,7 @@ class Live {
     this.plots = {};
     this.ended = false;
     $("stop").hidden = false;
+    $("dropped-box").hidden = false;
     $("stop").onclick = () => this.stop();
     const proto = location.protocol === "https:" ? "wss:" : "ws:";
     const q = TOKEN ? "?token=" + encodeURIComponent(TOKEN) : "";
