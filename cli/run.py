@@ -9,6 +9,7 @@ from typing import Any
 
 from tendtree.cli import options
 from tendtree.cli.common import add_cell_args, add_json_arg, load_cell, write_json
+from tendtree.view.live import LiveView, add_view_args
 
 #: Blackboard namespace of a tree that declares none.
 NAMESPACE = "/run"
@@ -39,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--log", metavar="DIR", help="write an episode log into DIR")
     add_cell_args(p)
     add_json_arg(p)
+    add_view_args(p)
     p.set_defaults(func=run)
 
 
@@ -61,12 +63,14 @@ def run(args: argparse.Namespace) -> int:
     label = args.factory.rpartition(":")[2]
     ns = tree_namespace(root) or NAMESPACE
     spec = {"command": "run", "factory": args.factory, "args": dict(args.arg)}
+    view = LiveView.from_args(args, label)
     log = (
         EpisodeLogger(new_episode_dir(args.log, label), {"run": spec}, namespace=ns)
         if args.log
         else None
     )
     hooks = [log.on_tick] if log else []
+    hooks += view.hooks
     truth: dict[str, Any] = {}
     try:
         if args.ur:
@@ -89,7 +93,9 @@ def run(args: argparse.Namespace) -> int:
     except BaseException as e:
         if log is not None:
             log.close(None, error=f"{type(e).__name__}: {e}")
+        view.close(None, error=f"{type(e).__name__}: {e}")
         raise
+    view.close(res)
     if log is not None:
         log.close(res, {"ground_truth": truth})
         print(f"episode log: {log.path}", file=sys.stderr)
