@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import math
 import os
 import sys
@@ -170,6 +171,7 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         run_machine_tending_bench,
     )
     from tendtree.skills.errors import TendtreeError
+    from tendtree.skills.jsonio import json_native
 
     if args.skill or args.teaching or args.log or args.actions or args.population is not None:
         raise TendtreeError(
@@ -190,6 +192,15 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         f"machine tending, {trials} episodes (seeds {seed}-{seed + trials - 1}), insertion "
         f"{insertion}, oracle skills of stations A and {cfg.station[0].name}"
     )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    record = out / "episodes.jsonl"
+    record.write_text("")
+
+    def keep(r: Any) -> None:  # one line per episode as it ends: a partial run keeps its record
+        with record.open("a") as f:
+            f.write(json.dumps(json_native(r.summary())) + "\n")
+
     bar = Progress("bench", 1.0)
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_machine_tending_bench(
@@ -199,6 +210,7 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         insertion=insertion,
         workers=workers,
         on_result=lambda k, n: bar.update(k / n, f"{k}/{n} episodes"),
+        on_episode=keep,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} episodes in {wall:.0f} s")
@@ -217,8 +229,6 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         if not r.success:
             bad = [f"{n}: {t or 'node failed'}" for n, t in r.truth.items() if not r.steps[n]]
             print(f"  seed {r.seed}: {bad[0] if bad else r.reason} ({r.reason})", file=sys.stderr)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     summary = {"rows": [row], "episodes": [r.summary() for r in results]}
     write_json(str(out / "bench.json"), summary)
     write_json(args.json, summary)

@@ -291,22 +291,28 @@ def run_machine_tending_bench(
     insertion: str = "rrrl",
     workers: int = 1,
     on_result: Callable[[int, int], None] | None = None,
+    on_episode: Callable[[MachineTendingResult], None] | None = None,
 ) -> list[MachineTendingResult]:
-    """``trials`` episodes (seeds ``seed`` ... ``seed + trials - 1``), in ``workers`` processes."""
+    """``trials`` episodes (seeds ``seed`` ... ``seed + trials - 1``), in ``workers`` processes,
+    in seed order; ``on_episode`` sees each result as it arrives (to keep a partial record)."""
     cfg = cell_cfg or example_cell()
     tasks = [(cfg, seed + i, insertion) for i in range(trials)]
     out: list[MachineTendingResult] = []
+
+    def done(res: MachineTendingResult) -> None:
+        out.append(res)
+        if on_episode:
+            on_episode(res)
+        if on_result:
+            on_result(len(out), len(tasks))
+
     if workers <= 1:
-        for k, t in enumerate(tasks):
-            out.append(trial(t))
-            if on_result:
-                on_result(k + 1, len(tasks))
+        for t in tasks:
+            done(trial(t))
         return out
     with mp.get_context("spawn").Pool(workers) as pool:
-        for k, res in enumerate(pool.imap(trial, tasks, chunksize=1)):
-            out.append(res)
-            if on_result:
-                on_result(k + 1, len(tasks))
+        for res in pool.imap(trial, tasks, chunksize=1):
+            done(res)
     return out
 
 

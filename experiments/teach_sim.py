@@ -85,12 +85,17 @@ def marker_of_cell(cell_cfg: CellConfig) -> MarkerSpec:
     return MarkerSpec(cell_cfg.part.marker_id, cell_cfg.part.marker_mm / 1e3)
 
 
-def simulated_person(method: str, cell: SimCell, person: Any = None) -> SimPerson:
+def simulated_person(
+    method: str, cell: SimCell, person: Any = None, station: str | None = None
+) -> SimPerson:
     """The simulated person who teaches with ``method`` in ``cell`` (``person``: the operator
-    model's configuration, for the pendant and hand-guiding people)."""
+    model's configuration, for the pendant and hand-guiding people; ``station``: where the IBVS
+    demonstration goes, default the first)."""
     seed = int(cell.cfg.seed) + PERSON_SEED_OFFSET
     if method == "ibvs":
-        return SimOperator(cell)
+        return SimOperator(cell, station)
+    if station is not None and station != PRIMARY_STATION:
+        raise ConfigError(f"teaching at station {station!r} is supported for ibvs only")
     if method == "pendant":
         return SimPendantOperator(cell, seed, person)
     if method == "hand-guiding":
@@ -111,6 +116,7 @@ def teach_in_sim(
     occlude: tuple[float, float] | None = None,
     person: Any = None,
     post_tick: Sequence[TickHook] = (),
+    station: str | None = None,
 ) -> TeachResult:
     """Teach the cell's task in a fresh simulated cell with a registered teaching method.
 
@@ -129,6 +135,7 @@ def teach_in_sim(
         person: the simulated person's model (``PendantOperatorConfig``,
             ``HandGuideOperatorConfig``).
         post_tick: further observers (progress, logs), called after the measurements of a tick.
+        station: the station the skill is taught at (default the first; the skill records it).
     """
     m = teaching_method(method)
     if occlude is not None:
@@ -136,13 +143,14 @@ def teach_in_sim(
         cell_cfg = cell_cfg.replace(demonstrator=demo)
     cell = SimCell(cell_cfg)
     robot = SimRobot(cell)
-    operator = simulated_person(method, cell, person)
+    operator = simulated_person(method, cell, person, station)
+    station_name = cell.station(station).name
     options = {} if config is None else {"config": config}
     root = m.build(
         marker_of_cell(cell_cfg),
         namespace=namespace,
         out_dir=out_dir,
-        metadata=skill_metadata(cell_cfg, PRIMARY_STATION),
+        metadata=skill_metadata(cell_cfg, station_name),
         **options,
     )
     teaching_leaf = next(n for n in root.iterate() if getattr(n, SLOT_ATTR, None) == m.slot)
@@ -157,10 +165,11 @@ def teach_in_sim(
             track["wrist"] = max(track["wrist"], float(np.linalg.norm(r.wrench()[:3])))
             track["robot_contact"] = max(track["robot_contact"], cell.robot_contact_force())
             if int(round(r.time / r.period)) % CURVE_EVERY == 0:
-                curve.append((r.time, cell.holder_force()))
+                curve.append((r.time, cell.holder_force(station_name)))
 
     robot.zero_ft()
     cell.max_holder_force = 0.0
+    cell.reset_station_forces()
     try:
         run = run_tree(
             root,
@@ -174,10 +183,10 @@ def teach_in_sim(
         truth = TeachingTruth(
             part_at_pick=part_at_pick,
             part_after=cell.part_pose(),
-            seated_part=cell.seated_part_pose(),
+            seated_part=cell.seated_part_pose(station_name),
             max_wrist_reading_n=track["wrist"],
             max_robot_contact_force_n=track["robot_contact"],
-            max_holder_force_n=float(cell.max_holder_force),
+            max_holder_force_n=float(cell.max_station_force[station_name]),
         )
         metrics = {"method": method, "seed": int(cell_cfg.seed)}
         metrics |= teaching_metrics(run, skill, truth, robot.kinematics)

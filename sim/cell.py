@@ -105,8 +105,8 @@ class SimCell:
         self._extra_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6 * k) if k else None
         self._extra_bias = np.zeros(6 * k)
         self._extra_filtered = np.zeros(6 * k)
-        #: Largest filtered holder-side force of every station since the reset [N].
-        self.max_station_force = {st.name: 0.0 for st in self.geometry.stations}
+        self._max_primary = 0.0  # the first station's, kept apart from max_holder_force
+        self._max_extra = {st.name: 0.0 for st in self.geometry.stations[1:]}
         self.time = 0.0
         self.reset(q0)
 
@@ -168,7 +168,7 @@ class SimCell:
             self._extra_bias = self._extra_raw()
             self._extra_lp.reset(np.zeros(len(self._extra_bias)))
             self._extra_filtered[:] = 0.0
-        self.max_station_force = dict.fromkeys(self.max_station_force, 0.0)
+        self.reset_station_forces()
 
     # --- stepping -------------------------------------------------------------------------
     def step(self) -> None:
@@ -198,9 +198,21 @@ class SimCell:
         f = float(np.sqrt(fw.dot(fw)))  # np.linalg.norm's own arithmetic, without its checks
         if f > self.max_holder_force:
             self.max_holder_force = f
-            self.max_station_force[PRIMARY_STATION] = f
+        if f > self._max_primary:
+            self._max_primary = f
         if self._extra_lp is not None:
             self._step_extra_holders()
+
+    @property
+    def max_station_force(self) -> dict[str, float]:
+        """Largest filtered holder-side force of every station since the reset or
+        :meth:`reset_station_forces` [N] (a copy)."""
+        return {PRIMARY_STATION: self._max_primary, **self._max_extra}
+
+    def reset_station_forces(self) -> None:
+        """Start the stations' force maxima again (e.g. at the start of a step)."""
+        self._max_primary = 0.0
+        self._max_extra = dict.fromkeys(self._max_extra, 0.0)
 
     def _extra_raw(self) -> np.ndarray:
         return np.concatenate([self.data.sensordata[sl] for _, _, sl in self._extra])
@@ -214,8 +226,8 @@ class SimCell:
         self._extra_filtered = self._extra_lp(w)
         for i, (st, _, _) in enumerate(self._extra):
             f = float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))
-            if f > self.max_station_force[st.name]:
-                self.max_station_force[st.name] = f
+            if f > self._max_extra[st.name]:
+                self._max_extra[st.name] = f
 
     def _holder_raw(self) -> np.ndarray:
         return self.data.sensordata[self._s_holder].copy()

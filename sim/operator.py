@@ -2,8 +2,8 @@
 
 - ``define_grasp``: the user's grasp-pose definition, the part's pick pose plus the configured
   human error (:meth:`SimCell.grasp_pose_taught`).
-- ``demonstrate``: the demonstrator takes the part and carries it into the holder; done when the
-  hand has come to rest and the pause is over.
+- ``demonstrate``: the demonstrator takes the part and carries it into the holder (of the
+  station given, default the first); done when the hand has come to rest and the pause is over.
 - ``release``: the hand lets go of the part.
 
 What the robot tells the person while they demonstrate (:meth:`SimOperator.notify`) reaches
@@ -30,8 +30,11 @@ from tendtree.skills import operator as op
 class SimOperator:
     """Implements :class:`tendtree.skills.operator.Operator` on a simulated cell."""
 
-    def __init__(self, cell: SimCell) -> None:
+    def __init__(self, cell: SimCell, station: str | None = None) -> None:
         self.cell = cell
+        #: The station whose bore the person carries the part into (None: the first).
+        self.station = station
+        cell.station(station)  # an unknown name is refused here
         self._done: set[str] = set()
         self._grasp: np.ndarray | None = None
         self.requests: list[tuple[float, str]] = []
@@ -47,7 +50,7 @@ class SimOperator:
             self._grasp = self.cell.grasp_pose_taught()
             self._done.add(task)
         elif task == op.DEMONSTRATE:
-            self.cell.start_demonstration()
+            self.cell.start_demonstration(self.cell.seated_part_pose(self.station))
         elif task == op.RELEASE:
             self.cell.end_demonstration()
             self._done.add(task)

@@ -156,3 +156,19 @@ def test_tendtree_cell_prints_stations_and_trays_that_load_back(tmp_path, capsys
     assert "[[station]]" in out and 'name = "B"' in out and "[output_tray]" in out
     (tmp_path / "again.toml").write_text(out)
     assert CellConfig.load(tmp_path / "again.toml") == CellConfig.load(p)
+
+
+@pytest.mark.slow
+def test_ibvs_teaching_at_the_second_station_records_it_and_seats_the_part_there(tmp_path):
+    from tendtree.experiments.teach_sim import teach_in_sim
+    from tendtree.sim.config import CameraConfig
+
+    cfg = _load(tmp_path, TWO_STATIONS).replace(camera=CameraConfig(width=320, height=240))
+    res = teach_in_sim(cfg, station="B")
+    assert res.success, res.run.reason
+    assert res.skill.metadata["station"] == "B"
+    b = SimCell(cfg).station("B")
+    # the DFP is over B's bore (where the part was seated), far from A's
+    dfp = res.skill.base_T_dfp[:3, 3]
+    assert np.hypot(*(dfp[:2] - b.base_T_true[:2, 3])) < 2e-3
+    assert res.metrics["dfp_error_mm"] < 0.5
