@@ -3,6 +3,7 @@ token, the Host check, read-only routes, the stop route and the live feed."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -249,3 +250,31 @@ def test_the_view_command_refuses_what_is_not_one_episode(
     with pytest.raises(SystemExit):
         main(["view", str(failed_log), "--port", "70000"])
     assert "--port" in capsys.readouterr().err
+
+
+def test_a_slow_page_drops_its_own_frames_and_a_gone_page_is_forgotten() -> None:
+    import asyncio
+
+    from tendtree.view.server import CLIENT_QUEUE
+
+    _, cap, feed = live_app()
+    slow: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE)
+    fast: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE)
+    feed.clients |= {slow, fast}
+    for k in range(CLIENT_QUEUE + 5):
+        feed.broadcast(f"frame {k}")
+        fast.get_nowait()  # this page keeps up
+    assert slow.qsize() == CLIENT_QUEUE and feed.client_drops == 5
+    assert fast.empty()
+
+    app, cap, feed = live_app()
+    with client(app) as c:
+        with c.websocket_connect("/ws", headers=WS) as ws:
+            assert ws.receive_json()["type"] == "hello"
+            assert len(feed.clients) == 1
+        for _ in range(20):  # the page went away: the next frame finds its socket closed
+            cap.push({"type": "tick", "i": 0, "t": 0.0, "status": ""})
+            time.sleep(0.05)
+            if not feed.clients:
+                break
+        assert feed.clients == set()
