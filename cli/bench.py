@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import functools
 import math
-import os
 import sys
 import time
 from collections import Counter
@@ -16,6 +15,7 @@ from typing import Any
 from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
+from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
 
 #: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
 TRIALS = 20
@@ -76,20 +76,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LIST",
         help="comma-separated groups (perfect,uncertainty)",
     )
-    p.add_argument(
-        "--workers",
-        type=options.integer(1, 256),
-        default=1,
-        metavar="K",
-        help="parallel processes (1; more than the machine's CPUs are reduced to them)",
-    )
-    p.add_argument(
+    add_engine_args(p)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
         "--out",
         type=options.output_dir,
         default="bench_out",
         metavar="DIR",
-        help="output folder (bench_out)",
+        help="output folder (bench_out); trials.jsonl and trials.csv grow as trials finish",
     )
+    add_resume_arg(where)
     src = p.add_mutually_exclusive_group()
     src.add_argument("--skill", metavar="DIR", help="taught skill to use (default: teach once)")
     src.add_argument(
@@ -178,12 +174,15 @@ def run_execution(args: argparse.Namespace) -> int:
     from tendtree.experiments.bench import run_bench, teach_skills
     from tendtree.experiments.bench_report import write_outputs
     from tendtree.experiments.table2 import markdown_table
+    from tendtree.experiments.trial_store import TrialStore
+    from tendtree.skills.config_io import to_dict
     from tendtree.skills.errors import TendtreeError
+    from tendtree.skills.jsonio import json_native
 
     trials = TRIALS if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
     cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
-    out = Path(args.out)
+    out = Path(args.resume or args.out)
     extra: dict[str, Any] = {}
     table1_rows = None
     if args.skill:
@@ -213,15 +212,27 @@ def run_execution(args: argparse.Namespace) -> int:
             raise TendtreeError("teaching failed for every method: nothing to tend")
         extra["teaching"] = list(skills)
         extra["skills"] = {k: str(v) for k, v in skills.items()}
-    workers = min(args.workers, os.cpu_count() or 1)
-    if workers < args.workers:
-        print(f"--workers {args.workers}: this machine has {workers} CPUs; using {workers}")
     n_trials = trials * len(args.insertion) * len(args.groups) * max(1, len(skills))
     if n_trials > options.MAX_TRIALS:
         raise TendtreeError(
             f"{n_trials} trials in all (--trials {trials} per row); at most {options.MAX_TRIALS}"
         )
-    bar = Progress("bench", 1.0)
+    store = TrialStore(
+        out,
+        "bench",
+        {
+            "trials": trials,
+            "seed": seed,
+            "insertion": list(args.insertion),
+            "groups": list(args.groups),
+            "skill": str(Path(args.skill).resolve()) if args.skill else None,
+            "teaching": None if args.skill else list(skills),
+            "cell": json_native(to_dict(cfg)),
+        },
+        resume=args.resume is not None,
+    )
+    engine = engine_of(args)
+    bar = TrialProgress("bench")
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_bench(
         skills,
@@ -230,11 +241,12 @@ def run_execution(args: argparse.Namespace) -> int:
         groups=args.groups,
         trials=trials,
         seed=seed,
-        workers=workers,
         observe=functools.partial(bench_trial_log, str(Path(args.log).resolve()))
         if args.log
         else None,
-        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+        on_result=bar,
+        engine=engine,
+        store=store,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -245,7 +257,9 @@ def run_execution(args: argparse.Namespace) -> int:
         extra={
             "trials": trials,
             "seed": seed,
-            "workers": workers,
+            "engine": args.engine,
+            "finished_before": bar.before,
+            "workers": args.workers,
             "wall_time_s": wall,
             **extra,
         }
@@ -258,7 +272,7 @@ def run_execution(args: argparse.Namespace) -> int:
     print("Table II: execution")
     sys.stdout.write(markdown_table(summary["rows"]))
     print_failures(results)
-    names = "table.md, trials.csv, forces.png, bench.json" + (
+    names = "table.md, trials.csv, trials.jsonl, forces.png, bench.json, run.json" + (
         ", table1.md" if table1_rows is not None else ""
     )
     print(f"outputs in {out}/ ({names})" + (f"; episode logs in {args.log}/" if args.log else ""))

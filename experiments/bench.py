@@ -31,49 +31,39 @@ skill given as is).
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TypeAlias
+from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 import numpy as np
 import py_trees
 
 from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.experiments.bench_trials import (
+    BenchTrials,
+    Task,
+    bench_context,
+    result_of,
+    task_spec,
+)
+from tendtree.experiments.engine import Engine, Row, digest, make_engine, run_trials
 from tendtree.experiments.table2 import GROUPS, LOADED_SKILL
 from tendtree.experiments.teach_sim import teach
-from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
+from tendtree.experiments.tend_sim import TrialResult
 from tendtree.sim.config import BaseErrorConfig, CellConfig
 from tendtree.skills import taught_skill
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
 from tendtree.trees.teaching_methods import TEACHING_METHODS
 
+if TYPE_CHECKING:
+    from tendtree.experiments.trial_store import TrialStore
+
 #: A skill as is, or the directory it was saved to (loaded where it is used).
 SkillSource: TypeAlias = TaughtSkill | str | Path
 
 #: Displacement range of the uncertainty group [mm] (the paper's δP).
 OFFSET_RANGE_MM = (2.0, 4.0)
-
-
-@dataclass(frozen=True)
-class Task:
-    """One trial to run: which leaf, which group, which index, in which cell, with the skill
-    of which teaching method; ``label`` names the trial (``spiral-uncertainty-007``)."""
-
-    insertion: str
-    group: str
-    index: int
-    cell: CellConfig
-    timeout_s: float
-    teaching: str = LOADED_SKILL
-    label: str = ""
-
-    @property
-    def namespace(self) -> str:
-        return f"/bench/{self.teaching}/{self.insertion}/{self.group}/{self.index}"
 
 
 def trial_cell(cell_cfg: CellConfig, group: str, seed: int, index: int) -> CellConfig:
@@ -111,51 +101,6 @@ class TrialObserver(Protocol):
 #: module-level function or a ``functools.partial`` of one (it goes to the worker processes).
 ObserverFactory = Callable[[Task, str], TrialObserver]
 
-#: Per process: the skill of each teaching method (loaded on first use), its directory (named
-#: by the observers, e.g. for a log's replay) and the observer factory.
-_SKILLS: dict[str, SkillSource] = {}
-_SKILL_DIRS: dict[str, str] = {}
-_OBSERVE: list[ObserverFactory] = []
-
-
-def _init_worker(skills: Mapping[str, SkillSource], observe: ObserverFactory | None) -> None:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    _SKILLS.clear()
-    _SKILLS.update(skills)
-    _SKILL_DIRS.clear()
-    _SKILL_DIRS.update(
-        {k: str(Path(v).resolve()) for k, v in skills.items() if not isinstance(v, TaughtSkill)}
-    )
-    _OBSERVE[:] = [] if observe is None else [observe]
-
-
-def _skill(teaching: str) -> TaughtSkill:
-    src = _SKILLS.get(teaching)
-    assert src is not None, f"worker not initialised with a {teaching!r} skill"
-    if not isinstance(src, TaughtSkill):
-        src = taught_skill.load(src)[0]
-        _SKILLS[teaching] = src  # loaded once per process
-    return src
-
-
-def _run(task: Task) -> TrialResult:
-    def tend(post_tick: Sequence[Any] = ()) -> TrialResult:
-        return tend_in_sim(
-            _skill(task.teaching),
-            task.cell,
-            task.insertion,
-            namespace=task.namespace,
-            timeout_s=task.timeout_s,
-            post_tick=post_tick,
-        )
-
-    if not _OBSERVE:
-        return tend()
-    with _OBSERVE[0](task, _SKILL_DIRS[task.teaching]) as obs:
-        res = tend([obs.on_tick])
-        obs.close(res, res.summary())
-    return res
-
 
 def _skill_sources(skill: SkillSource | Mapping[str, SkillSource]) -> dict[str, SkillSource]:
     if isinstance(skill, Mapping):
@@ -177,6 +122,8 @@ def run_bench(
     timeout_s: float = 120.0,
     on_result: Callable[[int, int], None] | None = None,
     observe: ObserverFactory | None = None,
+    engine: Engine | None = None,
+    store: TrialStore | None = None,
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (teaching, insertion, group, trial) and return the results in task order.
 
@@ -188,11 +135,15 @@ def run_bench(
         groups: groups to run ("perfect", "uncertainty").
         trials: trials per (insertion, group).
         seed: bench seed.
-        workers: parallel processes (1: in this process). Uses the "spawn" context.
+        workers: parallel processes of the default engine (1: in this process).
         timeout_s: robot-clock budget of one episode [s].
         on_result: called with (done, total) after each trial (progress display).
         observe: gives every trial an observer (:data:`ObserverFactory`); the skills must then
             be given as directories (the observer is told the trial's skill directory).
+        engine: where the trials run (default: ``make_engine("local", workers=workers)``).
+        store: streams the rows to an output folder and resumes from it
+            (:class:`~tendtree.experiments.trial_store.TrialStore`); finished trials found
+            there are not run again.
 
     Raises:
         ConfigError: bad counts, unknown group or insertion name, a skill given as is with
@@ -234,22 +185,68 @@ def run_bench(
         for grp in groups
         for i in range(trials)
     ]
-    out: list[TrialResult] = []
-    if workers == 1:
-        _init_worker(skills, observe)
-        for k, task in enumerate(tasks):
-            out.append(_run(task))
+    return run_tasks(
+        skills,
+        tasks,
+        engine=engine or make_engine("local", workers=workers),
+        observe=observe,
+        store=store,
+        on_result=on_result,
+    )
+
+
+def run_tasks(
+    skills: Mapping[str, SkillSource],
+    tasks: Sequence[Task],
+    *,
+    engine: Engine,
+    observe: ObserverFactory | None = None,
+    store: TrialStore | None = None,
+    on_result: Callable[[int, int], None] | None = None,
+) -> list[tuple[Task, TrialResult]]:
+    """Run bench tasks on ``engine`` (streamed to ``store``, if given) and return the results
+    in task order; a trial that kept failing is a failed result whose reason is the error.
+
+    Raises:
+        ConfigError: a task of a teaching method with no skill, duplicate labels.
+        ArtefactError: a skill directory that does not load.
+    """
+    loaded = {
+        k: v if isinstance(v, TaughtSkill) else taught_skill.load(v)[0] for k, v in skills.items()
+    }
+    dirs = {k: str(Path(v).resolve()) for k, v in skills.items() if not isinstance(v, TaughtSkill)}
+    missing = sorted({t.teaching for t in tasks} - set(loaded))
+    if missing:
+        raise ConfigError(f"tasks of teaching method(s) {', '.join(missing)} with no skill")
+    context = bench_context(loaded, dirs)
+    specs = [task_spec(t) for t in tasks]
+    if store is not None:
+        from tendtree.experiments.bench_report import CSV_FIELDS, csv_row
+
+        by_key = {s["key"]: t for s, t in zip(specs, tasks, strict=True)}
+
+        def stream_row(row: Row) -> dict[str, Any]:
+            task = by_key[row["key"]]
+            return csv_row(task, result_of(row, task))
+
+        store.stream_csv(CSV_FIELDS, stream_row)
+    done = store.open(digest(specs), digest(context)) if store is not None else {}
+    rows: dict[int, Row] = {i: done[s["key"]] for i, s in enumerate(specs) if s["key"] in done}
+    if on_result:
+        on_result(len(rows), len(specs))  # the trials finished before (0 unless resumed)
+    try:
+        for i, row in run_trials(BenchTrials(observe), context, specs, engine, done=done):
+            rows[i] = row
+            if store is not None:
+                store.append(row)
             if on_result:
-                on_result(k + 1, len(tasks))
-    else:
-        os.environ.setdefault("MUJOCO_GL", "egl")
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(skills, observe)) as pool:
-            for k, res in enumerate(pool.imap(_run, tasks, chunksize=1)):
-                out.append(res)
-                if on_result:
-                    on_result(k + 1, len(tasks))
-    return list(zip(tasks, out, strict=True))
+                on_result(len(rows), len(specs))
+    finally:
+        if store is not None:
+            store.close()
+    if store is not None:
+        store.finish([rows[i] for i in range(len(specs))])
+    return [(t, result_of(rows[i], t)) for i, t in enumerate(tasks)]
 
 
 def teach_skills(

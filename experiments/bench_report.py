@@ -10,10 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from tendtree.experiments.bench import Task
+from tendtree.experiments.bench_trials import ERROR_REASON, Task
 from tendtree.experiments.table2 import GROUPS, markdown_table, row_label
 from tendtree.experiments.tend_sim import TrialResult
 from tendtree.skills.jsonio import write_json
+
+
+def _max_finite(values: Any) -> float:
+    """The largest finite value (a trial that ended in an error measured nothing), NaN if none."""
+    finite = [float(v) for v in values if np.isfinite(v)]
+    return max(finite) if finite else float("nan")
 
 
 def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any]]:
@@ -32,14 +38,14 @@ def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any
                 "group": grp,
                 "successes": int(sum(r.success for r in rs)),
                 "trials": len(rs),
-                "max_force_n": float(max(r.max_holder_force_n for r in rs)),
+                "max_force_n": _max_finite(r.max_holder_force_n for r in rs),
                 "mean_insert_time_s": float(np.mean(times)) if times else None,
             }
         )
     return table
 
 
-_CSV_FIELDS = (
+CSV_FIELDS = (
     "teaching",
     "insertion",
     "group",
@@ -61,7 +67,8 @@ _CSV_FIELDS = (
 )
 
 
-def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
+def csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
+    """The trials.csv row of one trial."""
     return {
         "teaching": task.teaching,
         "insertion": task.insertion,
@@ -142,15 +149,16 @@ def write_outputs(
     rows = summarize(results)
     (out / "table.md").write_text(markdown_table(rows))
     with open(out / "trials.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=_CSV_FIELDS)
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         w.writeheader()
         for task, r in results:
-            w.writerow(_csv_row(task, r))
+            w.writerow(csv_row(task, r))
     plot_forces(results, out / "forces.png")
     ratios = [r.replay["ratio"] for _, r in results if "ratio" in r.replay]
     summary: dict[str, Any] = {
         "rows": rows,
         "replay_ratio_mean": float(np.mean(ratios)) if ratios else None,
+        "errors": sum(r.reason.startswith(ERROR_REASON) for _, r in results),
         **(extra or {}),
     }
     write_json(str(out / "bench.json"), summary)

@@ -456,6 +456,38 @@ def _from_json(doc: Any, trajectory: Trajectory) -> TaughtSkill:
         raise ArtefactError(msg if msg.startswith(SKILL_JSON) else f"{SKILL_JSON}: {msg}") from None
 
 
+def to_data(skill: TaughtSkill) -> dict[str, Any]:
+    """The skill as plain JSON data: ``skill.json``'s document with the trajectory's arrays as
+    nested lists under ``trajectory`` (no photos). :func:`from_data` reads it back, validated;
+    floats survive the round trip exactly. A trial on another process or machine receives a
+    skill this way, never as a pickle."""
+    doc = _to_json(skill)
+    traj = skill.trajectory
+    doc["trajectory"] = {
+        "t": traj.t.tolist(),
+        "q": traj.q.tolist(),
+        "base_T_tcp": traj.base_T_tcp.tolist(),
+    }
+    return doc
+
+
+def from_data(doc: Any) -> TaughtSkill:
+    """The skill of :func:`to_data`'s document, checked like :func:`load` checks the files.
+
+    Raises:
+        ArtefactError: not a skill document, a missing key, or any check of :func:`load`.
+    """
+    traj = _get(doc, "trajectory")
+    if not isinstance(traj, dict):
+        raise ArtefactError(f"{SKILL_JSON}: trajectory must be an object")
+    arrays = {k: _get(doc, f"trajectory.{k}") for k in ("t", "q", "base_T_tcp")}
+    try:
+        trajectory = Trajectory(**arrays)
+    except ArtefactError as e:
+        raise ArtefactError(f"{SKILL_JSON}: trajectory: {e}") from None
+    return _from_json(doc, trajectory)
+
+
 # --- writing -----------------------------------------------------------------------------------
 def _write_bytes(path: Path, data: bytes) -> None:
     with open(path, "wb") as f:

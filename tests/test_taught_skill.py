@@ -27,8 +27,10 @@ from tendtree.skills.taught_skill import (
     TRAJECTORY_NPZ,
     TaughtSkill,
     Trajectory,
+    from_data,
     load,
     save,
+    to_data,
 )
 from tendtree.skills.transforms import exp6, make_T
 
@@ -119,6 +121,18 @@ def test_round_trip_is_exact(saved: tuple[Path, TaughtSkill, np.ndarray, np.ndar
     assert doc["poses"]["base_T_dfp"] == skill.base_T_dfp.tolist()  # nested lists
     # colour order: the PNG on disk is a normal RGB picture (OpenCV reads it as BGR)
     np.testing.assert_array_equal(cv2.imread(str(path / RF1_PNG))[..., ::-1], rf1)
+
+
+def test_skill_as_plain_data_round_trips_exactly_through_json_and_is_validated() -> None:
+    skill, _, _ = make_skill()
+    doc = json.loads(json.dumps(to_data(skill)))  # what travels to a worker
+    assert_same(from_data(doc), skill)
+    doc["trajectory"]["q"][3][1] = 99.0
+    with pytest.raises(ArtefactError, match=r"skill.json: trajectory: .*trajectory.q\[3\]\[1\]"):
+        from_data(doc)
+    del doc["trajectory"]
+    with pytest.raises(ArtefactError, match="missing key 'trajectory'"):
+        from_data(doc)
 
 
 def test_saving_again_replaces_the_artefact(
