@@ -46,7 +46,7 @@ from tendtree.experiments.bench_trials import (
     result_of,
     task_spec,
 )
-from tendtree.experiments.engine import Engine, Row, digest, make_engine, run_trials
+from tendtree.experiments.engine import Engine, Row, make_engine, run_job
 from tendtree.experiments.table2 import GROUPS, LOADED_SKILL
 from tendtree.experiments.teach_sim import teach
 from tendtree.experiments.tend_sim import TrialResult
@@ -230,23 +230,8 @@ def run_tasks(
             return csv_row(task, result_of(row, task))
 
         store.stream_csv(CSV_FIELDS, stream_row)
-    done = store.open(digest(specs), digest(context)) if store is not None else {}
-    rows: dict[int, Row] = {i: done[s["key"]] for i, s in enumerate(specs) if s["key"] in done}
-    if on_result:
-        on_result(len(rows), len(specs))  # the trials finished before (0 unless resumed)
-    try:
-        for i, row in run_trials(BenchTrials(observe), context, specs, engine, done=done):
-            rows[i] = row
-            if store is not None:
-                store.append(row)
-            if on_result:
-                on_result(len(rows), len(specs))
-    finally:
-        if store is not None:
-            store.close()
-    if store is not None:
-        store.finish([rows[i] for i in range(len(specs))])
-    return [(t, result_of(rows[i], t)) for i, t in enumerate(tasks)]
+    rows = run_job(BenchTrials(observe), context, specs, engine, store=store, on_result=on_result)
+    return [(t, result_of(row, t)) for t, row in zip(tasks, rows, strict=True)]
 
 
 def teach_skills(

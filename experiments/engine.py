@@ -33,11 +33,14 @@ import os
 import signal
 import traceback
 from collections import deque
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from tendtree.skills.errors import ConfigError
+
+if TYPE_CHECKING:
+    from tendtree.experiments.trial_store import TrialStore
 
 #: A trial's spec, the job's context and a trial's row: JSON-native dicts.
 Spec = Mapping[str, Any]
@@ -351,3 +354,41 @@ def run_trials(
                     yield i, error_row(specs[i], failure, tries[i])
     finally:
         engine.close()
+
+
+def run_job(
+    fn: TrialFunction,
+    context: Mapping[str, Any],
+    specs: Sequence[Spec],
+    engine: Engine,
+    *,
+    store: TrialStore | None = None,
+    on_result: Callable[[int, int], None] | None = None,
+) -> list[Row]:
+    """:func:`run_trials` with the rows streamed to ``store`` (resumed from it: the rows
+    found there are not run again); returns every row in spec order.
+
+    Args:
+        on_result: called as ``(done, total)`` once before the first trial (with the rows
+            found finished) and after each trial (progress display).
+    """
+    check_plain(dict(context), "context")
+    check_specs(specs)
+    done = store.open(digest(list(specs)), digest(dict(context))) if store is not None else {}
+    rows = {i: done[s["key"]] for i, s in enumerate(specs) if s["key"] in done}
+    if on_result:
+        on_result(len(rows), len(specs))
+    try:
+        for i, row in run_trials(fn, context, specs, engine, done=done):
+            rows[i] = row
+            if store is not None:
+                store.append(row)
+            if on_result:
+                on_result(len(rows), len(specs))
+    finally:
+        if store is not None:
+            store.close()
+    ordered = [rows[i] for i in range(len(specs))]
+    if store is not None:
+        store.finish(ordered)
+    return ordered
