@@ -2,14 +2,32 @@
 
 At the camera rate (robot clock) the leaf detects the marker, computes the camera twist
 ``v_c = −λ L⁺ (s − s*)`` (s* from RF1, depths from the marker's known size, ViSP-style adaptive
-gain), maps it to a TCP twist through the hand–eye transform and to joint velocities by damped
-least squares under the joint position, joint velocity and collision constraints of eqs. (4)–(7)
-(``skills.ibvs.constrained_joint_step``). Between frames it integrates ``q_{k+1} = q_k + δ q̇_k``
-at the control rate and streams the joint target.
+gain), by default with the target-motion term fed forward (``law = "feedforward"``: the
+target's own error rate from :class:`~tendtree.skills.feature_rate.FeatureRateFilter`, whose
+input is the camera motion measured between frames; ramped in over ``feedforward_ramp_s`` after
+the marker is acquired), maps it to a TCP twist through the hand–eye transform and to joint
+velocities by damped least squares under the joint position, joint velocity and collision
+constraints of eqs. (4)–(7) (``skills.ibvs.constrained_joint_step``, with the joint
+acceleration limit ``qdd_max``: the constrained step has the last word). Between frames it
+integrates ``q_{k+1} = q_k + δ q̇_k`` at the control rate and streams the joint target.
 
 Success: the feature error has stayed below ``settle_error_px`` for ``settle_time_s`` and the
-demonstrator is done (the operator says so). Lost features (occlusion, part out of view): the
-robot holds still; after ``lost_grace_s`` the leaf fails with the reason.
+demonstrator is done (the operator says so).
+
+Lost features (a hand in the view, the part out of view): the robot first moves on with the
+part's last estimated motion for ``predict_s`` (where the part went), then holds
+still and waits, up to ``lost_grace_s`` on the robot clock, for the marker to come back; then it
+resumes following (the rate filter starts a new track). Only after the window the leaf fails,
+with the reason. Feedback to the person (:meth:`Operator.notify`, also kept under
+``keys.IBVS_EVENTS``): ``SLOW_DOWN`` when the error exceeds ``slow_down_px`` (at most every
+``feedback_interval_s``), ``LOST_PART`` once the marker has been missing ``lost_notice_s``,
+``RESUMED`` when it is found again.
+
+Yield on contact (``yield_on_contact``): the wrist F/T, tared when following starts, is watched
+every control period; a push beyond ``yield_admittance.breakaway_n`` (the person carries the
+part into the cup, a hand pushes the tool) adds the freedrive admittance velocity along the push
+(:func:`~tendtree.skills.operator_models.freedrive_velocity`) to the IBVS motion, through the
+constrained step, instead of holding stiff; the person is told ``YIELDING``.
 """
 
 from __future__ import annotations
@@ -24,20 +42,34 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
 from tendtree.skills import operator as op
 from tendtree.skills.config_io import Config, field
+from tendtree.skills.feature_rate import FeatureRateConfig, FeatureRateFilter
 from tendtree.skills.ibvs import (
     IbvsConfig,
     IbvsController,
     camera_to_tcp_twist,
     constrained_joint_step,
+    feature_error,
     point_depths,
 )
 from tendtree.skills.markers import detect_marker, marker_object_points, marker_pose
+from tendtree.skills.operator_models import FreedriveConfig, freedrive_velocity, reach_of
+from tendtree.skills.transforms import inv_T, log6
+
+#: The IBVS laws a follower can use.
+LAWS = ("feedforward", "proportional")
+
+
+def _yield_admittance() -> FreedriveConfig:
+    # 2.5 N dead band above the tool's inertia while following (~1.5 N at 0.4 m/s); a hand that
+    # pushes at 0.1 m/s meets 2.5 + 0.1/0.04 = 5 N while the arm gives way
+    return FreedriveConfig(gain=0.04, breakaway_n=2.5, max_speed=0.4)
 
 
 def _following_gains() -> IbvsConfig:
     # following a moving part needs a higher gain than ViSP's static-target defaults (lag ∝ 1/λ)
+    # and speed limits above a person's 0.5 m/s
     return IbvsConfig(
-        gain_zero=6.0, gain_inf=2.5, gain_slope=60.0, max_linear_speed=0.25, max_angular_speed=1.0
+        gain_zero=6.0, gain_inf=2.5, gain_slope=60.0, max_linear_speed=0.6, max_angular_speed=1.5
     )
 
 
@@ -50,8 +82,36 @@ class IbvsFollowConfig(Config):
     ibvs: IbvsConfig = field(
         default_factory=_following_gains, doc="the control law's parameters (following gains)"
     )
+    law: str = field(
+        "feedforward",
+        "'feedforward' (tracking: the target's error rate fed forward) or 'proportional' "
+        "(v = −λ L⁺ e only, lags a moving part by v/λ)",
+        choices=LAWS,
+    )
+    feature_rate: FeatureRateConfig = field(
+        default_factory=FeatureRateConfig, doc="the filter that estimates the target's motion"
+    )
+    feedforward_ramp_s: float = field(
+        0.2,
+        "the feed-forward term ramps in over this long after the marker is acquired [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    latency_s: float = field(
+        0.0,
+        "camera latency the law predicts over (0 in simulation; 0.03-0.1 s for a USB camera) [s]",
+        unit="s",
+        bounds=(0.0, 0.5),
+    )
     camera_rate_hz: float = field(
         30.0, "rate at which frames are processed [Hz]", unit="Hz", bounds=(1.0, 120.0)
+    )
+    qdd_max: float = field(
+        8.0,
+        "largest joint acceleration IBVS commands [rad/s²]",
+        unit="rad/s²",
+        positive=True,
+        bounds=(0.0, 100.0),
     )
     settle_error_px: float = field(
         0.5, "RMS feature error counted as converged [px]", unit="px", positive=True
@@ -60,18 +120,58 @@ class IbvsFollowConfig(Config):
         1.0, "how long the error must stay converged [s]", unit="s", bounds=(0.0, None)
     )
     lost_grace_s: float = field(
-        0.5,
-        "how long the marker may be missing before the leaf fails [s]",
+        3.0,
+        "how long the robot waits for a lost marker to come back before the leaf fails [s]",
         unit="s",
-        bounds=(0.0, None),
+        bounds=(0.0, 600.0),
+    )
+    predict_s: float = field(
+        0.75,
+        "after a loss the robot moves on with the part's last estimated motion this long (a "
+        "person told after lost_notice_s stops about 0.5 s later), then holds [s]",
+        unit="s",
+        bounds=(0.0, 5.0),
+    )
+    lost_notice_s: float = field(
+        0.2,
+        "the person is told the part is lost once it has been missing this long [s]",
+        unit="s",
+        bounds=(0.0, 10.0),
+    )
+    slow_down_px: float = field(
+        30.0,
+        "the person is asked to slow down when the RMS feature error exceeds this [px]",
+        unit="px",
+        positive=True,
+    )
+    feedback_interval_s: float = field(
+        2.0, "shortest interval between two 'slow down's [s]", unit="s", bounds=(0.0, 60.0)
     )
     qd_scale: float = field(
         0.5, "fraction of the joint speed limits IBVS may use", positive=True, bounds=(0.0, 1.0)
+    )
+    yield_on_contact: bool = field(
+        True,
+        "a push on the tool beyond yield_admittance.breakaway_n makes the arm give way "
+        "(admittance along the push) instead of holding stiff",
+    )
+    yield_admittance: FreedriveConfig = field(
+        default_factory=_yield_admittance,
+        doc="how the arm gives way to a push while following (the freedrive admittance)",
     )
     timeout_s: float = field(180.0, "longest demonstration accepted [s]", unit="s", positive=True)
     wait_for_operator: bool = field(
         True, "also require the operator to report the demonstration done"
     )
+
+    def check(self) -> None:
+        # the sampled loop ε_{k+1} = (1 − λT) ε_k: no overshoot needs λ0 · T < 1 (skills.ibvs)
+        if self.ibvs.gain_zero >= self.camera_rate_hz:
+            raise self.error(
+                "ibvs.gain_zero",
+                f"(λ0 = {self.ibvs.gain_zero} 1/s) must be below camera_rate_hz "
+                f"({self.camera_rate_hz} Hz): λ0 · T >= 1 overshoots at every frame",
+            )
 
 
 class IbvsFollow(RobotLeaf):
@@ -88,8 +188,9 @@ class IbvsFollow(RobotLeaf):
         self.marker_id, self.side = marker_id, marker_side_m
         self.cfg = config or IbvsFollowConfig()
         self.reads(keys.RF1)
-        self.writes(keys.IBVS_ERROR_PX, keys.IBVS_HISTORY)
+        self.writes(keys.IBVS_ERROR_PX, keys.IBVS_HISTORY, keys.IBVS_EVENTS)
         self._ctrl = IbvsController(self.cfg.ibvs)
+        self._rate = FeatureRateFilter(self.cfg.feature_rate)
         self._obj_pts = marker_object_points(marker_side_m)
 
     def start(self) -> None:
@@ -97,14 +198,69 @@ class IbvsFollow(RobotLeaf):
         self._s_star = np.asarray(rf1.corners, float)
         self._Z_star = point_depths(rf1.cam_T_marker, self._obj_pts)
         self._ctrl.reset()
+        self._rate.reset()
+        self._track: tuple[float, np.ndarray, np.ndarray] | None = None  # t, base_T_cam, L
+        self._acquired_at = self.robot.time
         self._q_cmd = self.robot.joint_positions()
         self._qd = np.zeros(6)
         self._next_frame = self.robot.time
         self._lost_since: float | None = None
+        self._told_lost = False
+        self._told_slow = -float("inf")
+        self._coast = np.zeros(6)  # the part's last estimated motion, camera frame
+        self._ff = np.zeros(6)
         self._settled_since: float | None = None
         self._rms = float("inf")
         self._history: list[tuple[float, float]] = []
+        self.events: list[tuple[float, str]] = []
         self.bounds: set[str] = set()
+        self.yielding = False
+        self.max_push_n = 0.0
+        if self.cfg.yield_on_contact:
+            self.robot.zero_ft()  # the tool's own weight is no push
+
+    def _tell(self, t: float, message: str) -> None:
+        self.events.append((t, message))
+        self.bb.set(keys.IBVS_EVENTS, list(self.events))
+        if self._operator is not None:
+            self._operator.notify(message)
+
+    def _command(self, cam_twist: np.ndarray) -> None:
+        """The joint velocity for one frame that realises a camera twist under the limits."""
+        r = self.robot
+        twist = camera_to_tcp_twist(r.tcp_T_cam(), r.kinematics.fk(self._q_cmd), cam_twist)
+        _, qd, info = constrained_joint_step(
+            r.kinematics,
+            self._q_cmd,
+            twist,
+            1.0 / self.cfg.camera_rate_hz,
+            self.cfg.qd_scale,
+            qd_prev=self._qd,
+            qdd_max=self.cfg.qdd_max,
+        )
+        self.bounds.update(info.bounds)
+        self._qd = qd
+
+    def _lost(self, t: float) -> str | None:
+        """A frame without the marker: predict, then hold and wait; a reason once too long."""
+        self._settled_since = None
+        if self._lost_since is None:
+            self._lost_since = t
+            self._coast = self._ff.copy()
+            self._rate.reset()
+            self._track = None
+        lost_for = t - self._lost_since
+        if lost_for >= self.cfg.lost_notice_s and not self._told_lost:
+            self._told_lost = True
+            self._tell(t, op.LOST_PART)
+        if lost_for > self.cfg.lost_grace_s:
+            return (
+                f"features lost: marker {self.marker_id} not seen for {lost_for:.2f} s "
+                f"(occluded or out of view; waited {self.cfg.lost_grace_s:g} s for it)"
+            )
+        # the constant-velocity prediction, then zero: decelerate within the limits and hold
+        self._command(self._coast if lost_for < self.cfg.predict_s else np.zeros(6))
+        return None
 
     def _frame(self) -> str | None:
         """Process one camera frame; returns a failure reason or None."""
@@ -112,27 +268,34 @@ class IbvsFollow(RobotLeaf):
         det = detect_marker(r.camera_image(), self.marker_id)
         t = r.time
         if det is None:
-            self._qd = np.zeros(6)  # hold still while the features are lost
-            self._settled_since = None
-            if self._lost_since is None:
-                self._lost_since = t
-            if t - self._lost_since > self.cfg.lost_grace_s:
-                return (
-                    f"features lost: marker {self.marker_id} not seen for "
-                    f"{t - self._lost_since:.2f} s (occluded or out of view)"
-                )
-            return None
-        self._lost_since = None
+            return self._lost(t)
+        if self._lost_since is not None:
+            self._lost_since = None
+            if self._told_lost:
+                self._told_lost = False
+                self._tell(t, op.RESUMED)
         K = r.camera_intrinsics().K
         Z = point_depths(marker_pose(det.corners, self.side, K), self._obj_pts)
-        res = self._ctrl.compute(det.corners, self._s_star, Z, K, t, Z_star=self._Z_star)
-        twist = camera_to_tcp_twist(r.tcp_T_cam(), r.kinematics.fk(self._q_cmd), res.twist)
-        dt_frame = 1.0 / self.cfg.camera_rate_hz
-        _, qd, info = constrained_joint_step(
-            r.kinematics, self._q_cmd, twist, dt_frame, self.cfg.qd_scale
+        target_rate = self._target_rate(t, feature_error(det.corners, self._s_star, K))
+        res = self._ctrl.compute(
+            det.corners,
+            self._s_star,
+            Z,
+            K,
+            t,
+            Z_star=self._Z_star,
+            target_rate=target_rate,
+            latency_s=self.cfg.latency_s,
         )
-        self.bounds.update(info.bounds)
-        self._qd = qd
+        self._track = (t, r.tcp_pose() @ r.tcp_T_cam(), res.interaction)
+        self._ff = res.feedforward
+        self._command(res.twist)
+        if (
+            res.rms_px > self.cfg.slow_down_px
+            and t - self._told_slow >= self.cfg.feedback_interval_s
+        ):
+            self._told_slow = t
+            self._tell(t, op.SLOW_DOWN)
         self._rms = res.rms_px
         self._history.append((t, res.rms_px))
         self.bb.set(keys.IBVS_ERROR_PX, res.rms_px)
@@ -143,6 +306,51 @@ class IbvsFollow(RobotLeaf):
             self._settled_since = None
         return None
 
+    def _target_rate(self, t: float, e: np.ndarray) -> np.ndarray | None:
+        """Fold this frame into the rate filter; the feed-forward term (None: proportional)."""
+        if self.cfg.law == "proportional":
+            return None
+        if self._track is None:  # first frame of a track: no camera motion to account for yet
+            self._rate.reset()
+            self._rate.update(t, e, np.zeros_like(e))
+            self._acquired_at = t
+            return np.zeros_like(e)
+        t_prev, base_T_cam_prev, L_prev = self._track
+        r = self.robot
+        # the camera's measured motion since the last frame: its twist in that frame's axes
+        cam_twist = log6(inv_T(base_T_cam_prev) @ r.tcp_pose() @ r.tcp_T_cam()) / (t - t_prev)
+        rate = self._rate.update(t, e, L_prev @ cam_twist)
+        ramp = self.cfg.feedforward_ramp_s
+        weight = 1.0 if ramp <= 0.0 else min(1.0, (t - self._acquired_at) / ramp)
+        return weight * rate
+
+    def _give_way(self, qd: np.ndarray) -> np.ndarray:
+        """One control period's joint velocity with the arm giving way to a push on the tool:
+        the IBVS motion plus the admittance velocity along the external force, through the
+        constrained step (limits and Q_c have the last word)."""
+        r = self.robot
+        T = r.tcp_pose()
+        f_ext = -T[:3, :3] @ r.wrench()[:3]  # the push on the tool, base axes
+        push = float(np.linalg.norm(f_ext))
+        self.max_push_n = max(self.max_push_n, push)
+        cfg = self.cfg.yield_admittance
+        if push <= cfg.breakaway_n:
+            if push < 0.5 * cfg.breakaway_n:  # hysteresis: one push, one report
+                self.yielding = False
+            return qd
+        if not self.yielding:
+            self.yielding = True
+            self._tell(r.time, op.YIELDING)
+        flange = r.kinematics.fk(self._q_cmd, "flange")
+        v = freedrive_velocity(f_ext, reach_of(flange[:3, 3]), cfg)
+        twist = r.kinematics.jacobian(self._q_cmd) @ qd
+        twist[:3] += v
+        _, qd_out, info = constrained_joint_step(
+            r.kinematics, self._q_cmd, twist, r.period, self.cfg.qd_scale
+        )
+        self.bounds.update(info.bounds)
+        return qd_out
+
     def step(self) -> Status:
         r = self.robot
         if r.time + 1e-9 >= self._next_frame:
@@ -150,7 +358,10 @@ class IbvsFollow(RobotLeaf):
             reason = self._frame()
             if reason:
                 return self.fail(reason)
-        self._q_cmd = self._q_cmd + self._qd * r.period
+        qd = self._qd
+        if self.cfg.yield_on_contact:
+            qd = self._give_way(qd)
+        self._q_cmd = self._q_cmd + qd * r.period
         r.servo_joints(self._q_cmd)
         if (
             self._settled_since is not None
@@ -172,3 +383,4 @@ class IbvsFollow(RobotLeaf):
 
     def finish(self, new_status: Status) -> None:
         self.bb.set(keys.IBVS_HISTORY, list(self._history))
+        self.bb.set(keys.IBVS_EVENTS, list(self.events))

@@ -16,6 +16,7 @@ from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
 from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
+from tendtree.view.live import add_host_port_args
 
 #: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
 TRIALS = 20
@@ -102,6 +103,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
     p.add_argument(
+        "--policy",
+        metavar="CHECKPOINT",
+        help="the rrrl leaf's policy checkpoint (default: the shipped policy)",
+    )
+    p.add_argument(
+        "--view-trial",
+        metavar="LABEL",
+        help="serve the live web view of the trial LABEL (as its episode log is named, e.g. "
+        "rrrl-uncertainty-003) while it runs; its STOP pre-empts that trial",
+    )
+    add_host_port_args(p, "view-")
+    p.add_argument(
+        "--population",
+        type=options.integer(1, 10_000),
+        metavar="N",
+        help="bench N cells drawn from the documented cell ranges (tendtree.sim.population) "
+        "instead of one cell, each with its oracle skill (the ideal teaching of that cell); "
+        "--trials is then per cell and group (default 1)",
+    )
+    p.add_argument(
+        "--population-seed",
+        type=options.seed,
+        default=0,
+        metavar="S",
+        help="seed of the drawn cells (0)",
+    )
+    p.add_argument(
         "--actions",
         action="store_true",
         help="compare the action sets instead: random policy, 20 steps, 10 N",
@@ -113,7 +141,133 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.actions:
         return run_actions(args)
+    if args.population is not None:
+        return run_population(args)
     return run_execution(args)
+
+
+def _policy(args: argparse.Namespace) -> str:
+    """``--policy``, checked once here (a clear error before any trial), as an absolute path."""
+    if not args.policy:
+        return ""
+    from tendtree.skills.rrrl.checkpoint import Policy
+
+    Policy.from_file(args.policy)  # ArtefactError names the file and what is wrong
+    return str(Path(args.policy).resolve())
+
+
+def run_population(args: argparse.Namespace) -> int:
+    """``--population N``: every leaf on N drawn cells, oracle skill per cell."""
+    from tendtree.experiments.bench_report import write_outputs
+    from tendtree.experiments.population_bench import (
+        ORACLE,
+        cells_behind,
+        cells_report,
+        run_population_bench,
+        worst_cells,
+    )
+    from tendtree.experiments.stats import wilson_interval
+    from tendtree.experiments.trial_store import TrialStore
+    from tendtree.sim.population import draw_cells, ranges_summary
+    from tendtree.skills.config_io import to_dict
+    from tendtree.skills.errors import TendtreeError
+    from tendtree.skills.jsonio import json_native
+
+    if args.skill or args.teaching or args.log or args.view_trial:
+        raise TendtreeError(
+            "--population uses the oracle skill of each drawn cell: --skill, --teaching, "
+            "--log and --view-trial do not apply"
+        )
+    trials = 1 if args.trials is None else args.trials
+    seed = 0 if args.seed is None else args.seed
+    base = load_cell(argparse.Namespace(cell=args.cell, seed=None))
+    n_trials = args.population * trials * len(args.insertion) * len(args.groups)
+    if n_trials > options.MAX_TRIALS:
+        raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
+    cells = draw_cells(args.population, args.population_seed, base)
+    policy = _policy(args)
+    out = Path(args.resume or args.out)
+    store = TrialStore(
+        out,
+        "bench",
+        {
+            "population": args.population,
+            "population_seed": args.population_seed,
+            "trials": trials,
+            "seed": seed,
+            "insertion": list(args.insertion),
+            "groups": list(args.groups),
+            "cell": json_native(to_dict(base)),
+            "policy": policy,
+        },
+        resume=args.resume is not None,
+    )
+    engine = engine_of(args)
+    print(
+        f"population of {len(cells)} cells (population seed {args.population_seed}), "
+        f"teaching: {ORACLE} skill per cell (no teaching run), {trials} trial(s) per cell "
+        f"and group, bench seed {seed}"
+    )
+    bar = TrialProgress("bench")
+    t0 = time.perf_counter()  # wall clock: reported only
+    results = run_population_bench(
+        cells,
+        insertions=args.insertion,
+        groups=args.groups,
+        trials=trials,
+        seed=seed,
+        on_result=bar,
+        policy=policy,
+        engine=engine,
+        store=store,
+    )
+    wall = time.perf_counter() - t0
+    bar.close(f"{len(results)} trials in {wall:.0f} s")
+    from tendtree.experiments.bench_report import summarize
+
+    report = cells_report(cells, summarize(results))
+    summary = write_outputs(
+        results,
+        out,
+        args.json,
+        extra={
+            "population": {
+                "cells": len(cells),
+                "population_seed": args.population_seed,
+                "ranges": ranges_summary(),
+                "teaching": ORACLE,
+            },
+            "trials_per_cell": trials,
+            "seed": seed,
+            "engine": args.engine,
+            "workers": args.workers,
+            "finished_before": bar.before,
+            "wall_time_s": wall,
+            "cells": report,
+        },
+    )
+    print(
+        f"{'insertion':<10} {'group':<12} {'success':>9} {'95 % Wilson':>15} "
+        f"{'max F':>7} {'p95 F':>7} {'t ins':>7}"
+    )
+    for row in summary["rows"]:
+        lo, hi = wilson_interval(row["successes"], row["trials"])
+        t = row["mean_insert_time_s"]
+        print(
+            f"{row['insertion']:<10} {row['group']:<12} {row['successes']:>4}/{row['trials']:<4} "
+            f"[{100 * lo:5.1f}, {100 * hi:5.1f}] % {row['max_force_n']:6.1f}N "
+            f"{row['p95_force_n']:6.1f}N " + (f"{t:6.2f}s" if t is not None else "     -")
+        )
+    for ins in args.insertion:
+        worst = worst_cells(report, ins, top=3)
+        text = ", ".join(f"cell {c} {k}/{n} ({f:.1f} N)" for c, k, n, f in worst)
+        print(f"worst cells for {ins}: {text}")
+    if "rrrl" in args.insertion and "spiral" in args.insertion:
+        behind = cells_behind(report, "rrrl", "spiral")
+        print(f"cells where rrrl seated fewer parts than spiral: {behind or 'none'}")
+    print_failures(results)
+    print(f"outputs in {out}/ (table.md, trials.csv, trials.jsonl, forces.png, bench.json)")
+    return 0
 
 
 def run_actions(args: argparse.Namespace) -> int:
@@ -167,9 +321,24 @@ def teach_report(method: str, res: Any) -> str:
     )
 
 
+def observer(args: argparse.Namespace) -> Any:
+    """The trials' observer factory of ``--log`` and ``--view-trial`` (None: neither)."""
+    from tendtree.episodes.observe import bench_trial_log
+
+    log_dir = str(Path(args.log).resolve()) if args.log else None
+    if args.view_trial:
+        from tendtree.view.bench_view import bench_trial_view
+        from tendtree.view.live import require_server
+
+        require_server()
+        return functools.partial(
+            bench_trial_view, args.view_trial, args.view_host, args.view_port, log_dir
+        )
+    return functools.partial(bench_trial_log, log_dir) if log_dir else None
+
+
 def run_execution(args: argparse.Namespace) -> int:
     """The execution bench (Table II), with Table I for ``--teaching``."""
-    from tendtree.episodes.observe import bench_trial_log
     from tendtree.experiments import table1
     from tendtree.experiments.bench import run_bench, teach_skills
     from tendtree.experiments.bench_report import write_outputs
@@ -217,6 +386,7 @@ def run_execution(args: argparse.Namespace) -> int:
         raise TendtreeError(
             f"{n_trials} trials in all (--trials {trials} per row); at most {options.MAX_TRIALS}"
         )
+    policy = _policy(args)
     store = TrialStore(
         out,
         "bench",
@@ -228,6 +398,7 @@ def run_execution(args: argparse.Namespace) -> int:
             "skill": str(Path(args.skill).resolve()) if args.skill else None,
             "teaching": None if args.skill else list(skills),
             "cell": json_native(to_dict(cfg)),
+            "policy": policy,
         },
         resume=args.resume is not None,
     )
@@ -241,10 +412,9 @@ def run_execution(args: argparse.Namespace) -> int:
         groups=args.groups,
         trials=trials,
         seed=seed,
-        observe=functools.partial(bench_trial_log, str(Path(args.log).resolve()))
-        if args.log
-        else None,
+        observe=observer(args),
         on_result=bar,
+        policy=policy,
         engine=engine,
         store=store,
     )

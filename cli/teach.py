@@ -8,6 +8,7 @@ import sys
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_cell_args, add_json_arg, load_cell, write_json
 from tendtree.episodes.observe import add_observe_args, observe
+from tendtree.view.live import LiveView, add_view_args
 
 #: Robot-clock budget of a teaching episode [s].
 TIMEOUT_S = 240.0
@@ -42,11 +43,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="remove IBVS's residual at RF2 from the DFP (beyond the paper's eq. 3)",
     )
+    p.add_argument(
+        "--law",
+        choices=("feedforward", "proportional"),
+        default="feedforward",
+        help="the IBVS law: 'feedforward' tracks a moving part (the target's motion fed "
+        "forward), 'proportional' is v = -λ L⁺ e alone (lags by v/λ)",
+    )
     add_observe_args(p)
+    add_view_args(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from tendtree.behaviours.ibvs_follow import IbvsFollowConfig
     from tendtree.episodes.replay import teach_run_spec
     from tendtree.experiments.teach_sim import teach_in_sim
     from tendtree.trees.teaching import TeachingConfig
@@ -54,22 +64,29 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_cell(args)
     occlude = (float(args.occlude[0]), float(args.occlude[1])) if args.occlude else None
     spec = teach_run_spec(
-        cfg, timeout_s=TIMEOUT_S, occlude=occlude, correct_residual=args.correct_residual
+        cfg,
+        timeout_s=TIMEOUT_S,
+        occlude=occlude,
+        correct_residual=args.correct_residual,
+        law=args.law,
     )
     bar = Progress("teach", 1.0)
     tick = bar.tick_hook()
 
-    with observe(args, spec, "teach") as obs:
+    with observe(args, spec, "teach") as obs, LiveView.from_args(args, "teach") as view:
         res = teach_in_sim(
             cfg,
             out_dir=args.out,
-            post_tick=[tick, *obs.hooks],
+            post_tick=[tick, *obs.hooks, *view.hooks],
             timeout_s=TIMEOUT_S,
-            config=TeachingConfig(correct_residual=args.correct_residual),
+            config=TeachingConfig(
+                correct_residual=args.correct_residual, follow=IbvsFollowConfig(law=args.law)
+            ),
             occlude=occlude,
         )
         bar.close("ok" if res.success else "FAILED")
         obs.close(res.run, res.metrics)
+        view.close(res.run)
     m = res.metrics
     if res.success:
         print(f"taught skill written to {m.get('skill_dir', args.out)}")
@@ -84,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
             ("wrist reading (incl. inertia)", f"{m['max_wrist_reading_n']:.2f} N"),
             ("IBVS final error", f"{m['ibvs_final_error_px']:.3f} px RMS"),
             ("recorded samples", f"{m['samples']}"),
+            (
+                "feedback to the person",
+                ", ".join(f"{msg!r} at {t:.1f} s" for t, msg in m.get("feedback", [])) or "none",
+            ),
             ("collision-free", "yes" if m["collision_free"] else "NO"),
             ("within joint limits", "yes" if m["within_limits"] else "NO"),
         ]

@@ -124,6 +124,7 @@ def run_bench(
     observe: ObserverFactory | None = None,
     engine: Engine | None = None,
     store: TrialStore | None = None,
+    policy: str = "",
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (teaching, insertion, group, trial) and return the results in task order.
 
@@ -144,6 +145,7 @@ def run_bench(
         store: streams the rows to an output folder and resumes from it
             (:class:`~tendtree.experiments.trial_store.TrialStore`); finished trials found
             there are not run again.
+        policy: the RRRL leaf's policy checkpoint ("" for the shipped one).
 
     Raises:
         ConfigError: bad counts, unknown group or insertion name, a skill given as is with
@@ -179,6 +181,7 @@ def run_bench(
             timeout_s,
             teaching,
             label(teaching, ins, grp, i),
+            policy=str(policy) if policy else "",
         )
         for teaching in skills
         for ins in insertions
@@ -186,26 +189,30 @@ def run_bench(
         for i in range(trials)
     ]
     return run_tasks(
-        skills,
         tasks,
-        engine=engine or make_engine("local", workers=workers),
-        observe=observe,
-        store=store,
+        skills,
+        workers=workers,
         on_result=on_result,
+        observe=observe,
+        engine=engine,
+        store=store,
     )
 
 
 def run_tasks(
-    skills: Mapping[str, SkillSource],
     tasks: Sequence[Task],
+    skills: Mapping[str, SkillSource],
     *,
-    engine: Engine,
-    observe: ObserverFactory | None = None,
-    store: TrialStore | None = None,
+    workers: int = 1,
     on_result: Callable[[int, int], None] | None = None,
+    observe: ObserverFactory | None = None,
+    engine: Engine | None = None,
+    store: TrialStore | None = None,
 ) -> list[tuple[Task, TrialResult]]:
-    """Run bench tasks on ``engine`` (streamed to ``store``, if given) and return the results
-    in task order; a trial that kept failing is a failed result whose reason is the error.
+    """Run bench tasks on ``engine`` (default: ``workers`` local processes; streamed to
+    ``store``, if given) and return them with their results, in task order; ``skills`` gives
+    each teaching method's skill (not needed by tasks that carry a ``skill_cell``). A trial
+    that kept failing is a failed result whose reason is the error.
 
     Raises:
         ConfigError: a task of a teaching method with no skill, duplicate labels.
@@ -215,7 +222,7 @@ def run_tasks(
         k: v if isinstance(v, TaughtSkill) else taught_skill.load(v)[0] for k, v in skills.items()
     }
     dirs = {k: str(Path(v).resolve()) for k, v in skills.items() if not isinstance(v, TaughtSkill)}
-    missing = sorted({t.teaching for t in tasks} - set(loaded))
+    missing = sorted({t.teaching for t in tasks if t.skill_cell is None} - set(loaded))
     if missing:
         raise ConfigError(f"tasks of teaching method(s) {', '.join(missing)} with no skill")
     context = bench_context(loaded, dirs)
@@ -230,6 +237,7 @@ def run_tasks(
             return csv_row(task, result_of(row, task))
 
         store.stream_csv(CSV_FIELDS, stream_row)
+    engine = engine or make_engine("local", workers=workers)
     rows = run_job(BenchTrials(observe), context, specs, engine, store=store, on_result=on_result)
     return [(t, result_of(row, t)) for t, row in zip(tasks, rows, strict=True)]
 

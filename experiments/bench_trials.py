@@ -22,7 +22,9 @@ import numpy as np
 from tendtree.experiments.engine import Row, Spec
 from tendtree.experiments.table2 import LOADED_SKILL
 from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
+from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
+from tendtree.sim.oracle import oracle_skill
 from tendtree.skills import taught_skill
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ConfigError
@@ -36,7 +38,12 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class Task:
     """One trial to run: which leaf, which group, which index, in which cell, with the skill
-    of which teaching method; ``label`` names the trial (``spiral-uncertainty-007``)."""
+    of which teaching method; ``label`` names the trial (``spiral-uncertainty-007``).
+
+    A trial of a cell population (:mod:`tendtree.experiments.population_bench`) names the
+    drawn cell it belongs to (``cell_index``) and, for the oracle skill, the cell that skill is
+    built from (``skill_cell``: the trial then needs no skill of its teaching method).
+    ``policy`` is the RRRL leaf's checkpoint ("" for the shipped policy)."""
 
     insertion: str
     group: str
@@ -45,6 +52,9 @@ class Task:
     timeout_s: float
     teaching: str = LOADED_SKILL
     label: str = ""
+    skill_cell: CellConfig | None = None
+    cell_index: int = -1
+    policy: str = ""
 
     @property
     def namespace(self) -> str:
@@ -74,6 +84,9 @@ def task_spec(task: Task) -> dict[str, Any]:
         "index": task.index,
         "timeout_s": task.timeout_s,
         "cell": json_native(to_dict(task.cell)),
+        "skill_cell": None if task.skill_cell is None else json_native(to_dict(task.skill_cell)),
+        "cell_index": task.cell_index,
+        "policy": task.policy,
     }
 
 
@@ -84,6 +97,7 @@ def task_of(spec: Spec) -> Task:
         ConfigError: a malformed spec or an invalid cell.
     """
     try:
+        skill_cell = spec["skill_cell"]
         return Task(
             str(spec["insertion"]),
             str(spec["group"]),
@@ -92,6 +106,9 @@ def task_of(spec: Spec) -> Task:
             float(spec["timeout_s"]),
             str(spec["teaching"]),
             str(spec["key"]),
+            skill_cell=None if skill_cell is None else CellConfig.from_dict(dict(skill_cell)),
+            cell_index=int(spec["cell_index"]),
+            policy=str(spec["policy"]),
         )
     except (KeyError, TypeError) as e:
         raise ConfigError(f"bench trial spec {spec.get('key')!r}: missing or bad {e}") from None
@@ -115,6 +132,26 @@ class Prepared:
     skill_dirs: dict[str, str]
 
 
+#: Per process: the oracle skills of the population cells seen so far (by cell).
+_ORACLE_SKILLS: dict[CellConfig, TaughtSkill] = {}
+
+
+def _task_skill(task: Task, prepared: Prepared) -> TaughtSkill:
+    """The job's skill of the task's teaching method, or the oracle skill of its
+    ``skill_cell`` (built once per cell and process)."""
+    if task.skill_cell is None:
+        skill = prepared.skills.get(task.teaching)
+        if skill is None:
+            raise ConfigError(f"trial {task.label!r}: no {task.teaching!r} skill in the job")
+        return skill
+    skill = _ORACLE_SKILLS.get(task.skill_cell)
+    if skill is None:
+        if len(_ORACLE_SKILLS) > 64:
+            _ORACLE_SKILLS.clear()
+        skill = _ORACLE_SKILLS[task.skill_cell] = oracle_skill(SimCell(task.skill_cell))
+    return skill
+
+
 @dataclass(frozen=True)
 class BenchTrials:
     """The bench's trial function (:class:`tendtree.experiments.engine.TrialFunction`);
@@ -128,9 +165,8 @@ class BenchTrials:
 
     def __call__(self, prepared: Prepared, spec: Spec) -> Row:
         task = task_of(spec)
-        skill = prepared.skills.get(task.teaching)
-        if skill is None:
-            raise ConfigError(f"trial {task.label!r}: no {task.teaching!r} skill in the job")
+        skill = _task_skill(task, prepared)
+        leaf = {"policy_path": task.policy} if task.policy and task.insertion == "rrrl" else {}
 
         def tend(post_tick: Any = ()) -> TrialResult:
             return tend_in_sim(
@@ -140,12 +176,13 @@ class BenchTrials:
                 namespace=task.namespace,
                 timeout_s=task.timeout_s,
                 post_tick=post_tick,
+                **({"leaf": leaf} if leaf else {}),
             )
 
         if self.observe is None:
             res = tend()
         else:
-            with self.observe(task, prepared.skill_dirs[task.teaching]) as obs:
+            with self.observe(task, prepared.skill_dirs.get(task.teaching, "")) as obs:
                 res = tend([obs.on_tick])
                 obs.close(res, res.summary())
         return {"key": spec["key"], "result": result_row(res)}

@@ -20,13 +20,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow
-
 from tendtree.cli.main import main
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.oracle import oracle_skill
 from tendtree.skills.taught_skill import save
+
+pytestmark = pytest.mark.slow
 
 
 def free_port() -> int:
