@@ -13,7 +13,7 @@ from tendtree.cli.main import COMMANDS, main
 
 CLI = Path(__file__).resolve().parent.parent / "cli"
 #: Modules of tendtree.cli that are not commands.
-HELPERS = {"__init__", "main", "common", "options"}
+HELPERS = {"__init__", "main", "common", "options", "scale"}
 
 
 def test_every_command_module_is_registered() -> None:

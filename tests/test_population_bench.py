@@ -116,7 +116,7 @@ def test_a_bad_policy_checkpoint_is_refused_before_any_trial(tmp_path, capsys):
 
 
 def test_the_policy_reaches_the_rrrl_trials_only(monkeypatch):
-    from tendtree.experiments import bench
+    from tendtree.experiments import bench_trials
 
     cells = draw_cells(1, 0)
     tasks = population_tasks(
@@ -129,9 +129,9 @@ def test_the_policy_reaches_the_rrrl_trials_only(monkeypatch):
         seen.append((args[2], kwargs.get("leaf")))
         raise StopIteration
 
-    monkeypatch.setattr(bench, "tend_in_sim", fake_tend)
-    monkeypatch.setattr(bench, "_task_skill", lambda task: None)
+    monkeypatch.setattr(bench_trials, "tend_in_sim", fake_tend)
+    monkeypatch.setattr(bench_trials, "_task_skill", lambda task, prepared: None)
     for t in tasks:
         with pytest.raises(StopIteration):
-            bench._run(t)
+            bench_trials.BenchTrials()(bench_trials.Prepared({}, {}), bench_trials.task_spec(t))
     assert seen == [("rrrl", {"policy_path": "/x/p.pt"}), ("spiral", None)]
