@@ -1,6 +1,7 @@
 """Pick the part at the taught grasp pose with the suction cup.
 
-Blackboard: reads ``BASE_T_DGP`` (the taught grasp pose, TCP frame, tool z into the part).
+Blackboard: reads ``BASE_T_DGP`` (the taught grasp pose, TCP frame, tool z into the part), or
+the key given as ``target_key`` (``PART_GRASP``: re-picking where the part was left).
 
 The leaf starts above the DGP (a :class:`~tendtree.behaviours.move_to_pose.MoveToPose` with a
 tool offset brings it there) and runs four phases on the robot clock:
@@ -76,7 +77,10 @@ class Pick(RobotLeaf):
     Args:
         config: pick parameters.
         target_key: the blackboard key of the grasp pose (``BASE_T_DGP``; taking a seated part
-            out of its holder grasps it at ``BASE_T_DFP``).
+            out of its holder grasps it at ``BASE_T_DFP``; ``PART_GRASP``: where an insertion
+            or a placing left the part).
+        lift: lift after sealing (False: succeed as soon as the cup holds, still pressing; an
+            :class:`~tendtree.behaviours.extract.Extract` then pulls the part out).
         name: the leaf's name.
         namespace: the episode's blackboard namespace.
     """
@@ -86,12 +90,13 @@ class Pick(RobotLeaf):
         config: PickConfig | None = None,
         *,
         target_key: str = keys.BASE_T_DGP,
+        lift: bool = True,
         name: str = "Pick",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or PickConfig()
-        self.target_key = target_key
+        self.target_key, self.lift = target_key, bool(lift)
         self.reads(target_key)
         self._phase = "descend"
         self._line: TcpLine | None = None
@@ -116,6 +121,9 @@ class Pick(RobotLeaf):
             if r.suction_sealed():  # stop pressing as soon as the cup holds
                 T = r.tcp_pose()
                 self.sealed_at(T)
+                if not self.lift:
+                    r.servo_tcp(T)
+                    return Status.SUCCESS
                 lift = TcpLine(T, T @ make_T(p=[0.0, 0.0, -self.cfg.lift_m]), self.cfg.lift_speed)
                 self._begin("lift", lift)
                 return Status.RUNNING

@@ -16,8 +16,11 @@ import numpy as np
 from tendtree.sim.bore_contacts import BoreContacts
 from tendtree.sim.config import CellConfig
 from tendtree.sim.demonstrator import Demonstrator
+from tendtree.sim.layout import Station
 from tendtree.sim.scene import ENV, FAR_FROM_PART, ROBOT, build
+from tendtree.sim.stations import PRIMARY_STATION
 from tendtree.skills import ur5e
+from tendtree.skills.errors import ConfigError, KinematicsError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.transforms import inv_T, make_T, rot_x
 
@@ -53,6 +56,16 @@ class SimCell:
         self.model, self.geometry = build(self.cfg)
         self.data = mujoco.MjData(self.model)
         self.bore_contacts = BoreContacts(self.model, self.geometry)
+        self.stations = {st.name: st for st in self.geometry.stations}
+        #: The other stations' holders: (station, its bore contacts, its sensor's slice).
+        self._extra = [
+            (
+                st,
+                BoreContacts(self.model, self.geometry, st.body, st.prefix),
+                _wrench_slice(self.model, f"{st.prefix}holder_force", f"{st.prefix}holder_torque"),
+            )
+            for st in self.geometry.stations[1:]
+        ]
         self.dt = float(self.model.opt.timestep)
         self.rng = np.random.default_rng(self.cfg.seed)
         m = self.model
@@ -65,6 +78,7 @@ class SimCell:
         self._hand_mocap = m.body_mocapid[m.body("hand").id]
         self._eq_suction = m.equality("suction").id
         self._eq_hand = m.equality("hand_grip").id
+        self._hand_solref: np.ndarray | None = None
         self._site_lip = m.site("cup_lip").id
         self._site_top = m.site("part_top").id
         self._site_tcp = m.site("tcp").id
@@ -87,6 +101,12 @@ class SimCell:
         self._holder_noisy = self.cfg.ft.holder_noise_n > 0
         self.holder_wrench_filtered = np.zeros(6)
         self.max_holder_force = 0.0
+        k = len(self._extra)
+        self._extra_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6 * k) if k else None
+        self._extra_bias = np.zeros(6 * k)
+        self._extra_filtered = np.zeros(6 * k)
+        #: Largest filtered holder-side force of every station since the reset [N].
+        self.max_station_force = {st.name: 0.0 for st in self.geometry.stations}
         self.time = 0.0
         self.reset(q0)
 
@@ -97,7 +117,16 @@ class SimCell:
 
         kin = Kinematics(self.geometry.flange_T_tcp)
         target = self.geometry.base_T_part_pick @ self.part_T_grasp @ make_T(p=[0.0, 0.0, -0.15])
-        return kin.ik(target, ur5e.HOME_Q)
+        try:
+            return kin.ik(target, ur5e.HOME_Q)
+        except KinematicsError:
+            # far round from home the solver may leave the joint range: start it turned toward
+            # the part about the base axis
+            home = kin.fk(ur5e.HOME_Q)[:2, 3]
+            turn = math.atan2(target[1, 3], target[0, 3]) - math.atan2(home[1], home[0])
+            seed = ur5e.HOME_Q.copy()
+            seed[0] += (turn + math.pi) % (2 * math.pi) - math.pi
+            return kin.ik(target, seed)
 
     def reset(self, q0: np.ndarray | None = None) -> None:
         """Put robot, part and hand back to the start; clear sensors and the seal."""
@@ -124,6 +153,8 @@ class SimCell:
             self.set_marker_visible(True)
         self.time = 0.0
         self.bore_contacts.reset()
+        for _, contacts, _ in self._extra:
+            contacts.reset()
         mujoco.mj_forward(m, d)
         # let the part settle on the table, robot held by its servo
         for _ in range(50):
@@ -133,6 +164,11 @@ class SimCell:
         self._holder_lp.reset(np.zeros(6))
         self.holder_wrench_filtered = np.zeros(6)
         self.max_holder_force = 0.0
+        if self._extra_lp is not None:
+            self._extra_bias = self._extra_raw()
+            self._extra_lp.reset(np.zeros(len(self._extra_bias)))
+            self._extra_filtered[:] = 0.0
+        self.max_station_force = dict.fromkeys(self.max_station_force, 0.0)
 
     # --- stepping -------------------------------------------------------------------------
     def step(self) -> None:
@@ -149,6 +185,8 @@ class SimCell:
             mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
             d.mocap_quat[self._hand_mocap] = q
         self.bore_contacts.update(d)
+        for _, contacts, _ in self._extra:
+            contacts.update(d)
         mujoco.mj_step(m, d)
         self.time += self.dt
         self._update_seal()
@@ -160,6 +198,24 @@ class SimCell:
         f = float(np.sqrt(fw.dot(fw)))  # np.linalg.norm's own arithmetic, without its checks
         if f > self.max_holder_force:
             self.max_holder_force = f
+            self.max_station_force[PRIMARY_STATION] = f
+        if self._extra_lp is not None:
+            self._step_extra_holders()
+
+    def _extra_raw(self) -> np.ndarray:
+        return np.concatenate([self.data.sensordata[sl] for _, _, sl in self._extra])
+
+    def _step_extra_holders(self) -> None:
+        """The other stations' holder-side sensors: filtered, noisy like the first, maxima."""
+        assert self._extra_lp is not None
+        w = self._extra_raw() - self._extra_bias
+        if self._holder_noisy:
+            w = w + self.rng.standard_normal(len(w)) * np.tile(self._holder_noise, len(self._extra))
+        self._extra_filtered = self._extra_lp(w)
+        for i, (st, _, _) in enumerate(self._extra):
+            f = float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))
+            if f > self.max_station_force[st.name]:
+                self.max_station_force[st.name] = f
 
     def _holder_raw(self) -> np.ndarray:
         return self.data.sensordata[self._s_holder].copy()
@@ -287,6 +343,43 @@ class SimCell:
         self.demonstrator = demo
         return demo
 
+    def put_part(self, base_T_part: np.ndarray) -> None:
+        """Set the part down at ``base_T_part`` (bottom centre, z along its axis), at rest: a
+        test's or a bench's starting state (the cup must not hold it)."""
+        if self.sealed:
+            raise ConfigError("put_part: the cup holds the part; release it first")
+        T = np.asarray(base_T_part, float)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
+        adr = self._part_qpos
+        self.data.qpos[adr : adr + 3] = T[:3, 3]
+        self.data.qpos[adr + 3 : adr + 7] = q
+        dof = self.model.jnt_dofadr[self.model.joint("part_free").id]
+        self.data.qvel[dof : dof + 6] = 0.0
+        self.bore_contacts.reset()
+        for _, contacts, _ in self._extra:
+            contacts.reset()
+        mujoco.mj_forward(self.model, self.data)
+
+    def clamp_part(self, on: bool = True) -> None:
+        """A clamp (the demonstrator's hand, invisible) holds the part where it is now: it
+        cannot be pulled away (a seized part); ``on=False`` lets go."""
+        d = self.data
+        if on:
+            T = self.part_pose()
+            self.model.eq_data[self._eq_hand, 3:6] = 0.0
+            self.model.eq_data[self._eq_hand, 6:10] = np.array([1.0, 0, 0, 0])
+            d.mocap_pos[self._hand_mocap] = T[:3, 3]
+            q = np.zeros(4)
+            mujoco.mju_mat2Quat(q, T[:3, :3].reshape(-1))
+            d.mocap_quat[self._hand_mocap] = q
+            if self._hand_solref is None:
+                self._hand_solref = self.model.eq_solref[self._eq_hand].copy()
+            self.model.eq_solref[self._eq_hand] = (0.004, 1.0)  # as stiff as the contacts
+        elif self._hand_solref is not None:
+            self.model.eq_solref[self._eq_hand] = self._hand_solref
+        d.eq_active[self._eq_hand] = 1 if on else 0
+
     def end_demonstration(self) -> None:
         """The hand lets go of the part."""
         self.data.eq_active[self._eq_hand] = 0
@@ -310,10 +403,21 @@ class SimCell:
         d = self.data
         return make_T(d.xmat[self._part_body].reshape(3, 3).copy(), d.xpos[self._part_body].copy())
 
-    def seated_part_pose(self) -> np.ndarray:
-        """True pose of a fully seated part (bottom on the bore floor, on the bore axis)."""
-        g = self.geometry
-        return g.base_T_holder_true @ make_T(p=[0.0, 0.0, g.holder_top_z - g.bore_depth])
+    def station(self, name: str | None = None) -> Station:
+        """The station called ``name`` (default: the first, the ``[holder]``)."""
+        if name is None:
+            return self.geometry.stations[0]
+        try:
+            return self.stations[name]
+        except KeyError:
+            raise ConfigError(
+                f"the cell has no station {name!r} (stations: {', '.join(self.stations)})"
+            ) from None
+
+    def seated_part_pose(self, station: str | None = None) -> np.ndarray:
+        """True pose of a fully seated part (bottom on the bore floor, on the bore axis) in
+        ``station`` (default: the first)."""
+        return self.station(station).seated_part_pose()
 
     @property
     def part_T_grasp(self) -> np.ndarray:
@@ -332,21 +436,27 @@ class SimCell:
         )
         return self.grasp_pose_true() @ make_T(p=[err[0], err[1], 0.0])
 
-    def seated_depth(self) -> float:
-        """How deep the part's bottom is below the holder's top face [m] (negative: above)."""
-        g = self.geometry
-        T_h = g.base_T_holder_true
-        p = inv_T(T_h) @ np.append(self.part_pose()[:3, 3], 1.0)
-        return float(g.holder_top_z - p[2])
+    def seated_depth(self, station: str | None = None) -> float:
+        """How deep the part's bottom is below the holder's top face [m] (negative: above) of
+        ``station`` (default: the first)."""
+        st = self.station(station)
+        p = inv_T(st.base_T_true) @ np.append(self.part_pose()[:3, 3], 1.0)
+        return float(st.top_z - p[2])
 
-    def part_offset_from_bore(self) -> float:
-        """Horizontal distance of the part's bottom centre from the bore axis [m]."""
-        p = inv_T(self.geometry.base_T_holder_true) @ np.append(self.part_pose()[:3, 3], 1.0)
+    def part_offset_from_bore(self, station: str | None = None) -> float:
+        """Horizontal distance of the part's bottom centre from the bore axis of ``station``
+        [m] (default: the first)."""
+        p = inv_T(self.station(station).base_T_true) @ np.append(self.part_pose()[:3, 3], 1.0)
         return float(np.hypot(p[0], p[1]))
 
-    def holder_force(self) -> float:
-        """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80)."""
-        return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+    def holder_force(self, station: str | None = None) -> float:
+        """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80) of
+        ``station`` (default: the first)."""
+        if station is None or station == PRIMARY_STATION:
+            return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+        self.station(station)  # a clear error for an unknown name
+        i = [st.name for st, _, _ in self._extra].index(station)
+        return float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))
 
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[self._jnt_qpos].copy()
