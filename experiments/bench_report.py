@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from tendtree.experiments.bench import Task
+from tendtree.experiments.bench_trials import ERROR_REASON, Task
 from tendtree.experiments.stats import wilson_interval
 from tendtree.experiments.table2 import GROUPS, markdown_table, row_label
 from tendtree.experiments.tend_sim import TrialResult
@@ -23,14 +23,15 @@ def _totals(rs: Sequence[TrialResult]) -> dict[str, Any]:
     k = int(sum(r.success for r in rs))
     lo, hi = wilson_interval(k, len(rs))
     forces = np.array([r.max_holder_force_n for r in rs])
+    forces = forces[np.isfinite(forces)]  # a trial that ended in an error measured nothing
     times = [r.insert_time_s for r in rs if r.success]
     return {
         "successes": k,
         "trials": len(rs),
         "wilson_low": lo,
         "wilson_high": hi,
-        "max_force_n": float(forces.max()),
-        "p95_force_n": float(np.percentile(forces, 95)),
+        "max_force_n": float(forces.max()) if forces.size else float("nan"),
+        "p95_force_n": float(np.percentile(forces, 95)) if forces.size else float("nan"),
         "mean_insert_time_s": float(np.mean(times)) if times else None,
     }
 
@@ -54,7 +55,7 @@ def summarize(results: Sequence[tuple[Task, TrialResult]]) -> list[dict[str, Any
     return table
 
 
-_CSV_FIELDS = (
+CSV_FIELDS = (
     "teaching",
     "insertion",
     "group",
@@ -77,7 +78,8 @@ _CSV_FIELDS = (
 )
 
 
-def _csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
+def csv_row(task: Task, r: TrialResult) -> dict[str, Any]:
+    """The trials.csv row of one trial."""
     return {
         "teaching": task.teaching,
         "insertion": task.insertion,
@@ -159,15 +161,16 @@ def write_outputs(
     rows = summarize(results)
     (out / "table.md").write_text(markdown_table(rows))
     with open(out / "trials.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=_CSV_FIELDS)
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         w.writeheader()
         for task, r in results:
-            w.writerow(_csv_row(task, r))
+            w.writerow(csv_row(task, r))
     plot_forces(results, out / "forces.png")
     ratios = [r.replay["ratio"] for _, r in results if "ratio" in r.replay]
     summary: dict[str, Any] = {
         "rows": rows,
         "replay_ratio_mean": float(np.mean(ratios)) if ratios else None,
+        "errors": sum(r.reason.startswith(ERROR_REASON) for _, r in results),
         **(extra or {}),
     }
     write_json(str(out / "bench.json"), summary)
