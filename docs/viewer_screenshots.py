@@ -1,5 +1,6 @@
 """Take the screenshots of docs/viewer.md: the live view of a simulated teaching run (IBVS
-following, the eye-in-hand camera) and the replay view of a failed tending run at its failure.
+following, the eye-in-hand camera), the replay view of a failed tending run at its failure and
+that of an RRRL insertion (its decisions and state).
 
 Needs Debian's Chromium (/usr/bin/chromium) and Playwright for Python (``.[dev]``)::
 
@@ -46,7 +47,7 @@ def live(p: Any, out: Path) -> None:
     browser.close()
 
 
-def replay(p: Any, out: Path) -> None:
+def replay(p: Any, out: Path, insertion: str, name: str, button: str) -> None:
     from tendtree.episodes.reader import EpisodeLog
     from tendtree.episodes.writer import EpisodeLogger
     from tendtree.experiments.tend_sim import tend_in_sim
@@ -60,16 +61,16 @@ def replay(p: Any, out: Path) -> None:
     skill = oracle_skill(SimCell(cfg))
     moved = cfg.replace(base_error=BaseErrorConfig(offset_mm=(3.0, 0.0)))
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "0000-tend-none"
+        path = Path(tmp) / f"0000-tend-{insertion}"
         log = EpisodeLogger(path, {"run": {"command": "tend"}}, namespace="/tend")
-        log.close(tend_in_sim(skill, moved, "none", post_tick=[log.on_tick]))
+        log.close(tend_in_sim(skill, moved, insertion, post_tick=[log.on_tick]))
         doc = replay_document(EpisodeLog.open(path))
     with ViewServer(make_app(replay=doc), port=0) as server:
         browser, page = browser_page(p)
         page.goto(server.url())
         page.wait_for_selector("body[data-ready='1']")
-        page.click("#btn-failure")
-        page.screenshot(path=str(out / "viewer-replay.png"))
+        page.click(button)
+        page.screenshot(path=str(out / name), full_page=True)
         browser.close()
 
 
@@ -82,7 +83,8 @@ def main() -> None:
     out = Path(ap.parse_args().out)
     out.mkdir(parents=True, exist_ok=True)
     with sync_playwright() as p:
-        replay(p, out)
+        replay(p, out, "none", "viewer-replay.png", "#btn-failure")
+        replay(p, out, "rrrl", "viewer-replay-rrrl.png", "#btn-last")
         live(p, out)
     print(f"screenshots in {out}")
 
