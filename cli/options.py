@@ -54,6 +54,27 @@ def number(lo: float, hi: float, *, open_low: bool = False) -> Callable[[str], f
 
 seed = integer(0, MAX_SEED)
 
+#: Seeds a sweep accepts in one list.
+MAX_SEEDS = 10_000
+
+
+def seed_list(text: str) -> list[int]:
+    """Seeds as ``0-9``, ``0,3,7`` or ``0-4,10``: in order, duplicates dropped."""
+    out: list[int] = []
+    for part in text.split(","):
+        lo, dash, hi = part.strip().partition("-")
+        try:
+            a = seed(lo)
+            b = seed(hi) if dash else a
+        except argparse.ArgumentTypeError as e:
+            raise argparse.ArgumentTypeError(f"{text!r}: {e}; give seeds as 0-9 or 0,3,7") from None
+        if b < a:
+            raise argparse.ArgumentTypeError(f"{text!r}: the range {part.strip()} is empty")
+        if len(out) + b - a + 1 > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"{text!r}: more than {MAX_SEEDS} seeds")
+        out.extend(range(a, b + 1))
+    return list(dict.fromkeys(out))
+
 
 def names(choices: Callable[[], Sequence[str]] | Sequence[str]) -> Callable[[str], list[str]]:
     """A non-empty comma-separated list of known names (order kept, duplicates dropped)."""

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, write_json
+from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
 from tendtree.experiments.train import (
     DEFAULT_EPISODES,
     DEFAULT_SEED,
@@ -17,6 +19,7 @@ from tendtree.experiments.train import (
 )
 from tendtree.sim.config import CellConfig
 from tendtree.sim.insertion_env import InsertionEnvConfig
+from tendtree.skills.errors import TendtreeError
 from tendtree.skills.rrrl import EpisodeStats
 
 
@@ -45,14 +48,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--cell", metavar="F", help="cell configuration TOML (default: the default cell)"
     )
-    p.add_argument(
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
         "--out",
-        type=options.output_file,
-        metavar="FILE",
-        default="rrrl_policy.pt",
+        metavar="PATH",
+        default=None,
         help="checkpoint to write (default rrrl_policy.pt); the curve goes to FILE.png. The "
-        "shipped policy is skills/rrrl/data/rrrl_default.pt: --out there rewrites it",
+        "shipped policy is skills/rrrl/data/rrrl_default.pt: --out there rewrites it. "
+        f"A sweep: its output folder (default {SWEEP_OUT})",
     )
+    add_resume_arg(where)
     p.add_argument(
         "--randomise",
         action="store_true",
@@ -80,18 +85,113 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--eval",
         type=options.integer(0, options.MAX_TRIALS),
-        default=0,
+        default=None,
         metavar="N",
         help="afterwards, evaluate the greedy policy in N trials per group "
-        "(uncertainty and perfect)",
+        f"(uncertainty and perfect; default 0). A sweep: N uncertainty trials per run "
+        f"(default {SWEEP_EVAL})",
     )
+    sweep = p.add_argument_group(
+        "sweeps",
+        "with --seeds or --grid: one run per (grid point, seed) through the engine, a summary "
+        "table (greedy success mean/min/max over the seeds) and learning curves over seeds",
+    )
+    sweep.add_argument(
+        "--seeds",
+        type=options.seed_list,
+        metavar="LIST",
+        help="training seeds, e.g. 0-9 or 0,3,7 (default: --seed)",
+    )
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2",
+        help="learner hyper-parameter values to sweep (repeatable), e.g. lr=1e-3,3e-4",
+    )
+    add_engine_args(sweep, "training runs")
     add_json_arg(p)
     p.set_defaults(func=run)
 
 
+#: Output folder and evaluation trials of a sweep unless given.
+SWEEP_OUT = "train_sweep"
+SWEEP_EVAL = 20
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.seeds or args.grid or args.resume:
+        given = [o for o, v in (("--robot", args.robot), ("--init", args.init),
+                                ("--randomise", args.randomise)) if v]  # fmt: skip
+        if given:
+            raise TendtreeError(f"{', '.join(given)} do(es) not apply to sweeps (--seeds, --grid)")
+        return run_sweep(args)
+    if args.engine != "local" or args.address or args.workers != 1:
+        raise TendtreeError("--engine, --address and --workers apply to sweeps (--seeds, --grid)")
+    args.out = _checked(options.output_file, args.out or "rrrl_policy.pt")
+    args.eval = args.eval or 0
     if args.robot is not None:
         return run_exploration(args)
+    return run_one(args)
+
+
+def _checked(kind: Any, text: str) -> Path:
+    try:
+        return Path(kind(text))
+    except argparse.ArgumentTypeError as e:
+        raise TendtreeError(f"--out: {e}") from None
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """``--seeds``/``--grid``: the runs through the engine, the summary and the curves."""
+    import sys
+    import time
+
+    from tendtree.experiments import train_sweep
+    from tendtree.experiments.engine import run_job
+    from tendtree.experiments.trial_store import TrialStore
+
+    cell = CellConfig.load(args.cell) if args.cell else CellConfig()
+    out = _checked(options.output_dir, str(args.resume or args.out or SWEEP_OUT))
+    seeds = args.seeds or [args.seed]
+    points = train_sweep.grid_points([train_sweep.grid_axis(g) for g in args.grid])
+    n_eval = SWEEP_EVAL if args.eval is None else args.eval
+    specs = train_sweep.sweep_specs(
+        seeds, points, episodes=args.episodes, eval_trials=n_eval, cell=cell
+    )
+    store = TrialStore(
+        out,
+        "train",
+        {"seeds": seeds, "grid": points, "episodes": args.episodes, "eval": n_eval},
+        resume=args.resume is not None,
+    )
+    engine = engine_of(args)
+    print(f"{len(specs)} training runs ({len(points)} grid point(s) x {len(seeds)} seed(s))")
+    bar = TrialProgress("train")
+    t0 = time.perf_counter()  # wall clock: reported only
+    rows = run_job(train_sweep.SweepTrials(), {}, specs, engine, store=store, on_result=bar)
+    wall = time.perf_counter() - t0
+    bar.close(f"{len(rows)} runs in {wall:.0f} s")
+    doc = train_sweep.write_outputs(
+        rows,
+        out,
+        {
+            "rows": rows,
+            "episodes": args.episodes,
+            "eval_trials": n_eval,
+            "engine": args.engine,
+            "workers": args.workers,
+            "finished_before": bar.before,
+            "wall_time_s": wall,
+        },
+    )
+    sys.stdout.write(train_sweep.markdown(doc["summary"]))
+    print(f"outputs in {out}/ (summary.md, sweep.json, curves.json, curves.png, trials.jsonl)")
+    write_json(args.json, doc)
+    return 0
+
+
+def run_one(args: argparse.Namespace) -> int:
     cell = CellConfig.load(args.cell) if args.cell else CellConfig()
     progress = Progress("train", args.episodes)
     successes: list[bool] = []

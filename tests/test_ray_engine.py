@@ -7,6 +7,7 @@ Slow: starting the head takes ~25 s and each Ray worker imports the simulator; t
 
 from __future__ import annotations
 
+import json
 import os
 import secrets
 import shutil
@@ -125,3 +126,19 @@ def test_no_cluster_at_the_address_is_a_clear_error(skill_dir, tmp_path, capsys)
     args = ["bench", "--skill", str(skill_dir), "--trials", "1", "--insertion", "none"]
     assert main([*args, "--groups", "perfect", "--engine", "ray", "--address", addr]) == 2
     assert f"no Ray cluster at {addr}" in capsys.readouterr().err
+
+
+def test_a_two_seed_training_sweep_on_ray_gives_the_rows_of_the_local_engine(ray_address, tmp_path):
+    args = ["train", "--seeds", "0-1", "--episodes", "2", "--eval", "1"]
+    assert main([*args, "--out", str(tmp_path / "local")]) == 0
+    assert (
+        main([*args, "--engine", "ray", "--address", ray_address, "--out", str(tmp_path / "ray")])
+        == 0
+    )
+    local = json.loads((tmp_path / "local" / "sweep.json").read_text())
+    ray = json.loads((tmp_path / "ray" / "sweep.json").read_text())
+    assert [r["key"] for r in ray["rows"]] == ["default/seed=0", "default/seed=1"]
+    assert ray["rows"] == local["rows"]
+    assert ray["summary"] == local["summary"]
+    for name in ("trials.jsonl", "curves.json", "summary.md"):
+        assert (tmp_path / "ray" / name).read_text() == (tmp_path / "local" / name).read_text()
