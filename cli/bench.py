@@ -428,6 +428,7 @@ def run_execution(args: argparse.Namespace) -> int:
     seed = 0 if args.seed is None else args.seed
     cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
     out = Path(args.resume or args.out)
+    engine = engine_of(args)  # before teaching: a bad --address is said at once
     extra: dict[str, Any] = {}
     table1_rows = None
     if args.skill:
@@ -483,7 +484,6 @@ def run_execution(args: argparse.Namespace) -> int:
         },
         resume=args.resume is not None,
     )
-    engine = engine_of(args)
     bar = TrialProgress("bench")
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_bench(

@@ -65,17 +65,19 @@ def check_reachable(address: str, timeout_s: float = 5.0) -> None:
 
 class RayEngine:
     """Trials as Ray tasks on the cluster at ``address`` (None: a Ray instance started here,
-    stopped at the end)."""
+    stopped at the end). Built before any work starts: an address that does not answer is
+    refused then, before a bench teaches or writes anything."""
 
     def __init__(self, address: str | None = None) -> None:
+        import_ray()  # before any work: a missing Ray is said at once
+        if address:
+            check_reachable(address)
         self.address = address
         self.slots = 1
         self._pending: dict[Any, int] = {}
 
     def start(self, fn: TrialFunction, context: Mapping[str, Any], context_id: str) -> None:
         ray = import_ray()
-        if self.address:
-            check_reachable(self.address)
         self._ray = ray
         try:
             ray.init(

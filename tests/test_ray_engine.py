@@ -123,9 +123,12 @@ def test_bench_on_ray_gives_the_rows_of_the_local_engine(ray_address, skill_dir,
 
 def test_no_cluster_at_the_address_is_a_clear_error(skill_dir, tmp_path, capsys):
     addr = f"127.0.0.1:{free_port()}"
+    out = tmp_path / "out"
     args = ["bench", "--skill", str(skill_dir), "--trials", "1", "--insertion", "none"]
-    assert main([*args, "--groups", "perfect", "--engine", "ray", "--address", addr]) == 2
+    args += ["--groups", "perfect", "--out", str(out)]
+    assert main([*args, "--engine", "ray", "--address", addr]) == 2
     assert f"no Ray cluster at {addr}" in capsys.readouterr().err
+    assert not out.exists()  # refused before anything was written
 
 
 def test_a_two_seed_training_sweep_on_ray_gives_the_rows_of_the_local_engine(ray_address, tmp_path):
