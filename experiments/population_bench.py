@@ -14,7 +14,7 @@ parameters.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.experiments.bench import ObserverFactory, Task, run_tasks, trial_cell
@@ -23,6 +23,10 @@ from tendtree.experiments.tend_sim import TrialResult
 from tendtree.sim.config import CellConfig
 from tendtree.sim.population import cell_parameters
 from tendtree.skills.errors import ConfigError
+
+if TYPE_CHECKING:
+    from tendtree.experiments.engine import Engine
+    from tendtree.experiments.trial_store import TrialStore
 
 #: The teaching of every population row: the oracle skill of its cell.
 ORACLE = "oracle"
@@ -83,9 +87,12 @@ def run_population_bench(
     on_result: Callable[[int, int], None] | None = None,
     observe: ObserverFactory | None = None,
     policy: str = "",
+    engine: Engine | None = None,
+    store: TrialStore | None = None,
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (leaf, group, cell, trial) of the population; results in task order
-    (``policy``: the RRRL leaf's checkpoint, "" for the shipped one)."""
+    (``policy``: the RRRL leaf's checkpoint, "" for the shipped one; ``engine`` and ``store``
+    as for :func:`~tendtree.experiments.bench.run_tasks`)."""
     tasks = population_tasks(
         cells,
         insertions=insertions,
@@ -95,7 +102,15 @@ def run_population_bench(
         timeout_s=timeout_s,
         policy=policy,
     )
-    return run_tasks(tasks, {}, workers=workers, on_result=on_result, observe=observe)
+    return run_tasks(
+        tasks,
+        {},
+        workers=workers,
+        on_result=on_result,
+        observe=observe,
+        engine=engine,
+        store=store,
+    )
 
 
 def cells_report(
