@@ -32,59 +32,39 @@ over successful trials; ``teaching`` is ``"skill"`` for a skill given as is).
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TypeAlias
+from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 import numpy as np
 import py_trees
 
 from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.experiments.bench_trials import (
+    BenchTrials,
+    Task,
+    bench_context,
+    result_of,
+    task_spec,
+)
+from tendtree.experiments.engine import Engine, Row, make_engine, run_job
 from tendtree.experiments.table2 import GROUPS, LOADED_SKILL
 from tendtree.experiments.teach_sim import teach
-from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
-from tendtree.sim.cell import SimCell
+from tendtree.experiments.tend_sim import TrialResult
 from tendtree.sim.config import BaseErrorConfig, CellConfig
-from tendtree.sim.oracle import oracle_skill
 from tendtree.skills import taught_skill
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
 from tendtree.trees.teaching_methods import TEACHING_METHODS
+
+if TYPE_CHECKING:
+    from tendtree.experiments.trial_store import TrialStore
 
 #: A skill as is, or the directory it was saved to (loaded where it is used).
 SkillSource: TypeAlias = TaughtSkill | str | Path
 
 #: Displacement range of the uncertainty group [mm] (the paper's δP).
 OFFSET_RANGE_MM = (2.0, 4.0)
-
-
-@dataclass(frozen=True)
-class Task:
-    """One trial to run: which leaf, which group, which index, in which cell, with the skill
-    of which teaching method; ``label`` names the trial (``spiral-uncertainty-007``).
-
-    A trial of a cell population (:mod:`tendtree.experiments.population_bench`) names the
-    drawn cell it belongs to (``cell_index``) and, for the oracle skill, the cell that skill is
-    built from (``skill_cell``: the trial then needs no skill of its teaching method).
-    ``policy`` is the RRRL leaf's checkpoint ("" for the shipped policy)."""
-
-    insertion: str
-    group: str
-    index: int
-    cell: CellConfig
-    timeout_s: float
-    teaching: str = LOADED_SKILL
-    label: str = ""
-    skill_cell: CellConfig | None = None
-    cell_index: int = -1
-    policy: str = ""
-
-    @property
-    def namespace(self) -> str:
-        return f"/bench/{self.teaching}/{self.insertion}/{self.group}/{self.index}"
 
 
 def trial_cell(cell_cfg: CellConfig, group: str, seed: int, index: int) -> CellConfig:
@@ -122,72 +102,6 @@ class TrialObserver(Protocol):
 #: module-level function or a ``functools.partial`` of one (it goes to the worker processes).
 ObserverFactory = Callable[[Task, str], TrialObserver]
 
-#: Per process: the skill of each teaching method (loaded on first use), its directory (named
-#: by the observers, e.g. for a log's replay) and the observer factory.
-_SKILLS: dict[str, SkillSource] = {}
-_SKILL_DIRS: dict[str, str] = {}
-_OBSERVE: list[ObserverFactory] = []
-
-
-def _init_worker(skills: Mapping[str, SkillSource], observe: ObserverFactory | None) -> None:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    _SKILLS.clear()
-    _SKILLS.update(skills)
-    _SKILL_DIRS.clear()
-    _SKILL_DIRS.update(
-        {k: str(Path(v).resolve()) for k, v in skills.items() if not isinstance(v, TaughtSkill)}
-    )
-    _OBSERVE[:] = [] if observe is None else [observe]
-
-
-def _skill(teaching: str) -> TaughtSkill:
-    src = _SKILLS.get(teaching)
-    assert src is not None, f"worker not initialised with a {teaching!r} skill"
-    if not isinstance(src, TaughtSkill):
-        src = taught_skill.load(src)[0]
-        _SKILLS[teaching] = src  # loaded once per process
-    return src
-
-
-#: Per process: the oracle skills of the population cells seen so far (by cell).
-_ORACLE_SKILLS: dict[CellConfig, TaughtSkill] = {}
-
-
-def _task_skill(task: Task) -> TaughtSkill:
-    if task.skill_cell is None:
-        return _skill(task.teaching)
-    skill = _ORACLE_SKILLS.get(task.skill_cell)
-    if skill is None:
-        if len(_ORACLE_SKILLS) > 64:
-            _ORACLE_SKILLS.clear()
-        skill = _ORACLE_SKILLS[task.skill_cell] = oracle_skill(SimCell(task.skill_cell))
-    return skill
-
-
-def _run(task: Task) -> TrialResult:
-    """One trial: a pure function of the task (skill, cell, leaf, group, seed) and the skills
-    the process was given."""
-
-    leaf = {"policy_path": task.policy} if task.policy and task.insertion == "rrrl" else {}
-
-    def tend(post_tick: Sequence[Any] = ()) -> TrialResult:
-        return tend_in_sim(
-            _task_skill(task),
-            task.cell,
-            task.insertion,
-            namespace=task.namespace,
-            timeout_s=task.timeout_s,
-            post_tick=post_tick,
-            **({"leaf": leaf} if leaf else {}),
-        )
-
-    if not _OBSERVE:
-        return tend()
-    with _OBSERVE[0](task, _SKILL_DIRS.get(task.teaching, "")) as obs:
-        res = tend([obs.on_tick])
-        obs.close(res, res.summary())
-    return res
-
 
 def _skill_sources(skill: SkillSource | Mapping[str, SkillSource]) -> dict[str, SkillSource]:
     if isinstance(skill, Mapping):
@@ -209,6 +123,8 @@ def run_bench(
     timeout_s: float = 120.0,
     on_result: Callable[[int, int], None] | None = None,
     observe: ObserverFactory | None = None,
+    engine: Engine | None = None,
+    store: TrialStore | None = None,
     policy: str = "",
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (teaching, insertion, group, trial) and return the results in task order.
@@ -221,11 +137,15 @@ def run_bench(
         groups: groups to run ("perfect", "uncertainty").
         trials: trials per (insertion, group).
         seed: bench seed.
-        workers: parallel processes (1: in this process). Uses the "spawn" context.
+        workers: parallel processes of the default engine (1: in this process).
         timeout_s: robot-clock budget of one episode [s].
         on_result: called with (done, total) after each trial (progress display).
         observe: gives every trial an observer (:data:`ObserverFactory`); the skills must then
             be given as directories (the observer is told the trial's skill directory).
+        engine: where the trials run (default: ``make_engine("local", workers=workers)``).
+        store: streams the rows to an output folder and resumes from it
+            (:class:`~tendtree.experiments.trial_store.TrialStore`); finished trials found
+            there are not run again.
         policy: the RRRL leaf's policy checkpoint ("" for the shipped one).
 
     Raises:
@@ -269,7 +189,15 @@ def run_bench(
         for grp in groups
         for i in range(trials)
     ]
-    return run_tasks(tasks, skills, workers=workers, on_result=on_result, observe=observe)
+    return run_tasks(
+        tasks,
+        skills,
+        workers=workers,
+        on_result=on_result,
+        observe=observe,
+        engine=engine,
+        store=store,
+    )
 
 
 def run_tasks(
@@ -279,26 +207,40 @@ def run_tasks(
     workers: int = 1,
     on_result: Callable[[int, int], None] | None = None,
     observe: ObserverFactory | None = None,
+    engine: Engine | None = None,
+    store: TrialStore | None = None,
 ) -> list[tuple[Task, TrialResult]]:
-    """Run ``tasks`` (in this process or ``workers`` spawned ones) and return them with their
-    results, in task order; ``skills`` gives each teaching method's skill (not needed by
-    tasks that carry a ``skill_cell``)."""
-    out: list[TrialResult] = []
-    if workers == 1:
-        _init_worker(skills, observe)
-        for k, task in enumerate(tasks):
-            out.append(_run(task))
-            if on_result:
-                on_result(k + 1, len(tasks))
-    else:
-        os.environ.setdefault("MUJOCO_GL", "egl")
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(skills, observe)) as pool:
-            for k, res in enumerate(pool.imap(_run, tasks, chunksize=1)):
-                out.append(res)
-                if on_result:
-                    on_result(k + 1, len(tasks))
-    return list(zip(tasks, out, strict=True))
+    """Run bench tasks on ``engine`` (default: ``workers`` local processes; streamed to
+    ``store``, if given) and return them with their results, in task order; ``skills`` gives
+    each teaching method's skill (not needed by tasks that carry a ``skill_cell``). A trial
+    that kept failing is a failed result whose reason is the error.
+
+    Raises:
+        ConfigError: a task of a teaching method with no skill, duplicate labels.
+        ArtefactError: a skill directory that does not load.
+    """
+    loaded = {
+        k: v if isinstance(v, TaughtSkill) else taught_skill.load(v)[0] for k, v in skills.items()
+    }
+    dirs = {k: str(Path(v).resolve()) for k, v in skills.items() if not isinstance(v, TaughtSkill)}
+    missing = sorted({t.teaching for t in tasks if t.skill_cell is None} - set(loaded))
+    if missing:
+        raise ConfigError(f"tasks of teaching method(s) {', '.join(missing)} with no skill")
+    context = bench_context(loaded, dirs)
+    specs = [task_spec(t) for t in tasks]
+    if store is not None:
+        from tendtree.experiments.bench_report import CSV_FIELDS, csv_row
+
+        by_key = {s["key"]: t for s, t in zip(specs, tasks, strict=True)}
+
+        def stream_row(row: Row) -> dict[str, Any]:
+            task = by_key[row["key"]]
+            return csv_row(task, result_of(row, task))
+
+        store.stream_csv(CSV_FIELDS, stream_row)
+    engine = engine or make_engine("local", workers=workers)
+    rows = run_job(BenchTrials(observe), context, specs, engine, store=store, on_result=on_result)
+    return [(t, result_of(row, t)) for t, row in zip(tasks, rows, strict=True)]
 
 
 def teach_skills(

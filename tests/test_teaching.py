@@ -12,6 +12,7 @@ from tendtree.experiments.teach_sim import teach_in_sim
 from tendtree.sim.config import (
     CameraConfig,
     CellConfig,
+    CupConfig,
     DemonstratorConfig,
     HolderConfig,
     PartConfig,
@@ -110,6 +111,7 @@ def test_teach_small_part_full_resolution():
     cfg = CellConfig(
         part=PartConfig(diameter_mm=16.0, marker_mm=10.0),
         holder=HolderConfig(position_m=(0.40, 0.32, 0.0), yaw_deg=25.0),
+        cup=CupConfig(diameter_mm=14.0),
     )
     res = teach_in_sim(cfg)
     assert res.success, res.run.reason
