@@ -104,7 +104,6 @@ class TickCapture:
         #: server's wake-up, so that it sleeps while there is nothing to send.
         self.on_frame: Any = None
         self._robot: Any = None
-        self._t = 0.0
 
     # --- the hook ------------------------------------------------------------------------------
     def on_tick(self, tree: py_trees.trees.BehaviourTree, robot: Any) -> None:
@@ -123,7 +122,7 @@ class TickCapture:
         if i % STRIDE and not (self._every_tick or self._stop_flag) and tree.root is self._root:
             return
         t = float(robot.time)
-        self._robot, self._t = robot, t
+        self._robot = robot
         if tree.root is not self._root:  # the first tick, or the next run through this view
             self.attach(tree.root)
         if i - self._first_tick < 16:

@@ -271,7 +271,8 @@ class ViewServer:
         except OSError as e:
             self._sock.close()
             raise ConfigError(
-                f"the web view cannot listen on {host}:{port} ({e.strerror}); try --port 0"
+                f"the web view cannot listen on {host}:{port} ({e.strerror}); choose another "
+                "port (0: any free one)"
             ) from None
         self.port = int(self._sock.getsockname()[1])
         config = uvicorn.Config(app, log_level="warning", lifespan="on", ws="websockets-sansio")
