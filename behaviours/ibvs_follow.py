@@ -114,7 +114,11 @@ class IbvsFollowConfig(Config):
         bounds=(0.0, 100.0),
     )
     settle_error_px: float = field(
-        0.5, "RMS feature error counted as converged [px]", unit="px", positive=True
+        0.05,
+        "RMS feature error counted as converged [px] (a small marker's tilt shows as a fraction "
+        "of a pixel: settled at 0.1-0.4 px, taught poses were up to 1.5° off)",
+        unit="px",
+        positive=True,
     )
     settle_time_s: float = field(
         1.0, "how long the error must stay converged [s]", unit="s", bounds=(0.0, None)

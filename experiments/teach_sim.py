@@ -209,10 +209,11 @@ def teach(
     *,
     person: Any = None,
     config: Any = None,
+    post_tick: Sequence[TickHook] = (),
 ) -> TeachResult:
     """Teach with the method ``name`` in the cell seeded by ``seed``, in a namespace of its own
-    (cleared afterwards); a ConfigError names the valid methods. ``person``, ``config``: as
-    :func:`teach_in_sim`."""
+    (cleared afterwards); a ConfigError names the valid methods. ``person``, ``config``,
+    ``post_tick``: as :func:`teach_in_sim`."""
     teaching_method(name)
     ns = f"/teach_{name.replace('-', '_')}_{uuid.uuid4().hex[:8]}"
     try:
@@ -223,6 +224,7 @@ def teach(
             namespace=ns,
             person=person,
             config=config,
+            post_tick=post_tick,
         )
     finally:
         clear_namespace(ns)
