@@ -107,6 +107,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
     p.add_argument(
+        "--policy",
+        metavar="CHECKPOINT",
+        help="the rrrl leaf's policy checkpoint (default: the shipped policy)",
+    )
+    p.add_argument(
         "--view-trial",
         metavar="LABEL",
         help="serve the live web view of the trial LABEL (as its episode log is named, e.g. "
@@ -143,6 +148,16 @@ def run(args: argparse.Namespace) -> int:
     if args.population is not None:
         return run_population(args)
     return run_execution(args)
+
+
+def _policy(args: argparse.Namespace) -> str:
+    """``--policy``, checked once here (a clear error before any trial), as an absolute path."""
+    if not args.policy:
+        return ""
+    from tendtree.skills.rrrl.checkpoint import Policy
+
+    Policy.from_file(args.policy)  # ArtefactError names the file and what is wrong
+    return str(Path(args.policy).resolve())
 
 
 def run_population(args: argparse.Namespace) -> int:
@@ -187,6 +202,7 @@ def run_population(args: argparse.Namespace) -> int:
         seed=seed,
         workers=workers,
         on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+        policy=_policy(args),
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -363,6 +379,7 @@ def run_execution(args: argparse.Namespace) -> int:
         workers=workers,
         observe=observer(args),
         on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
+        policy=_policy(args),
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
