@@ -11,8 +11,8 @@ constraints of eqs. (4)–(7) (``skills.ibvs.constrained_joint_step``, with the 
 acceleration limit ``qdd_max``: the constrained step has the last word). Between frames it
 integrates ``q_{k+1} = q_k + δ q̇_k`` at the control rate and streams the joint target.
 
-Success: the feature error has stayed below ``settle_error_px`` for ``settle_time_s`` and the
-demonstrator is done (the operator says so).
+Success: the mean feature error over the last ``settle_time_s`` of tracking is below
+``settle_error_px`` and the demonstrator is done (the operator says so).
 
 Lost features (a hand in the view, the part out of view): the robot first moves on with the
 part's last estimated motion for ``predict_s`` (where the part went), then holds
@@ -32,6 +32,7 @@ constrained step, instead of holding stiff; the person is told ``YIELDING``.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -115,8 +116,9 @@ class IbvsFollowConfig(Config):
     )
     settle_error_px: float = field(
         0.05,
-        "RMS feature error counted as converged [px] (a small marker's tilt shows as a fraction "
-        "of a pixel: settled at 0.1-0.4 px, taught poses were up to 1.5° off)",
+        "mean RMS feature error over settle_time_s counted as converged [px] (a small marker's "
+        "tilt shows as a fraction of a pixel: settled at 0.1-0.4 px, taught poses were up to "
+        "1.5° off)",
         unit="px",
         positive=True,
     )
@@ -213,7 +215,8 @@ class IbvsFollow(RobotLeaf):
         self._told_slow = -float("inf")
         self._coast = np.zeros(6)  # the part's last estimated motion, camera frame
         self._ff = np.zeros(6)
-        self._settled_since: float | None = None
+        self._window: deque[tuple[float, float]] = deque()  # (t, rms) of the settle window
+        self._settled = False
         self._rms = float("inf")
         self._history: list[tuple[float, float]] = []
         self.events: list[tuple[float, str]] = []
@@ -247,7 +250,8 @@ class IbvsFollow(RobotLeaf):
 
     def _lost(self, t: float) -> str | None:
         """A frame without the marker: predict, then hold and wait; a reason once too long."""
-        self._settled_since = None
+        self._window.clear()
+        self._settled = False
         if self._lost_since is None:
             self._lost_since = t
             self._coast = self._ff.copy()
@@ -303,11 +307,15 @@ class IbvsFollow(RobotLeaf):
         self._rms = res.rms_px
         self._history.append((t, res.rms_px))
         self.bb.set(keys.IBVS_ERROR_PX, res.rms_px)
-        if res.rms_px < self.cfg.settle_error_px:
-            if self._settled_since is None:
-                self._settled_since = t
-        else:
-            self._settled_since = None
+        # settled: the mean error over the last settle_time_s of tracking is below the bound
+        # (a mean, so that one noisy frame at the noise floor does not restart the wait)
+        w = self._window
+        w.append((t, res.rms_px))
+        while w and w[0][0] < t - self.cfg.settle_time_s - 1e-9:
+            w.popleft()
+        span_ok = t - w[0][0] >= self.cfg.settle_time_s - 1.0 / self.cfg.camera_rate_hz - 1e-9
+        mean = sum(e for _, e in w) / len(w)
+        self._settled = span_ok and mean < self.cfg.settle_error_px
         return None
 
     def _target_rate(self, t: float, e: np.ndarray) -> np.ndarray | None:
@@ -367,10 +375,7 @@ class IbvsFollow(RobotLeaf):
             qd = self._give_way(qd)
         self._q_cmd = self._q_cmd + qd * r.period
         r.servo_joints(self._q_cmd)
-        if (
-            self._settled_since is not None
-            and r.time - self._settled_since >= self.cfg.settle_time_s
-        ):
+        if self._settled:
             if (
                 not self.cfg.wait_for_operator
                 or self._operator is None
