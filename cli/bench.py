@@ -16,6 +16,7 @@ from typing import Any
 from tendtree.behaviours.insertion_leaves import insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
+from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
 from tendtree.view.live import add_host_port_args
 
 #: Trials per row of the execution bench, and per action set of ``--actions`` (the paper's).
@@ -23,6 +24,8 @@ TRIALS = 20
 ACTION_TRIALS = 200
 #: Seed of ``--actions`` unless ``--seed`` is given.
 ACTION_SEED = 2021
+#: The tasks ``--task`` benches.
+TASKS = ("tending", "machine-tending")
 
 
 def _groups() -> tuple[str, ...]:
@@ -77,20 +80,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LIST",
         help="comma-separated groups (perfect,uncertainty)",
     )
-    p.add_argument(
-        "--workers",
-        type=options.integer(1, 256),
-        default=1,
-        metavar="K",
-        help="parallel processes (1; more than the machine's CPUs are reduced to them)",
-    )
-    p.add_argument(
+    add_engine_args(p)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
         "--out",
         type=options.output_dir,
         default="bench_out",
         metavar="DIR",
-        help="output folder (bench_out)",
+        help="output folder (bench_out); trials.jsonl and trials.csv grow as trials finish",
     )
+    add_resume_arg(where)
     src = p.add_mutually_exclusive_group()
     src.add_argument("--skill", metavar="DIR", help="taught skill to use (default: teach once)")
     src.add_argument(
@@ -138,16 +137,89 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="compare the action sets instead: random policy, 20 steps, 10 N",
     )
+    p.add_argument(
+        "--task",
+        choices=TASKS,
+        default="tending",
+        help="tending (Table II) or machine-tending: input tray, insert in A, extract, insert "
+        "in B, extract, output tray, each holder displaced 2-4 mm (the two-station example "
+        "cell unless --cell), every step judged by ground truth",
+    )
     add_json_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.task == "machine-tending":
+        return run_machine_tending(args)
     if args.actions:
         return run_actions(args)
     if args.population is not None:
         return run_population(args)
     return run_execution(args)
+
+
+def run_machine_tending(args: argparse.Namespace) -> int:
+    """``--task machine-tending``: the five-step task, one row, every step by ground truth."""
+    from tendtree.experiments.machine_tending import (
+        bench_row,
+        example_cell,
+        run_machine_tending_bench,
+    )
+    from tendtree.skills.errors import TendtreeError
+
+    if args.skill or args.teaching or args.log or args.actions or args.population is not None:
+        raise TendtreeError(
+            "--task machine-tending uses the oracle skill of each station: --skill, "
+            "--teaching, --log, --actions and --population do not apply"
+        )
+    leaves = ["rrrl"] if args.insertion == list(insertion_names()) else args.insertion
+    if len(leaves) != 1:
+        raise TendtreeError("--task machine-tending takes one --insertion leaf")
+    insertion = leaves[0]
+    trials = TRIALS if args.trials is None else args.trials
+    seed = 0 if args.seed is None else args.seed
+    cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None)) if args.cell else example_cell()
+    workers = min(args.workers, os.cpu_count() or 1)
+    if not cfg.station:
+        raise TendtreeError("--task machine-tending needs a cell with a [[station]] (see --help)")
+    print(
+        f"machine tending, {trials} episodes (seeds {seed}-{seed + trials - 1}), insertion "
+        f"{insertion}, oracle skills of stations A and {cfg.station[0].name}"
+    )
+    bar = Progress("bench", 1.0)
+    t0 = time.perf_counter()  # wall clock: reported only
+    results = run_machine_tending_bench(
+        trials,
+        cell_cfg=cfg,
+        seed=seed,
+        insertion=insertion,
+        workers=workers,
+        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} episodes"),
+    )
+    wall = time.perf_counter() - t0
+    bar.close(f"{len(results)} episodes in {wall:.0f} s")
+    row = bench_row(results, insertion) | {
+        "wall_s": wall,
+        "wall_per_episode_s": wall / max(len(results), 1) * workers,
+        "workers": workers,
+        "seed": seed,
+    }
+    print(f"  episodes with every step correct  {row['successes']}/{row['trials']}")
+    for name, n in row["steps"].items():
+        print(f"  {name:<32}  {n}/{row['trials']}")
+    print(f"  max holder force per insertion    {row['max_force_n']:.1f} N")
+    print(f"  mean episode                      {row['mean_episode_time_s']:.1f} s (robot clock)")
+    for r in results:
+        if not r.success:
+            bad = [f"{n}: {t or 'node failed'}" for n, t in r.truth.items() if not r.steps[n]]
+            print(f"  seed {r.seed}: {bad[0] if bad else r.reason} ({r.reason})", file=sys.stderr)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"rows": [row], "episodes": [r.summary() for r in results]}
+    write_json(str(out / "bench.json"), summary)
+    write_json(args.json, summary)
+    return 0
 
 
 def _policy(args: argparse.Namespace) -> str:
@@ -171,8 +243,11 @@ def run_population(args: argparse.Namespace) -> int:
         worst_cells,
     )
     from tendtree.experiments.stats import wilson_interval
+    from tendtree.experiments.trial_store import TrialStore
     from tendtree.sim.population import draw_cells, ranges_summary
+    from tendtree.skills.config_io import to_dict
     from tendtree.skills.errors import TendtreeError
+    from tendtree.skills.jsonio import json_native
 
     if args.skill or args.teaching or args.log or args.view_trial:
         raise TendtreeError(
@@ -186,13 +261,30 @@ def run_population(args: argparse.Namespace) -> int:
     if n_trials > options.MAX_TRIALS:
         raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
     cells = draw_cells(args.population, args.population_seed, base)
-    workers = min(args.workers, os.cpu_count() or 1)
+    policy = _policy(args)
+    out = Path(args.resume or args.out)
+    store = TrialStore(
+        out,
+        "bench",
+        {
+            "population": args.population,
+            "population_seed": args.population_seed,
+            "trials": trials,
+            "seed": seed,
+            "insertion": list(args.insertion),
+            "groups": list(args.groups),
+            "cell": json_native(to_dict(base)),
+            "policy": policy,
+        },
+        resume=args.resume is not None,
+    )
+    engine = engine_of(args)
     print(
         f"population of {len(cells)} cells (population seed {args.population_seed}), "
         f"teaching: {ORACLE} skill per cell (no teaching run), {trials} trial(s) per cell "
         f"and group, bench seed {seed}"
     )
-    bar = Progress("bench", 1.0)
+    bar = TrialProgress("bench")
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_population_bench(
         cells,
@@ -200,9 +292,10 @@ def run_population(args: argparse.Namespace) -> int:
         groups=args.groups,
         trials=trials,
         seed=seed,
-        workers=workers,
-        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
-        policy=_policy(args),
+        on_result=bar,
+        policy=policy,
+        engine=engine,
+        store=store,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -211,7 +304,7 @@ def run_population(args: argparse.Namespace) -> int:
     report = cells_report(cells, summarize(results))
     summary = write_outputs(
         results,
-        Path(args.out),
+        out,
         args.json,
         extra={
             "population": {
@@ -222,7 +315,9 @@ def run_population(args: argparse.Namespace) -> int:
             },
             "trials_per_cell": trials,
             "seed": seed,
-            "workers": workers,
+            "engine": args.engine,
+            "workers": args.workers,
+            "finished_before": bar.before,
             "wall_time_s": wall,
             "cells": report,
         },
@@ -247,7 +342,7 @@ def run_population(args: argparse.Namespace) -> int:
         behind = cells_behind(report, "rrrl", "spiral")
         print(f"cells where rrrl seated fewer parts than spiral: {behind or 'none'}")
     print_failures(results)
-    print(f"outputs in {args.out}/ (table.md, trials.csv, forces.png, bench.json)")
+    print(f"outputs in {out}/ (table.md, trials.csv, trials.jsonl, forces.png, bench.json)")
     return 0
 
 
@@ -324,15 +419,24 @@ def run_execution(args: argparse.Namespace) -> int:
     from tendtree.experiments.bench import run_bench, teach_skills
     from tendtree.experiments.bench_report import write_outputs
     from tendtree.experiments.table2 import markdown_table
+    from tendtree.experiments.trial_store import TrialStore
+    from tendtree.skills.config_io import to_dict
     from tendtree.skills.errors import TendtreeError
+    from tendtree.skills.jsonio import json_native
 
     trials = TRIALS if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
     cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
-    out = Path(args.out)
+    out = Path(args.resume or args.out)
+    engine = engine_of(args)  # before teaching: a bad --address is said at once
     extra: dict[str, Any] = {}
     table1_rows = None
     if args.skill:
+        from tendtree.cli.common import load_cell_for_skill
+        from tendtree.skills.taught_skill import load
+
+        meta = load(args.skill)[0].metadata
+        cfg = load_cell_for_skill(argparse.Namespace(cell=args.cell, seed=None), meta, args.skill)
         skills: dict[str, Any] = {"skill": args.skill}
         extra["skill"] = args.skill
     else:
@@ -359,15 +463,28 @@ def run_execution(args: argparse.Namespace) -> int:
             raise TendtreeError("teaching failed for every method: nothing to tend")
         extra["teaching"] = list(skills)
         extra["skills"] = {k: str(v) for k, v in skills.items()}
-    workers = min(args.workers, os.cpu_count() or 1)
-    if workers < args.workers:
-        print(f"--workers {args.workers}: this machine has {workers} CPUs; using {workers}")
     n_trials = trials * len(args.insertion) * len(args.groups) * max(1, len(skills))
     if n_trials > options.MAX_TRIALS:
         raise TendtreeError(
             f"{n_trials} trials in all (--trials {trials} per row); at most {options.MAX_TRIALS}"
         )
-    bar = Progress("bench", 1.0)
+    policy = _policy(args)
+    store = TrialStore(
+        out,
+        "bench",
+        {
+            "trials": trials,
+            "seed": seed,
+            "insertion": list(args.insertion),
+            "groups": list(args.groups),
+            "skill": str(Path(args.skill).resolve()) if args.skill else None,
+            "teaching": None if args.skill else list(skills),
+            "cell": json_native(to_dict(cfg)),
+            "policy": policy,
+        },
+        resume=args.resume is not None,
+    )
+    bar = TrialProgress("bench")
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_bench(
         skills,
@@ -376,10 +493,11 @@ def run_execution(args: argparse.Namespace) -> int:
         groups=args.groups,
         trials=trials,
         seed=seed,
-        workers=workers,
         observe=observer(args),
-        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} trials"),
-        policy=_policy(args),
+        on_result=bar,
+        policy=policy,
+        engine=engine,
+        store=store,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -390,7 +508,9 @@ def run_execution(args: argparse.Namespace) -> int:
         extra={
             "trials": trials,
             "seed": seed,
-            "workers": workers,
+            "engine": args.engine,
+            "finished_before": bar.before,
+            "workers": args.workers,
             "wall_time_s": wall,
             **extra,
         }
@@ -403,7 +523,7 @@ def run_execution(args: argparse.Namespace) -> int:
     print("Table II: execution")
     sys.stdout.write(markdown_table(summary["rows"]))
     print_failures(results)
-    names = "table.md, trials.csv, forces.png, bench.json" + (
+    names = "table.md, trials.csv, trials.jsonl, forces.png, bench.json, run.json" + (
         ", table1.md" if table1_rows is not None else ""
     )
     print(f"outputs in {out}/ ({names})" + (f"; episode logs in {args.log}/" if args.log else ""))
