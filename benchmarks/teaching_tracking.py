@@ -133,6 +133,9 @@ def main() -> None:
     p.add_argument("--speeds", type=float, nargs="+", default=[0.10, 0.20, 0.30, 0.40])
     p.add_argument("--seeds", type=int, default=5, help="seeds per speed (0, 1, ...)")
     p.add_argument(
+        "--seed-list", type=int, nargs="+", help="these seeds instead (every row, no --extra)"
+    )
+    p.add_argument(
         "--extra", nargs="*", default=[], metavar="SPEED:SEEDS", help="rows with more seeds"
     )
     p.add_argument("--law", choices=("feedforward", "proportional"), default="feedforward")
@@ -147,7 +150,8 @@ def main() -> None:
     table = []
     for rate in a.camera_rates:
         for speed, n in plan:
-            rows = [run_one(speed, seed, a.law, rate, a.width, a.lag) for seed in range(n)]
+            seeds = a.seed_list if a.seed_list else range(n)
+            rows = [run_one(speed, seed, a.law, rate, a.width, a.lag) for seed in seeds]
             s = summary(rows)
             table.append({"speed_m_s": speed, "camera_rate_hz": rate, "rows": rows} | s)
             tt = s["teach_time_s"]
