@@ -196,3 +196,28 @@ def test_the_replay_slider_reaches_the_failing_tick_and_shows_its_reason(
             assert page.errors == []
         finally:
             page.close()
+
+
+def test_a_view_with_a_token_works_in_the_browser_only_with_it(
+    browser: Any, failed_log: Path
+) -> None:
+    from tendtree.episodes.reader import EpisodeLog
+    from tendtree.view.replay_doc import replay_document
+    from tendtree.view.security import new_token
+    from tendtree.view.server import ViewServer, make_app
+
+    token = new_token("0.0.0.0")
+    doc = replay_document(EpisodeLog.open(failed_log))
+    app = make_app(replay=doc, token=token, loopback=False)  # as if bound to another address
+    with ViewServer(app, port=0) as server:
+        page = page_of(browser, server.url(token))  # the address tendtree prints
+        try:
+            assert page.locator("#tree .node").count() == len(doc["nodes"])
+            assert page.errors == []
+            stranger = browser.new_page()
+            r = stranger.goto(server.url())
+            assert r is not None and r.status == 403
+            assert "access token" in stranger.inner_text("body")
+            stranger.close()
+        finally:
+            page.close()
