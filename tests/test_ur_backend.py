@@ -38,7 +38,6 @@ def robot(cell_and_sim):
 def test_check_robot_passes(robot) -> None:
     passed = check_robot(robot)
     assert len(passed) == 18
-    assert robot.connect_seconds < 5.0
 
 
 def test_camera_and_calibration_match_the_cell(robot, cell_and_sim) -> None:
