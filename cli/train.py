@@ -131,7 +131,14 @@ def run(args: argparse.Namespace) -> int:
     args.out = _checked(options.output_file, args.out or "rrrl_policy.pt")
     args.eval = args.eval or 0
     if args.robot is not None:
+        if args.randomise or args.eval:
+            raise TendtreeError(
+                "--randomise and --eval train and evaluate in the simulated environment; "
+                "they do not apply to --robot"
+            )
         return run_exploration(args)
+    if args.config or args.skill:
+        raise TendtreeError("--config and --skill are for --robot ur")
     return run_one(args)
 
 

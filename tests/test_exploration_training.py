@@ -62,3 +62,21 @@ def test_learning_by_exploration_through_ur_rtde_and_the_simulated_controller(tm
     assert len(res.success) == 3 and res.env_steps > 0
     online = load_checkpoint(ckpt).training["online"]
     assert online["episodes"] == 3 and online["success"] == res.success
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--robot", "sim", "--randomise"], "do not apply to --robot"),
+        (["--robot", "sim", "--eval", "3"], "do not apply to --robot"),
+        (["--config", "ur.toml"], "are for --robot ur"),
+        (["--robot", "ur"], "needs --config UR_TOML and --skill DIR"),
+    ],
+)
+def test_train_options_that_do_not_go_together_are_refused(tmp_path, capsys, argv, needle):
+    from tendtree.cli.main import main
+
+    rc = main(["train", *argv, "--out", str(tmp_path / "p.pt")])
+    assert rc == 2
+    assert needle in capsys.readouterr().err
+    assert not (tmp_path / "p.pt").exists()
