@@ -248,3 +248,21 @@ def test_one_capture_follows_one_run_after_another() -> None:
     assert [f["i"] for f in frames] == [0, 6]  # the first run's first tick, the next run's
     assert frames[-1]["status"] == "FF" and frames[-1]["bb"] == {}  # the new run's own state
     assert frames[-1]["samples"]["wrench"][0][0] == 0.0  # its robot clock starts again
+
+
+def test_the_view_leaves_the_activity_stream_as_it_found_it() -> None:
+    from tendtree.view.live import LiveView
+
+    bb = py_trees.blackboard.Blackboard
+    off = LiveView("off", enabled=False)
+    assert off.hooks == [] and bb.activity_stream is None  # no --view: nothing recorded
+    view = LiveView("on", port=0, quiet=True)
+    assert bb.activity_stream is not None
+    root, _ = tree()
+    run_tree(root, MovingRobot(), timeout_s=0.05, namespace=NS, post_tick=view.hooks)
+    view.close()
+    assert bb.activity_stream is None  # later runs keep no record of every access
+    bb.enable_activity_stream(100)  # someone else's (an episode logger's): left on
+    view = LiveView("on", port=0, quiet=True)
+    view.close()
+    assert bb.activity_stream is not None

@@ -35,10 +35,11 @@ class Write:
 _BB = py_trees.blackboard.Blackboard
 
 
-def _stream() -> Any:
+def _stream(tap: ActivityTap) -> Any:
     bb = _BB
     if bb.activity_stream is None:  # off, or cleared by Blackboard.clear(): (re-)enable
         bb.enable_activity_stream(maximum_size=10**7)
+        tap.enabled_it = True
     return bb.activity_stream
 
 
@@ -47,7 +48,9 @@ class ActivityTap:
     follows the stream from when it is made, so make it before the run's first tick."""
 
     def __init__(self) -> None:
-        data = _stream().data
+        #: The tap turned the stream on (and turns it off again in :meth:`close`).
+        self.enabled_it = False
+        data = _stream(self).data
         self._list: list[Any] | None = data
         self._seen = len(data)
         #: The list was swapped by someone else since the last read before this one or at it
@@ -62,7 +65,7 @@ class ActivityTap:
     def read(self) -> list[Write]:
         """The writes since the last call, in order."""
         stream = _BB.activity_stream
-        data: list[Any] = stream.data if stream is not None else _stream().data
+        data: list[Any] = stream.data if stream is not None else _stream(self).data
         if data is self._list and len(data) == self._seen:
             return []  # nothing new (most ticks)
         items: list[Any] = []
@@ -81,3 +84,11 @@ class ActivityTap:
             for it in items
             if it.activity_type in WRITES
         ]
+
+    def close(self) -> None:
+        """Stop following; turn the stream off if this tap turned it on (nobody else would drain
+        it, and every blackboard access of later runs would be kept)."""
+        if self.enabled_it and _BB.activity_stream is not None:
+            _BB.disable_activity_stream()
+        self.enabled_it = False
+        self._list = None

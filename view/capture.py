@@ -169,6 +169,10 @@ class TickCapture:
         if self.on_frame is not None:
             self.on_frame()
 
+    def close(self) -> None:
+        """The run is over: stop following the blackboard (see :meth:`ActivityTap.close`)."""
+        self._tap.close()
+
     # --- stop ----------------------------------------------------------------------------------
     def request_stop(self, reason: str = "STOP pressed in the web view") -> None:
         """Ask the runner to pre-empt the tree after the next tick (any thread)."""

@@ -89,19 +89,24 @@ class LiveView:
         quiet: bool = False,
     ) -> None:
         self.enabled = enabled
-        self.capture = TickCapture(config)
         self.server: Any = None
         self.token: str | None = None
         self._closed = not enabled
-        if not enabled:
+        if not enabled:  # no capture: it would turn py_trees' activity stream on
+            self.capture: TickCapture | None = None
             return
         require_server()
+        self.capture = TickCapture(config)
         from tendtree.view.server import LiveFeed, ViewServer, make_app
 
         self.feed = LiveFeed(self.capture, title)
         self.token = new_token(host)
         app = make_app(live=self.feed, token=self.token, loopback=is_loopback(host))
-        self.server = ViewServer(app, host, port).start()
+        try:
+            self.server = ViewServer(app, host, port).start()
+        except BaseException:
+            self.capture.close()
+            raise
         if not quiet:
             print(f"web view: {self.url}", file=sys.stderr)
 
@@ -121,13 +126,15 @@ class LiveView:
     @property
     def hooks(self) -> list[TickHook]:
         """The post-tick hook of the view ([] when disabled)."""
-        return [self.capture.on_tick] if self.enabled else []
+        return [self.capture.on_tick] if self.capture is not None else []
 
     def close(self, result: Any = None, error: str | None = None) -> None:
         """Send the run's end to the page and stop serving."""
         if self._closed:
             return
         self._closed = True
+        assert self.capture is not None  # an enabled view has one
+        self.capture.close()
         end: dict[str, Any] = {"type": "end", "ticks": self.capture.ticks, "dropped": 0}
         if result is not None:
             end |= {
