@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import functools
 import math
-import os
 import sys
 import time
 from collections import Counter
@@ -166,7 +165,10 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         example_cell,
         run_machine_tending_bench,
     )
+    from tendtree.experiments.trial_store import TrialStore
+    from tendtree.skills.config_io import to_dict
     from tendtree.skills.errors import TendtreeError
+    from tendtree.skills.jsonio import json_native
 
     if args.skill or args.teaching or args.log or args.actions or args.population is not None:
         raise TendtreeError(
@@ -180,22 +182,37 @@ def run_machine_tending(args: argparse.Namespace) -> int:
     trials = TRIALS if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
     cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None)) if args.cell else example_cell()
-    workers = min(args.workers, os.cpu_count() or 1)
     if not cfg.station:
         raise TendtreeError("--task machine-tending needs a cell with a [[station]] (see --help)")
+    engine = engine_of(args)
+    workers = args.workers
+    out = Path(args.resume or args.out)
+    store = TrialStore(
+        out,
+        "bench",
+        {
+            "task": "machine-tending",
+            "trials": trials,
+            "seed": seed,
+            "insertion": insertion,
+            "cell": json_native(to_dict(cfg)),
+        },
+        resume=args.resume is not None,
+    )
     print(
         f"machine tending, {trials} episodes (seeds {seed}-{seed + trials - 1}), insertion "
         f"{insertion}, oracle skills of stations A and {cfg.station[0].name}"
     )
-    bar = Progress("bench", 1.0)
+    bar = TrialProgress("bench")
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_machine_tending_bench(
         trials,
         cell_cfg=cfg,
         seed=seed,
         insertion=insertion,
-        workers=workers,
-        on_result=lambda k, n: bar.update(k / n, f"{k}/{n} episodes"),
+        on_result=bar,
+        engine=engine,
+        store=store,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} episodes in {wall:.0f} s")
@@ -203,6 +220,8 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         "wall_s": wall,
         "wall_per_episode_s": wall / max(len(results), 1) * workers,
         "workers": workers,
+        "engine": args.engine,
+        "finished_before": bar.before,
         "seed": seed,
     }
     print(f"  episodes with every step correct  {row['successes']}/{row['trials']}")
@@ -214,8 +233,6 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         if not r.success:
             bad = [f"{n}: {t or 'node failed'}" for n, t in r.truth.items() if not r.steps[n]]
             print(f"  seed {r.seed}: {bad[0] if bad else r.reason} ({r.reason})", file=sys.stderr)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     summary = {"rows": [row], "episodes": [r.summary() for r in results]}
     write_json(str(out / "bench.json"), summary)
     write_json(args.json, summary)

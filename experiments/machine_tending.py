@@ -24,10 +24,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing as mp
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import py_trees
@@ -46,6 +45,10 @@ from tendtree.skills.taught_skill import TaughtSkill
 from tendtree.skills.transforms import inv_T
 from tendtree.trees.machine_tending import MachineTendingConfig, machine_tending_tree, step_names
 from tendtree.trees.runner import TickHook, run_tree
+
+if TYPE_CHECKING:
+    from tendtree.experiments.engine import Engine
+    from tendtree.experiments.trial_store import TrialStore
 
 #: The holders' displacement of an episode: 2-4 mm in a random direction (the paper's).
 OFFSET_MM = (2.0, 4.0)
@@ -291,36 +294,40 @@ def run_machine_tending_bench(
     insertion: str = "rrrl",
     workers: int = 1,
     on_result: Callable[[int, int], None] | None = None,
+    engine: Engine | None = None,
+    store: TrialStore | None = None,
 ) -> list[MachineTendingResult]:
-    """``trials`` episodes (seeds ``seed`` ... ``seed + trials - 1``), in ``workers`` processes."""
+    """``trials`` episodes (seeds ``seed`` ... ``seed + trials - 1``) through ``engine``
+    (default: ``workers`` local processes), streamed to ``store`` if given; an episode that
+    kept failing is a failed result whose reason is the error."""
+    from tendtree.experiments import machine_tending_trials as mtt
+    from tendtree.experiments.engine import make_engine, run_job
+
     cfg = cell_cfg or example_cell()
-    tasks = [(cfg, seed + i, insertion) for i in range(trials)]
-    out: list[MachineTendingResult] = []
-    if workers <= 1:
-        for k, t in enumerate(tasks):
-            out.append(trial(t))
-            if on_result:
-                on_result(k + 1, len(tasks))
-        return out
-    with mp.get_context("spawn").Pool(workers) as pool:
-        for k, res in enumerate(pool.imap(trial, tasks, chunksize=1)):
-            out.append(res)
-            if on_result:
-                on_result(k + 1, len(tasks))
-    return out
+    specs = [mtt.episode_spec(cfg, seed + i, insertion) for i in range(trials)]
+    rows = run_job(
+        mtt.MachineTendingTrials(),
+        {},
+        specs,
+        engine or make_engine("local", workers=workers),
+        store=store,
+        on_result=on_result,
+    )
+    return [mtt.result_of(r, s) for r, s in zip(rows, specs, strict=True)]
 
 
 def bench_row(results: Sequence[MachineTendingResult], insertion: str) -> dict[str, Any]:
     """The bench.json row: ``successes`` (episodes with every step correct), ``trials``,
     ``max_force_n`` over all insertions, per-step counts, mean episode time."""
-    names = list(results[0].steps) if results else []
+    names = list(dict.fromkeys(n for r in results for n in r.steps))  # an error row has none
+    forces = [f for r in results for f in r.max_force_n.values() if math.isfinite(f)]
     return {
         "task": "machine-tending",
         "insertion": insertion,
         "trials": len(results),
         "successes": sum(r.success for r in results),
-        "max_force_n": max((max(r.max_force_n.values()) for r in results), default=float("nan")),
-        "steps": {n: sum(r.steps[n] for r in results) for n in names},
+        "max_force_n": max(forces, default=float("nan")),
+        "steps": {n: sum(r.steps.get(n, False) for r in results) for n in names},
         "mean_episode_time_s": float(np.mean([r.episode_time_s for r in results]))
         if results
         else float("nan"),
