@@ -225,10 +225,15 @@ class ProcessEngine:
         self._dispatch()
 
     def _dispatch(self) -> None:
-        for w in self._workers:
+        for k, w in enumerate(self._workers):
             if w.busy is None and self._queue:
                 index, spec = self._queue.popleft()
-                w.conn.send((index, spec))
+                try:
+                    w.conn.send((index, spec))
+                except OSError:  # it died while idle: a new one takes the trial
+                    w.conn.close()
+                    w = self._workers[k] = self._spawn()
+                    w.conn.send((index, spec))
                 w.busy = index
 
     def wait(self) -> list[tuple[int, Row | None, str]]:

@@ -145,3 +145,39 @@ def test_a_two_seed_training_sweep_on_ray_gives_the_rows_of_the_local_engine(ray
     assert ray["summary"] == local["summary"]
     for name in ("trials.jsonl", "curves.json", "summary.md"):
         assert (tmp_path / "ray" / name).read_text() == (tmp_path / "local" / name).read_text()
+
+
+class DieOnce:
+    """A trial whose Ray worker dies the first time (a marker file says it did)."""
+
+    def prepare(self, context: dict) -> None:
+        return None
+
+    def __call__(self, prepared: None, spec: dict) -> dict:
+        marker = Path(spec["marker"])
+        if not marker.exists():
+            marker.write_text("died")
+            os._exit(3)
+        return {"key": spec["key"], "pid": os.getpid()}
+
+
+def test_a_ray_worker_that_dies_is_retried_and_one_that_keeps_dying_is_an_error_row(
+    ray_address, tmp_path
+):
+    import ray.cloudpickle
+
+    from tendtree.experiments.engine import run_trials
+    from tendtree.experiments.ray_engine import RayEngine
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers lack tests/
+    try:
+        once = [{"key": "a", "marker": str(tmp_path / "a")}]
+        rows = dict(run_trials(DieOnce(), {}, once, RayEngine(ray_address)))
+        assert rows[0]["key"] == "a" and (tmp_path / "a").read_text() == "died"
+        never = [{"key": "b", "marker": str(tmp_path / "b")}]
+        rows = dict(run_trials(DieOnce(), {}, never, RayEngine(ray_address), attempts=1))
+    finally:
+        ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert rows[0]["key"] == "b"
+    assert rows[0]["error"].startswith("failed 1 time(s); last: ")
+    assert "Worker" in rows[0]["error"] or "died" in rows[0]["error"]
