@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import math
 import sys
 import time
@@ -203,6 +204,15 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         f"machine tending, {trials} episodes (seeds {seed}-{seed + trials - 1}), insertion "
         f"{insertion}, oracle skills of stations A and {cfg.station[0].name}"
     )
+    out.mkdir(parents=True, exist_ok=True)
+    record = out / "episodes.jsonl"
+    if args.resume is None:
+        record.write_text("")
+
+    def keep(r: Any) -> None:  # one line per episode as it ends: a partial run keeps its record
+        with record.open("a") as f:
+            f.write(json.dumps(json_native(r.summary())) + "\n")
+
     bar = TrialProgress("bench")
     t0 = time.perf_counter()  # wall clock: reported only
     results = run_machine_tending_bench(
@@ -211,6 +221,7 @@ def run_machine_tending(args: argparse.Namespace) -> int:
         seed=seed,
         insertion=insertion,
         on_result=bar,
+        on_episode=keep,
         engine=engine,
         store=store,
     )

@@ -369,6 +369,7 @@ def run_job(
     *,
     store: TrialStore | None = None,
     on_result: Callable[[int, int], None] | None = None,
+    on_row: Callable[[int, Row], None] | None = None,
 ) -> list[Row]:
     """:func:`run_trials` with the rows streamed to ``store`` (resumed from it: the rows
     found there are not run again); returns every row in spec order.
@@ -376,6 +377,7 @@ def run_job(
     Args:
         on_result: called as ``(done, total)`` once before the first trial (with the rows
             found finished) and after each trial (progress display).
+        on_row: called as ``(index, row)`` with each row run now, as it arrives.
     """
     check_plain(dict(context), "context")
     check_specs(specs)
@@ -388,6 +390,8 @@ def run_job(
             rows[i] = row
             if store is not None:
                 store.append(row)
+            if on_row:
+                on_row(i, row)
             if on_result:
                 on_result(len(rows), len(specs))
     finally:

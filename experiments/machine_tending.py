@@ -294,17 +294,24 @@ def run_machine_tending_bench(
     insertion: str = "rrrl",
     workers: int = 1,
     on_result: Callable[[int, int], None] | None = None,
+    on_episode: Callable[[MachineTendingResult], None] | None = None,
     engine: Engine | None = None,
     store: TrialStore | None = None,
 ) -> list[MachineTendingResult]:
     """``trials`` episodes (seeds ``seed`` ... ``seed + trials - 1``) through ``engine``
-    (default: ``workers`` local processes), streamed to ``store`` if given; an episode that
+    (default: ``workers`` local processes), streamed to ``store`` if given, in seed order;
+    ``on_episode`` sees each result as it arrives (to keep a partial record). An episode that
     kept failing is a failed result whose reason is the error."""
     from tendtree.experiments import machine_tending_trials as mtt
-    from tendtree.experiments.engine import make_engine, run_job
+    from tendtree.experiments.engine import Row, make_engine, run_job
 
     cfg = cell_cfg or example_cell()
     specs = [mtt.episode_spec(cfg, seed + i, insertion) for i in range(trials)]
+
+    def arrived(i: int, row: Row) -> None:
+        if on_episode:
+            on_episode(mtt.result_of(row, specs[i]))
+
     rows = run_job(
         mtt.MachineTendingTrials(),
         {},
@@ -312,6 +319,7 @@ def run_machine_tending_bench(
         engine or make_engine("local", workers=workers),
         store=store,
         on_result=on_result,
+        on_row=arrived,
     )
     return [mtt.result_of(r, s) for r, s in zip(rows, specs, strict=True)]
 
