@@ -225,10 +225,15 @@ class ProcessEngine:
         self._dispatch()
 
     def _dispatch(self) -> None:
-        for w in self._workers:
+        for k, w in enumerate(self._workers):
             if w.busy is None and self._queue:
                 index, spec = self._queue.popleft()
-                w.conn.send((index, spec))
+                try:
+                    w.conn.send((index, spec))
+                except OSError:  # it died while idle: a new one takes the trial
+                    w.conn.close()
+                    w = self._workers[k] = self._spawn()
+                    w.conn.send((index, spec))
                 w.busy = index
 
     def wait(self) -> list[tuple[int, Row | None, str]]:
@@ -364,6 +369,7 @@ def run_job(
     *,
     store: TrialStore | None = None,
     on_result: Callable[[int, int], None] | None = None,
+    on_row: Callable[[int, Row], None] | None = None,
 ) -> list[Row]:
     """:func:`run_trials` with the rows streamed to ``store`` (resumed from it: the rows
     found there are not run again); returns every row in spec order.
@@ -371,6 +377,7 @@ def run_job(
     Args:
         on_result: called as ``(done, total)`` once before the first trial (with the rows
             found finished) and after each trial (progress display).
+        on_row: called as ``(index, row)`` with each row run now, as it arrives.
     """
     check_plain(dict(context), "context")
     check_specs(specs)
@@ -383,6 +390,8 @@ def run_job(
             rows[i] = row
             if store is not None:
                 store.append(row)
+            if on_row:
+                on_row(i, row)
             if on_result:
                 on_result(len(rows), len(specs))
     finally:
