@@ -98,6 +98,13 @@ class IbvsFollowConfig(Config):
         unit="s",
         bounds=(0.0, 5.0),
     )
+    feedforward_min_rate: float = field(
+        0.3,
+        "the feed-forward fades in between this and twice this norm of the estimated target "
+        "rate (normalised units; about 0.01 m/s of the part at the DVSP), off below it [1/s]",
+        unit="1/s",
+        bounds=(0.0, 100.0),
+    )
     latency_s: float = field(
         0.0,
         "camera latency the law predicts over (0 in simulation; 0.03-0.1 s for a USB camera) [s]",
@@ -334,6 +341,11 @@ class IbvsFollow(RobotLeaf):
         rate = self._rate.update(t, e, L_prev @ cam_twist)
         ramp = self.cfg.feedforward_ramp_s
         weight = 1.0 if ramp <= 0.0 else min(1.0, (t - self._acquired_at) / ramp)
+        # scheduled on the part's speed: fed forward while it moves, not while it rests (where
+        # the rate is the filter's noise and the proportional law converges on its own)
+        r0 = self.cfg.feedforward_min_rate
+        if r0 > 0.0:
+            weight *= min(1.0, max(0.0, float(np.linalg.norm(rate)) / r0 - 1.0))
         return weight * rate
 
     def _give_way(self, qd: np.ndarray) -> np.ndarray:
