@@ -78,3 +78,15 @@ def test_show_takes_arguments_and_names_a_missing_or_bad_one(
     assert "--arg times='many' is not a int" in capsys.readouterr().err
     assert main(["show", "user_trees:stuck", "--arg", "speed=1"]) == 2
     assert "unknown argument(s) speed" in capsys.readouterr().err
+
+
+def test_run_on_a_ur_that_does_not_answer_fails_cleanly(
+    factories: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ur = factories / "ur.toml"
+    ur.write_text(
+        '[connection]\nhost = "192.0.2.1"\nconnect_retries = 1\nconnect_timeout_s = 1.0\n'
+    )  # TEST-NET-1: nothing answers there
+    assert main(["run", "user_trees:stuck", "--ur", str(ur)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tendtree run: error:") and "192.0.2.1" in err
