@@ -199,5 +199,20 @@ def test_a_skill_that_cannot_be_executed_fails_the_bench(
     )
     argv = ["bench", "--skill", str(oracle_skill_dir), "--cell", str(cell), "--trials", "1"]
     argv += ["--insertion", "none", "--groups", "perfect", "--out", str(tmp_path / "out")]
+    # the skill records its cell: another one is refused before any trial, naming what differs
+    code, err = run(argv, capsys)
+    assert code == 2 and "was taught in another cell" in err, err
+    assert "holder.position_m" in err and "pick.position_m" in err
+    # a skill that records no loadable cell (as before cells were recorded) is tried in the
+    # cell given, and no trial gets far
+    import dataclasses
+
+    from tendtree.skills import taught_skill
+
+    skill, rf1, rf2 = taught_skill.load(oracle_skill_dir)
+    old_style = {k: skill.metadata[k] for k in ("robot", "tool", "teaching_method")}
+    bare = dataclasses.replace(skill, metadata=old_style | {"cell": {"seed": 0}})
+    bare_dir = taught_skill.save(bare, tmp_path / "bare", rf1, rf2)
+    argv[2] = str(bare_dir)
     code, err = run(argv, capsys)
     assert code == 2 and "no trial reached the insertion" in err, err
