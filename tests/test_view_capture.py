@@ -203,7 +203,7 @@ def test_the_blackboard_tap_and_the_logger_both_see_every_write(
     assert (once["value"], once["i"], once["client"]) == ("at tick 22", 22, "Move")  # exact
 
 
-def test_without_a_logger_the_view_looks_at_every_8th_tick_and_misses_no_write() -> None:
+def test_without_a_logger_the_view_looks_at_every_10th_tick_and_misses_no_write() -> None:
     root, _ = tree()
     cap = TickCapture(CaptureConfig(queue_size=1000), clock=StepClock(1.0))
     run_tree(root, MovingRobot(), timeout_s=2.0, namespace=NS, post_tick=[cap.on_tick])
