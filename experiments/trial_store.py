@@ -14,10 +14,13 @@ short by the interrupt is dropped, its trial runs again) and only the others run
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
-from collections.abc import Callable, Mapping, Sequence
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -165,14 +168,19 @@ class TrialStore:
             self._writer.writerow(self._csv_row(row))
 
     def append(self, row: Row) -> None:
-        """Add one finished trial's row to trials.jsonl (synced) and trials.csv (flushed)."""
+        """Add one finished trial's row to trials.jsonl (synced) and trials.csv (flushed).
+
+        A Ctrl-C arriving meanwhile is held until both files have the row, so an interrupted
+        run never has a trial in one file and not in the other.
+        """
         assert self._jsonl is not None, "append() before open()"
-        self._jsonl.write(json.dumps(row) + "\n")
-        self._jsonl.flush()
-        os.fsync(self._jsonl.fileno())
-        if self._csv is not None:
-            self._write_csv(row)
-            self._csv.flush()
+        with _sigint_deferred():
+            self._jsonl.write(json.dumps(row) + "\n")
+            self._jsonl.flush()
+            os.fsync(self._jsonl.fileno())
+            if self._csv is not None:
+                self._write_csv(row)
+                self._csv.flush()
 
     def finish(self, rows: Sequence[Row]) -> None:
         """Rewrite trials.jsonl with every row in spec order (atomically) and close."""
@@ -187,3 +195,22 @@ class TrialStore:
                 f.close()
         self._jsonl = self._csv = None
         self._writer = None
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Hold SIGINT for the block (main thread only) and deliver it when the block ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            if callable(previous):
+                previous(signal.SIGINT, None)
+            elif previous != signal.SIG_IGN:
+                raise KeyboardInterrupt

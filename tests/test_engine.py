@@ -163,3 +163,26 @@ def test_store_streams_rows_drops_a_torn_line_and_refuses_other_options_on_resum
 def test_resuming_a_folder_with_no_run_says_so(tmp_path):
     with pytest.raises(TendtreeError, match="no run.json there, so no run to resume"):
         TrialStore(tmp_path, "bench", {}, resume=True).open("S", "C")
+
+
+def test_a_ctrl_c_during_a_row_write_leaves_the_row_in_both_files(tmp_path, monkeypatch) -> None:
+    from tendtree.experiments.trial_store import TRIALS_CSV, TRIALS_JSONL, TrialStore
+
+    store = TrialStore(tmp_path / "run", "bench", {"trials": 2})
+    store.stream_csv(["key", "v"], lambda row: {"key": row["key"], "v": row["v"]})
+    store.open("specs", "context")
+    write_csv = store._write_csv
+
+    def interrupted_between_the_files(row):  # the signal lands after trials.jsonl has the row
+        os.kill(os.getpid(), signal.SIGINT)
+        write_csv(row)
+
+    monkeypatch.setattr(store, "_write_csv", interrupted_between_the_files)
+    with pytest.raises(KeyboardInterrupt):
+        store.append({"key": "a", "v": 1})
+    store.close()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    jsonl = (tmp_path / "run" / TRIALS_JSONL).read_text().splitlines()
+    csv_lines = (tmp_path / "run" / TRIALS_CSV).read_text().splitlines()
+    assert [json.loads(x)["key"] for x in jsonl] == ["a"]
+    assert csv_lines == ["key,v", "a,1"]
