@@ -37,8 +37,9 @@ class RRRLInsert(InsertionLeaf):
         config: the shared insertion parameters; its bore depth, success fraction, approach
             speed, rotation limit, damping and gain scaling are also the search's. Without it,
             they come from ``rrrl``.
-        rrrl: the rest of the search's parameters; its policy fields must match the checkpoint's
-            (``RRRLConfig.from_checkpoint`` builds a matching one).
+        rrrl: the rest of the search's parameters; if given, its policy fields must match the
+            checkpoint's (``RRRLConfig.from_checkpoint`` builds a matching one); if None, they
+            are taken from the checkpoint (action set, amplitude, D, k_max, state layout).
         policy_path: the policy checkpoint; None for the shipped default. Loaded in ``setup``.
         name: the leaf's name in the tree.
         namespace: the episode's blackboard namespace.
@@ -71,6 +72,7 @@ class RRRLInsert(InsertionLeaf):
             )
         super().__init__(config, name=name, namespace=namespace)
         self.search = search
+        self._policy_fields_given = rrrl is not None
         self.policy_path = None if policy_path is None else Path(policy_path)
         self.writes(keys.STEP_LOG)
         self.policy: Policy | None = None
@@ -89,6 +91,8 @@ class RRRLInsert(InsertionLeaf):
                 if self.policy_path is None
                 else Policy.from_file(self.policy_path, expected_action_set=actions)
             )
+            if not self._policy_fields_given:
+                self.search = self.search.with_policy_of(policy.checkpoint)
             self.search.check_matches(policy.checkpoint)
             self.policy = policy
 
@@ -122,11 +126,11 @@ class RRRLInsert(InsertionLeaf):
         if ctrl.decision_due(robot):
             if ctrl.exhausted:
                 return f"no insertion after k_max = {ctrl.config.k_max} decisions"
-            wrench = ctrl.state(robot)
-            decision = ctrl.decide(robot, policy.act(wrench), wrench)
+            state = ctrl.state(robot)
+            decision = ctrl.decide(robot, policy.act(state), state)
             self._rl_decisions += decision.alpha
             record = decision.to_dict()
-            record["wrench"] = record["state"]
+            record["wrench"] = record["state"][:6]
             record["robot_time_s"] = robot.time
             self._log.append(record)
             self.bb.set(keys.STEP_LOG, self._log)

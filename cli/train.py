@@ -21,6 +21,8 @@ from tendtree.sim.config import CellConfig
 from tendtree.sim.insertion_env import InsertionEnvConfig
 from tendtree.skills.errors import TendtreeError
 from tendtree.skills.rrrl import EpisodeStats
+from tendtree.skills.rrrl.insertion import RRRLConfig
+from tendtree.skills.rrrl.state import STATE_LAYOUTS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,6 +66,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="domain randomisation: a new cell drawn from the population ranges "
         "(tendtree.sim.population) every 10 episodes; --cell supplies the other keys. The "
         "checkpoint records the ranges",
+    )
+    p.add_argument(
+        "--state",
+        choices=tuple(STATE_LAYOUTS),
+        default=None,
+        help="the policy's state layout: 'wrench' (the paper's 6-D wrench, default) or "
+        "'wrench+lateral' (plus the TCP's lateral displacement since the search's start, "
+        "scaled by D); recorded in the checkpoint",
+    )
+    p.add_argument(
+        "--radius-d-mm",
+        type=options.number(0.5, 50.0),
+        default=None,
+        metavar="D",
+        help="radius D of the α-guard region [mm] (default 5); recorded in the checkpoint",
+    )
+    p.add_argument(
+        "--offset-mm",
+        type=options.number(0.0, 10.0),
+        nargs=2,
+        default=None,
+        metavar=("LO", "HI"),
+        help="range of the training base error |δP| [mm] (default 2 4, the paper's group)",
     )
     p.add_argument(
         "--init",
@@ -120,6 +145,12 @@ SWEEP_EVAL = 20
 
 
 def run(args: argparse.Namespace) -> int:
+    search = [o for o, v in (("--state", args.state), ("--radius-d-mm", args.radius_d_mm),
+                             ("--offset-mm", args.offset_mm)) if v is not None]  # fmt: skip
+    if search and (args.seeds or args.grid or args.resume or args.robot):
+        raise TendtreeError(
+            f"{', '.join(search)} apply to one training run in the simulated environment"
+        )
     if args.seeds or args.grid or args.resume:
         given = [o for o, v in (("--robot", args.robot), ("--init", args.init),
                                 ("--randomise", args.randomise)) if v]  # fmt: skip
@@ -212,11 +243,21 @@ def run_one(args: argparse.Namespace) -> int:
             f"{100 * sum(tail) / len(tail):3.0f}% eps {stats.epsilon:.2f}",
         )
 
-    env_config = InsertionEnvConfig(randomise=True) if args.randomise else None
+    env_config = InsertionEnvConfig(randomise=bool(args.randomise))
+    if args.offset_mm is not None:
+        env_config = env_config.replace(offset_mm=tuple(args.offset_mm))
+    rrrl = None
+    if args.state is not None or args.radius_d_mm is not None:
+        rrrl = RRRLConfig(
+            bore_depth_m=cell.hole.depth_mm * 1e-3,
+            state_layout=args.state or RRRLConfig().state_layout,
+            radius_d_m=(args.radius_d_mm or 1e3 * RRRLConfig().radius_d_m) * 1e-3,
+        )
     report = train_policy(
         episodes=args.episodes,
         seed=args.seed,
         cell=cell,
+        rrrl=rrrl,
         env_config=env_config,
         out=Path(args.out),
         on_episode=on_episode,

@@ -206,6 +206,7 @@ def train_policy(
             k_max=rrrl.k_max,
             training=training,
             cell=env.cell_summary(),
+            state_layout=rrrl.state_layout,
         )
         report.curve_png = plot_learning_curve(report, path.with_suffix(".png"))
     return report

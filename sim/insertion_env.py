@@ -3,8 +3,10 @@
 An episode: the robot holds the part ``pre_insert_clearance_m`` above the holder, displaced by
 δP from the bore axis; it believes the bore is right below (the taught DFP is off by δP). Each
 ``step(a)`` is one 100 ms decision of :class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`
-under the α guard; the observation is the raw 6-D wrench at the TCP [N, N·m] (the trainer's
-normaliser scales it). The reward is eq. (9) against the *true* seated pose (ground truth,
+under the α guard; the observation is the raw RRRL state of ``rrrl.state_layout`` (the 6-D
+wrench at the TCP [N, N·m], then e.g. the TCP's lateral displacement since the search's start
+[m]), exactly what the controller computes on any robot (the trainer's normaliser scales
+it). The reward is eq. (9) against the *true* seated pose (ground truth,
 known here only): ``1 − k/k_max`` on success, else ``−‖CP − DFP_true‖`` in mm (scaled by
 ``failure_reward_scale`` at a failed end: the seal lost or a robot fault).
 
@@ -155,8 +157,10 @@ class _SimState:
 class InsertionEnv(gym.Env[np.ndarray, np.int64]):
     """One RRRL insertion search per episode in the simulated cell.
 
-    Observation: ``Box(6)`` float32, the wrench ``[Fx, Fy, Fz, Mx, My, Mz]`` at the TCP in the
-    TCP frame [N, N·m]. Action: ``Discrete(n)`` of ``rrrl.action_set`` (4 for the paper's set).
+    Observation: ``Box(n)`` float32, :meth:`RRRLInsertion.state` of ``rrrl.state_layout``: the
+    wrench ``[Fx, Fy, Fz, Mx, My, Mz]`` at the TCP in the TCP frame [N, N·m] (n = 6), then for
+    ``'wrench+lateral'`` the TCP's displacement since the search's start in the hole plane [m].
+    Action: ``Discrete(n)`` of ``rrrl.action_set`` (4 for the paper's set).
     ``info`` of every step: ``alpha``, ``success``, ``k``, ``depth_m`` (controller's TCP-based
     estimate), ``true_depth_m`` (part bottom below the holder's top), ``lateral_error_m`` (to
     the taught DFP), ``true_error_m`` (part to bore axis), ``holder_force_n`` (holder-side
@@ -189,7 +193,9 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
         self.k_max = self.rrrl.k_max
         n = self.rrrl.actions.n_actions
         self.action_space = gym.spaces.Discrete(n)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(
+            -np.inf, np.inf, shape=(self.rrrl.state_size,), dtype=np.float32
+        )
         self.robot: SimRobot | None = None
         self._snapshot: _SimState | None = None
         self._above: np.ndarray | None = None  # TCP above the bore axis, at the start height
@@ -330,8 +336,8 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
 
     # --- helpers ---------------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
-        assert self.robot is not None
-        return self.robot.wrench().astype(np.float32)
+        assert self.robot is not None and self.controller is not None
+        return self.controller.state(self.robot).astype(np.float32)
 
     def _info(self, alpha: int, success: bool, reason: str) -> dict[str, Any]:
         robot, ctrl = self.robot, self.controller

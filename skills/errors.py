@@ -28,6 +28,11 @@ class ArtefactError(TendtreeError):
     """A taught-skill artefact or checkpoint is malformed, incomplete or of another version."""
 
 
+class CheckpointError(ArtefactError, ConfigError):
+    """A policy checkpoint does not fit the search it is asked to drive (state layout, action
+    set, normaliser, amplitude, D or k_max differ from the configuration's)."""
+
+
 class RobotFaultError(TendtreeError):
     """The robot reported a fault (protective stop, emergency stop, lost connection)."""
 

@@ -246,3 +246,28 @@ def test_env_spaces_and_same_seed_same_observations():
     obs_c, info_c = b.reset(seed=8)
     _, info_a = a.reset(seed=7)
     assert not np.allclose(info_c["offset_m"], info_a["offset_m"])
+
+
+def test_lateral_state_is_the_tcp_displacement_since_the_start_in_the_hole_frame():
+    """From the TCP pose alone (what a UR reports): the same on every robot."""
+    cfg = RRRLConfig(state_layout="wrench+lateral", radius_d_m=0.007)
+    robot = _robot_at((0.001, -0.002))
+    ctrl = RRRLInsertion(cfg, DFP)
+    ctrl.start(robot)
+    np.testing.assert_allclose(ctrl.state(robot), np.r_[robot.wrench(), 0.0, 0.0])
+    robot.T[:3, 3] += [0.003, 0.004, -0.005]  # base frame; the DFP's y axis is the base's -y
+    s = ctrl.state(robot)
+    assert s.shape == (8,) == (cfg.state_size,)
+    np.testing.assert_allclose(s[:6], robot.wrench())
+    np.testing.assert_allclose(s[6:], [0.003, -0.004], atol=1e-12)  # the axial move is not in it
+    np.testing.assert_allclose(cfg.normaliser(s)[6:], [3 / 7, -4 / 7], rtol=1e-6)  # by D
+    decision = ctrl.decide(robot, 0)
+    np.testing.assert_allclose(decision.state[6:], [0.003, -0.004], atol=1e-12)
+    assert len(decision.to_dict()["state"]) == 8
+    robot.T[:3, 3] += [0.05, 0.0, 0.0]  # far beyond D: clipped at state_clip
+    assert cfg.normaliser(ctrl.state(robot))[6] == pytest.approx(cfg.state_clip)
+    wrench_only = RRRLInsertion(RRRLConfig(), DFP)
+    wrench_only.start(robot)
+    np.testing.assert_array_equal(wrench_only.state(robot), robot.wrench())
+    with pytest.raises(ConfigError, match="state_layout"):
+        RRRLConfig(state_layout="wrench+history")

@@ -65,3 +65,17 @@ def test_fine_tuning_a_checkpoint_keeps_its_policy_fields_and_records_the_start(
     assert ckpt.training["dqn_config"]["epsilon_start"] == 0.2  # fine-tuning explores little
     with pytest.raises(Exception, match="k_max"):
         train_policy(episodes=1, init=a.checkpoint, rrrl=RRRLConfig(k_max=7))
+
+
+def test_tendtree_train_records_the_state_layout_d_and_offsets(tmp_path):
+    from tendtree.cli.main import main
+
+    out = tmp_path / "lat.pt"
+    argv = ["train", "--episodes", "1", "--seed", "5", "--out", str(out), "--state"]
+    assert main([*argv, "wrench+lateral", "--radius-d-mm", "7", "--offset-mm", "3", "5"]) == 0
+    ckpt = load_checkpoint(out)
+    assert ckpt.state_layout == "wrench+lateral" and ckpt.state_size == 8
+    assert ckpt.radius_d_m == pytest.approx(0.007)
+    assert ckpt.cell["offset_mm"] == [3.0, 5.0]
+    assert ckpt.training["rrrl"]["state_layout"] == "wrench+lateral"
+    assert RRRLConfig.from_checkpoint(ckpt).normaliser == ckpt.normaliser

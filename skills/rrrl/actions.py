@@ -217,20 +217,20 @@ def _xyz(name: str, value: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class WrenchNormaliser:
-    """Per-channel scaling of the wrench state for the Q-network, then clipping.
+    """Per-channel scaling of the RRRL state for the Q-network, then clipping.
 
-    ``state = clip(wrench / scale, -clip, clip)``: contact forces of a few to tens of N and
+    ``state = clip(raw / scale, -clip, clip)``: contact forces of a few to tens of N and
     torques of a fraction of a N·m become values of order 1, and clipping keeps an impact spike
-    from saturating the ReLU layers.
+    from saturating the ReLU layers. The first six channels are the wrench; a richer state
+    layout (:mod:`tendtree.skills.rrrl.state`) appends its own channels and scales.
 
     Attributes:
-        scale: divisor of each channel ``[Fx, Fy, Fz, Mx, My, Mz]`` [N, N, N, N·m, N·m, N·m].
+        scale: divisor of each channel, ``[Fx, Fy, Fz, Mx, My, Mz]`` [N, N, N, N·m, N·m, N·m]
+            then any further channels of the layout (e.g. D [m] for a lateral displacement).
         clip: bound of each normalised channel [1].
     """
 
-    scale: tuple[float, float, float, float, float, float] = field(
-        default=(10.0, 10.0, 10.0, 1.0, 1.0, 1.0)
-    )
+    scale: tuple[float, ...] = field(default=(10.0, 10.0, 10.0, 1.0, 1.0, 1.0))
     clip: float = 5.0
 
     def __post_init__(self) -> None:
@@ -238,25 +238,36 @@ class WrenchNormaliser:
             scale = tuple(float(s) for s in self.scale)
         except (TypeError, ValueError):
             scale = ()
-        if len(scale) != STATE_SIZE or not all(math.isfinite(s) and s > 0.0 for s in scale):
+        if len(scale) < STATE_SIZE or not all(math.isfinite(s) and s > 0.0 for s in scale):
             raise ConfigError(
-                f"normaliser scale must be 6 finite values > 0, got {self.scale!r:.100}"
+                f"normaliser scale must be at least 6 finite values > 0, got {self.scale!r:.100}"
             )
         object.__setattr__(self, "scale", scale)
         check_value("normaliser clip", self.clip, positive=True)
 
     @classmethod
     def from_scales(
-        cls, force_n: float = 10.0, torque_nm: float = 1.0, clip: float = 5.0
+        cls,
+        force_n: float = 10.0,
+        torque_nm: float = 1.0,
+        clip: float = 5.0,
+        extra: tuple[float, ...] = (),
     ) -> WrenchNormaliser:
-        """Normaliser with one scale for forces [N] and one for torques [N·m]."""
-        return cls((force_n,) * 3 + (torque_nm,) * 3, clip)
+        """Normaliser with one scale for forces [N], one for torques [N·m], then ``extra``."""
+        return cls((force_n,) * 3 + (torque_nm,) * 3 + tuple(extra), clip)
 
-    def __call__(self, wrench: np.ndarray) -> np.ndarray:
-        """Normalised state(s) (..., 6) float32 of wrench(es) (..., 6) [N, N·m]."""
-        w = np.asarray(wrench, dtype=np.float64)
-        if w.shape[-1:] != (STATE_SIZE,):
-            raise ValueError(f"wrench must have 6 channels in its last axis, got shape {w.shape}")
+    @property
+    def size(self) -> int:
+        """Number of state channels."""
+        return len(self.scale)
+
+    def __call__(self, raw: np.ndarray) -> np.ndarray:
+        """Normalised state(s) (..., n) float32 of raw state(s) (..., n) (wrench [N, N·m] first)."""
+        w = np.asarray(raw, dtype=np.float64)
+        if w.shape[-1:] != (self.size,):
+            raise ValueError(
+                f"state must have {self.size} channels in its last axis, got shape {w.shape}"
+            )
         return np.clip(w / np.asarray(self.scale), -self.clip, self.clip).astype(np.float32)
 
     def to_dict(self) -> dict[str, Any]:

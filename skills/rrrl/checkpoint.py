@@ -4,8 +4,10 @@ The file is a ``torch.save`` of a plain dict holding only tensors, str, int, flo
 lists and dicts, so it loads with ``torch.load(path, weights_only=True)``, which refuses
 arbitrary pickled objects; no other loader is used. Besides the weights it records everything
 needed to act with them (action set and its wrenches, state size, normaliser, force amplitude,
-region radius D, k_max, network widths) plus free-form training and cell summaries. Loading
-validates all of it and raises :class:`ArtefactError` naming the problem.
+region radius D, k_max, network widths, the state layout) plus free-form training and cell
+summaries. Loading validates all of it and raises :class:`ArtefactError` naming the problem.
+``state_layout`` (:mod:`tendtree.skills.rrrl.state`) is optional: a file written before it
+existed is a ``"wrench"`` policy (6 inputs) and loads and acts exactly as before.
 """
 
 from __future__ import annotations
@@ -25,11 +27,11 @@ from tendtree.skills.rrrl.actions import (
     ACTION_SETS,
     DEFAULT_AMPLITUDE_N,
     DEFAULT_K_MAX,
-    STATE_SIZE,
     ActionSet,
     WrenchNormaliser,
 )
 from tendtree.skills.rrrl.dqn import DoubleDQN, QNetwork
+from tendtree.skills.rrrl.state import STATE_LAYOUTS, WRENCH
 
 #: Identifies a tendtree RRRL policy file among other torch files.
 FORMAT_NAME = "tendtree.rrrl.policy"
@@ -80,6 +82,7 @@ class Checkpoint:
         k_max: maximum RRRL steps of one search.
         training: summary of the training run (plain data).
         cell: summary of the cell it was trained in (plain data).
+        state_layout: what the network's input holds (:mod:`tendtree.skills.rrrl.state`).
     """
 
     state_dict: dict[str, torch.Tensor]
@@ -92,6 +95,7 @@ class Checkpoint:
     k_max: int
     training: dict[str, Any] = field(default_factory=dict)
     cell: dict[str, Any] = field(default_factory=dict)
+    state_layout: str = WRENCH
 
 
 def save_checkpoint(
@@ -105,6 +109,7 @@ def save_checkpoint(
     k_max: int = DEFAULT_K_MAX,
     training: Mapping[str, Any] | None = None,
     cell: Mapping[str, Any] | None = None,
+    state_layout: str = WRENCH,
 ) -> Path:
     """Write a policy checkpoint atomically (temporary file, then rename) and return its path.
 
@@ -118,6 +123,7 @@ def save_checkpoint(
         k_max: maximum RRRL steps of one search.
         training: training summary (e.g. ``TrainResult.summary()``); plain data only.
         cell: cell summary (hole, clearance, part, ...); plain data only.
+        state_layout: the state layout the network was trained on.
     """
     network = agent.q_network if isinstance(agent, DoubleDQN) else agent
     if network.n_actions != action_set.n_actions:
@@ -128,6 +134,11 @@ def save_checkpoint(
     if network.state_size != len(normaliser.scale):
         raise ArtefactError(
             f"network state size {network.state_size} != normaliser size {len(normaliser.scale)}"
+        )
+    if state_layout not in STATE_LAYOUTS or len(STATE_LAYOUTS[state_layout]) != network.state_size:
+        raise ArtefactError(
+            f"state layout {state_layout!r} does not describe a {network.state_size}-input "
+            f"network (layouts: {dict((k, len(v)) for k, v in STATE_LAYOUTS.items())})"
         )
     payload: dict[str, Any] = {
         "format": FORMAT_NAME,
@@ -142,6 +153,7 @@ def save_checkpoint(
         "k_max": int(k_max),
         "training": _plain(dict(training or {}), "training"),
         "cell": _plain(dict(cell or {}), "cell"),
+        "state_layout": state_layout,
     }
     if payload["k_max"] < 1:
         raise ArtefactError(f"k_max must be >= 1, got {k_max}")
@@ -160,14 +172,15 @@ def load_checkpoint(
     path: str | os.PathLike[str],
     *,
     expected_action_set: str | ActionSet | None = None,
-    expected_state_size: int | None = STATE_SIZE,
+    expected_state_size: int | None = None,
 ) -> Checkpoint:
     """Read and validate a policy checkpoint (``weights_only=True``, never a full unpickle).
 
     Args:
         path: the ``.pt`` file.
         expected_action_set: if given (name or set), the checkpoint must use this action set.
-        expected_state_size: if given, the checkpoint's state size must equal it (6: wrench).
+        expected_state_size: if given, the checkpoint's state size must equal it (6: wrench);
+            whether the layout fits a search is :meth:`RRRLConfig.check_matches`'s question.
 
     Raises:
         ArtefactError: unreadable, truncated or foreign file, missing keys, other format
@@ -241,6 +254,17 @@ def load_checkpoint(
             f"{p}: normaliser size {len(normaliser.scale)} != state size {state_size}"
         )
 
+    layout = raw.get("state_layout", WRENCH)  # absent: written before layouts existed
+    if not isinstance(layout, str) or layout not in STATE_LAYOUTS:
+        raise ArtefactError(
+            f"{p}: unknown state layout {layout!r}; this tendtree knows {', '.join(STATE_LAYOUTS)}"
+        )
+    if len(STATE_LAYOUTS[layout]) != state_size:
+        raise ArtefactError(
+            f"{p}: state layout '{layout}' has {len(STATE_LAYOUTS[layout])} channels, the "
+            f"network {state_size} inputs"
+        )
+
     state_dict = _read_state_dict(p, raw["state_dict"], state_size, action_set.n_actions, hidden)
     for key in ("training", "cell"):
         if not isinstance(raw[key], dict):
@@ -256,6 +280,7 @@ def load_checkpoint(
         k_max=_read_int(p, raw, "k_max", *K_MAX),
         training=raw["training"],
         cell=raw["cell"],
+        state_layout=layout,
     )
     _check_q_values(p, checkpoint)
     return checkpoint
@@ -302,7 +327,7 @@ class Policy:
         path: str | os.PathLike[str],
         *,
         expected_action_set: str | ActionSet | None = None,
-        expected_state_size: int | None = STATE_SIZE,
+        expected_state_size: int | None = None,
     ) -> Policy:
         """Load, validate and wrap a checkpoint file (see :func:`load_checkpoint`)."""
         return cls(
@@ -338,22 +363,29 @@ class Policy:
         """Wrench → state scaling used in training."""
         return self.checkpoint.normaliser
 
-    def q_values(self, wrench: np.ndarray) -> np.ndarray:
-        """Q-values (n_actions,) of a measured wrench (6,) in the TCP frame [N, N·m]."""
-        w = np.asarray(wrench, dtype=np.float64)
+    @property
+    def state_layout(self) -> str:
+        """What the network's input holds (:mod:`tendtree.skills.rrrl.state`)."""
+        return self.checkpoint.state_layout
+
+    def q_values(self, state: np.ndarray) -> np.ndarray:
+        """Q-values (n_actions,) of a raw state of the policy's layout: the measured wrench (6,)
+        in the TCP frame [N, N·m], then the layout's further channels."""
+        w = np.asarray(state, dtype=np.float64)
         if w.shape != (self.checkpoint.state_size,):
             raise ValueError(
-                f"wrench must have shape ({self.checkpoint.state_size},), got {w.shape}"
+                f"state ({self.state_layout}) must have shape ({self.checkpoint.state_size},), "
+                f"got {w.shape}"
             )
         if not np.all(np.isfinite(w)):
-            raise SensorError(f"wrench contains NaN or inf: {w}")
-        state = torch.as_tensor(self.normaliser(w)).unsqueeze(0)
+            raise SensorError(f"state contains NaN or inf: {w}")
+        x = torch.as_tensor(self.normaliser(w)).unsqueeze(0)
         with torch.no_grad():
-            return self.network(state).squeeze(0).numpy()
+            return self.network(x).squeeze(0).numpy()
 
-    def act(self, wrench: np.ndarray) -> int:
-        """Greedy action index for a measured wrench (6,) [N, N·m]."""
-        return int(np.argmax(self.q_values(wrench)))
+    def act(self, state: np.ndarray) -> int:
+        """Greedy action index for a raw state (the measured wrench (6,) [N, N·m] first)."""
+        return int(np.argmax(self.q_values(state)))
 
     __call__ = act
 

@@ -6,7 +6,8 @@ is then a contact wrench, as in the paper, whose search starts at the taught pos
 decision period
 (100 ms, the paper's 10 Hz state sampling) the controller
 
-1. samples the state, the 6-D wrench at the TCP in the TCP frame;
+1. samples the state, the 6-D wrench at the TCP in the TCP frame (and, with the
+   ``'wrench+lateral'`` layout, the TCP's lateral displacement since the start);
 2. evaluates the α guard of eq. (8) with CP = the current TCP position and DFP = the taught
    desired final pose;
 3. if α = 1, executes the RL action for one period: UR force mode in the task frame fixed at the
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from tendtree.skills.config_io import Config, field
-from tendtree.skills.errors import ConfigError, RobotFaultError, SensorError
+from tendtree.skills.errors import CheckpointError, ConfigError, RobotFaultError, SensorError
 from tendtree.skills.robot import Fault, ForceModeCommand, Robot
 from tendtree.skills.rrrl.actions import (
     DEFAULT_AMPLITUDE_N,
@@ -43,6 +44,13 @@ from tendtree.skills.rrrl.actions import (
     WrenchNormaliser,
     alpha,
     get_action_set,
+)
+from tendtree.skills.rrrl.state import (
+    STATE_LAYOUTS,
+    WRENCH,
+    WRENCH_LATERAL,
+    lateral_displacement,
+    layout_size,
 )
 
 #: Selection vector of the RL actions: forces on x, y, z of the task frame, orientation held.
@@ -86,6 +94,13 @@ class RRRLConfig(Config):
     )
     state_clip: float = field(
         5.0, "policy: bound of each normalised state channel [1].", positive=True
+    )
+    state_layout: str = field(
+        WRENCH,
+        "policy: what the network's input holds (tendtree.skills.rrrl.state): 'wrench' (the "
+        "paper's 6-D wrench) or 'wrench+lateral' (plus the TCP's lateral displacement since "
+        "the search's start in the hole frame, scaled by D).",
+        choices=tuple(STATE_LAYOUTS),
     )
     decision_period_s: float = field(
         0.1, "time each decision is held (10 Hz sampling) [s].", unit="s", positive=True
@@ -149,11 +164,34 @@ class RRRLConfig(Config):
         return get_action_set(self.action_set)
 
     @property
+    def state_size(self) -> int:
+        """Number of channels of the state (6 for the wrench alone)."""
+        return layout_size(self.state_layout)
+
+    @property
     def normaliser(self) -> WrenchNormaliser:
-        """Wrench → network state scaling."""
+        """Raw state → network state scaling (the lateral displacement by D)."""
+        extra: tuple[float, ...] = ()
+        if self.state_layout == WRENCH_LATERAL:
+            extra = (self.radius_d_m, self.radius_d_m)
         return WrenchNormaliser.from_scales(
-            self.force_scale_n, self.torque_scale_nm, self.state_clip
+            self.force_scale_n, self.torque_scale_nm, self.state_clip, extra
         )
+
+    def with_policy_of(self, checkpoint: Any) -> RRRLConfig:
+        """This config with its policy fields replaced by ``checkpoint``'s (the rest kept)."""
+        policy = RRRLConfig.from_checkpoint(checkpoint)
+        names = (
+            "action_set",
+            "amplitude_n",
+            "radius_d_m",
+            "k_max",
+            "force_scale_n",
+            "torque_scale_nm",
+            "state_clip",
+            "state_layout",
+        )
+        return self.replace(**{n: getattr(policy, n) for n in names})
 
     @classmethod
     def from_checkpoint(cls, checkpoint: Any, **overrides: Any) -> RRRLConfig:
@@ -172,18 +210,28 @@ class RRRLConfig(Config):
             "force_scale_n": float(scale[0]),
             "torque_scale_nm": float(scale[3]),
             "state_clip": float(checkpoint.normaliser.clip),
+            "state_layout": str(getattr(checkpoint, "state_layout", WRENCH)),
         }
         return cls(**{**policy, **overrides})
 
     def check_matches(self, checkpoint: Any) -> None:
-        """Raise ConfigError if a policy field differs from what ``checkpoint`` was trained with."""
+        """Raise CheckpointError (a ConfigError) if a policy field differs from what
+        ``checkpoint`` was trained with."""
+        layout = str(getattr(checkpoint, "state_layout", WRENCH))
+        if layout != self.state_layout:
+            raise CheckpointError(
+                f"the policy was trained on the state layout '{layout}' "
+                f"({checkpoint.state_size} inputs), the config asks for '{self.state_layout}' "
+                f"({self.state_size}); set rrrl.state_layout = '{layout}' or use "
+                "RRRLConfig.from_checkpoint(...)"
+            )
         if checkpoint.action_set != self.actions:
-            raise ConfigError(
+            raise CheckpointError(
                 f"the policy was trained with action set '{checkpoint.action_set.name}', the "
                 f"config asks for '{self.action_set}'; use RRRLConfig.from_checkpoint(...)"
             )
         if checkpoint.normaliser != self.normaliser:
-            raise ConfigError(
+            raise CheckpointError(
                 f"the policy's state normaliser {checkpoint.normaliser.to_dict()} differs from "
                 f"the config's {self.normaliser.to_dict()}; use RRRLConfig.from_checkpoint(...)"
             )
@@ -193,7 +241,7 @@ class RRRLConfig(Config):
             ("k_max", int(checkpoint.k_max)),
         ):
             if not np.isclose(getattr(self, name), trained, rtol=1e-9, atol=0.0):
-                raise ConfigError(
+                raise CheckpointError(
                     f"{name} = {getattr(self, name)} but the policy was trained with {trained}; "
                     "use RRRLConfig.from_checkpoint(...)"
                 )
@@ -206,7 +254,8 @@ class Decision:
     Attributes:
         k: decision number, from 1.
         time_s: robot-clock time of the decision, relative to the search's start [s].
-        state: the wrench sampled for the decision (6,) [N, N·m], TCP frame.
+        state: the raw state sampled for the decision: the wrench (6,) [N, N·m], TCP frame,
+            then the layout's further channels (lateral displacement [m]).
         alpha: 1 if the RL policy acted, 0 if π_H did.
         proposed: the RL policy's action index (also when π_H overrode it).
         action: the executed action index, or None when π_H acted.
@@ -336,15 +385,24 @@ class RRRLInsertion:
         return self.k >= self.config.k_max
 
     def state(self, robot: Robot) -> np.ndarray:
-        """The RRRL state, the 6-D wrench at the TCP in the TCP frame (6,) [N, N·m] (raw).
+        """The raw RRRL state of the config's layout (:mod:`tendtree.skills.rrrl.state`).
+
+        The 6-D wrench at the TCP in the TCP frame [N, N·m]; for ``'wrench+lateral'`` then the
+        TCP's displacement since :meth:`start` in the DFP's tool plane [m] (from the TCP pose:
+        the same on every robot).
 
         Raises:
-            SensorError: the wrench is not finite.
+            SensorError: the wrench or the TCP pose is not finite.
         """
         w = np.asarray(robot.wrench(), dtype=np.float64)
         if w.shape != (6,) or not np.all(np.isfinite(w)):
             raise SensorError(f"wrench must be 6 finite values, got {w!r}")
-        return w
+        if self.config.state_layout == WRENCH:
+            return w
+        T = np.asarray(robot.tcp_pose(), dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise SensorError(f"TCP pose must be a finite (4, 4) pose, got {T!r}")
+        return np.r_[w, lateral_displacement(self._base_T_start, T, self.base_T_dfp)]
 
     def decide(self, robot: Robot, proposed: int, state: np.ndarray | None = None) -> Decision:
         """Start the next decision period: the α guard picks π_θ's ``proposed`` action or π_H.

@@ -84,9 +84,9 @@ class LearningSession:
         """Episodes done, resumed ones included."""
         return len(self.success)
 
-    def state(self, wrench: np.ndarray) -> np.ndarray:
-        """The network's input for a raw wrench [N, N·m]."""
-        return np.asarray(self.normaliser(wrench), dtype=np.float32)
+    def state(self, raw: np.ndarray) -> np.ndarray:
+        """The network's input for a raw state of ``rrrl.state_layout`` (wrench [N, N·m] first)."""
+        return np.asarray(self.normaliser(raw), dtype=np.float32)
 
     def end_episode(self, success: bool, episode_return: float) -> Path:
         """Record an episode and write the checkpoint; returns its path."""
@@ -105,6 +105,7 @@ class LearningSession:
             k_max=rrrl.k_max,
             training=self.summary(),
             cell={"trained_on": "robot (learning by exploration)"},
+            state_layout=rrrl.state_layout,
         )
 
     def summary(self) -> dict[str, Any]:
