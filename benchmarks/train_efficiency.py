@@ -6,8 +6,12 @@ the learning curve (running rate over 20 episodes; mean and min-max band over th
 the greedy policy is then evaluated on ``--eval`` fresh searches per group (uncertainty 2-4 mm
 and ``--wide`` 4-5 mm, seed 12345, never a training seed).
 
+``--state``, ``--radius-d-mm`` and ``--offset-mm`` choose the search (state layout, region D,
+training base-error range; the evaluation groups stay 2-4 mm and 4-5 mm). ``--workers 2`` runs
+two seeds at a time (separate processes; each run is seeded, so the figures do not depend on it).
+
 ``--sb3`` trains Stable-Baselines3's DQN (no prioritized replay, no double Q; the optional
-``bench`` extra: ``pip install -e ".[bench]"``) on the same environment with the same wrench
+``bench`` extra: ``pip install -e ".[bench]"``) on the same environment with the same state
 normaliser, hyper-parameters (replay 20 000, batch 64, γ 0.5, lr, target sync, learning start,
 ε schedule) and the same env-step budget as the mean of our runs, and evaluates it the same
 way. ``--dqn KEY=VALUE`` changes a field of our learner's :class:`DQNConfig` (a lever to try).
@@ -18,13 +22,16 @@ machine: the figures are success rates, not timings.
 Usage::
 
     python benchmarks/train_efficiency.py [--seeds 0,1,2,3,4] [--episodes 100] [--eval 50]
-        [--sb3] [--dqn epsilon_decay_steps=600] [--out DIR]
+        [--sb3] [--dqn epsilon_decay_steps=600] [--state wrench+lateral] [--radius-d-mm 7]
+        [--offset-mm 2 5] [--workers 2] [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import multiprocessing
 import os
 import time
 from pathlib import Path
@@ -57,8 +64,23 @@ def running(flags: list[bool]) -> list[float]:
     return [float(f[max(0, i + 1 - CURVE_WINDOW) : i + 1].mean()) for i in range(len(f))]
 
 
+def search_config(args: argparse.Namespace, cell: CellConfig) -> RRRLConfig:
+    """The search the runs train: the default one, or ``--state`` / ``--radius-d-mm``."""
+    default = RRRLConfig()
+    return RRRLConfig(
+        bore_depth_m=cell.hole.depth_mm * 1e-3,
+        state_layout=args.state or default.state_layout,
+        radius_d_m=(args.radius_d_mm or 1e3 * default.radius_d_m) * 1e-3,
+    )
+
+
+def env_config(args: argparse.Namespace) -> InsertionEnvConfig:
+    """The training env: the 2-4 mm group unless ``--offset-mm``."""
+    return InsertionEnvConfig(offset_mm=tuple(args.offset_mm or UNCERTAINTY_MM))
+
+
 def evaluate(act: Any, rrrl: RRRLConfig, cell: CellConfig, offset_mm: Any, trials: int) -> float:
-    """Greedy success rate of ``act(raw_wrench) -> action`` on ``trials`` fresh searches."""
+    """Greedy success rate of ``act(raw_state) -> action`` on ``trials`` fresh searches."""
     env = InsertionEnv(cell, rrrl, InsertionEnvConfig(offset_mm=tuple(offset_mm)))
     ok = 0
     with torch_single_thread():
@@ -79,7 +101,13 @@ def run_ours(
 ) -> dict[str, Any]:
     t0 = time.perf_counter()
     rep = train_policy(
-        episodes=args.episodes, seed=seed, cell=cell, dqn=dqn, out=out / f"s{seed}.pt"
+        episodes=args.episodes,
+        seed=seed,
+        cell=cell,
+        rrrl=search_config(args, cell),
+        env_config=env_config(args),
+        dqn=dqn,
+        out=out / f"s{seed}.pt",
     )
     wall = time.perf_counter() - t0
     assert rep.checkpoint is not None
@@ -102,19 +130,19 @@ def run_sb3(seed: int, steps: int, args: argparse.Namespace, cell: CellConfig) -
     import gymnasium as gym
     from stable_baselines3 import DQN
 
-    rrrl = RRRLConfig()
+    rrrl = search_config(args, cell)
     norm = rrrl.normaliser
     dqn = default_dqn_config()
 
     class Normalised(gym.ObservationWrapper):  # the same state scaling as our learner
         def __init__(self, env: gym.Env) -> None:
             super().__init__(env)
-            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (rrrl.state_size,), np.float32)
 
         def observation(self, obs: np.ndarray) -> np.ndarray:
             return np.asarray(norm(obs), np.float32)
 
-    env = gym.wrappers.TimeLimit(Normalised(InsertionEnv(cell, rrrl)), rrrl.k_max)
+    env = gym.wrappers.TimeLimit(Normalised(InsertionEnv(cell, rrrl, env_config(args))), rrrl.k_max)
     model = DQN(
         "MlpPolicy",
         env,
@@ -184,6 +212,10 @@ def main() -> None:
     p.add_argument("--sb3", action="store_true", help="Stable-Baselines3 DQN beside ours")
     p.add_argument("--dqn", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--cell", help="cell TOML")
+    p.add_argument("--state", choices=("wrench", "wrench+lateral"), help="state layout")
+    p.add_argument("--radius-d-mm", type=float, help="region D [mm] (default 5)")
+    p.add_argument("--offset-mm", type=float, nargs=2, help="training |δP| range [mm]")
+    p.add_argument("--workers", type=int, default=1, choices=(1, 2), help="seeds at a time")
     p.add_argument("--out", default="train_efficiency_out")
     args = p.parse_args()
     cell = CellConfig.load(args.cell) if args.cell else CellConfig()
@@ -196,19 +228,22 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = []
-    for s in seeds:
-        rows.append(run_ours(s, args, cell, dqn, out))
-        r = rows[-1]
-        print(
-            f"tendtree seed {s}: {r['env_steps']} steps, greedy {r['greedy_uncertainty']:.2f}"
-            + (f", wide {r['greedy_wide']:.2f}" if args.wide else ""),
-            flush=True,
-        )
-    steps = int(np.mean([r["env_steps"] for r in rows]))
-    if args.sb3:
-        for s in seeds:
-            rows.append(run_sb3(s, steps, args, cell))
-            r = rows[-1]
+    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter per worker: no forked MuJoCo
+    with ctx.Pool(args.workers) as pool:
+        ours = functools.partial(run_ours, args=args, cell=cell, dqn=dqn, out=out)
+        for r in pool.imap(ours, seeds):
+            rows.append(r)
+            print(
+                f"tendtree seed {r['seed']}: {r['env_steps']} steps, greedy "
+                f"{r['greedy_uncertainty']:.2f}"
+                + (f", wide {r['greedy_wide']:.2f}" if args.wide else ""),
+                flush=True,
+            )
+        steps = int(np.mean([r["env_steps"] for r in rows]))
+        sb3 = functools.partial(run_sb3, steps=steps, args=args, cell=cell)
+        for r in pool.imap(sb3, seeds if args.sb3 else []):
+            rows.append(r)
+            s = r["seed"]
             print(
                 f"sb3-dqn seed {s}: {steps} steps, greedy {r['greedy_uncertainty']:.2f}"
                 + (f", wide {r['greedy_wide']:.2f}" if args.wide else ""),
@@ -222,7 +257,14 @@ def main() -> None:
                 f"(~{steps} env steps): mean {np.mean(g):.3f}, min {min(g):.2f}, max {max(g):.2f}"
                 f" over {len(g)} seeds ({args.eval} trials each)"
             )
-    doc = {"episodes": args.episodes, "eval_trials": args.eval, "dqn": to_dict(dqn), "rows": rows}
+    doc = {
+        "episodes": args.episodes,
+        "eval_trials": args.eval,
+        "dqn": to_dict(dqn),
+        "rrrl": to_dict(search_config(args, cell)),
+        "env": to_dict(env_config(args)),
+        "rows": rows,
+    }
     (out / "train_efficiency.json").write_text(json.dumps(doc, indent=1))
     plot(rows, out / "train_efficiency.png")
     print(f"outputs in {out}/ (train_efficiency.json, train_efficiency.png)")
