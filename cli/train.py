@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="train an RRRL insertion policy in the simulated cell",
         description="Train the RRRL policy (double DQN, prioritized replay) on insertions from "
         "2-4 mm off the bore, save a checkpoint with its metadata and a learning-curve PNG "
-        "beside it. The default seed reproduces the shipped policy.",
+        "beside it. The shipped policy is reproduced by the command in "
+        "tendtree.skills.rrrl.shipped.SHIPPED_COMMAND.",
     )
     p.add_argument(
         "--episodes",

@@ -136,3 +136,25 @@ def test_the_leaf_takes_the_layout_from_the_policy_or_refuses_a_given_mismatch(t
     assert all(len(r["state"]) == 8 and len(r["wrench"]) == 6 for r in log)
     assert log[0]["state"][6:] == pytest.approx([0.0, 0.0], abs=5e-4)  # just after the approach
     assert log[-1]["state"][:6] == log[-1]["wrench"]
+
+
+@pytest.mark.slow
+def test_learning_through_ur_rtde_carries_the_lateral_state(tmp_path: Path):
+    """Through the real ur_rtde client (no simulator truth on that side): the search computes
+    the 8-channel state from the reported TCP pose, learns from it and checkpoints its layout."""
+    pytest.importorskip("rtde_control")
+    from tendtree.experiments.explore import explore_via_ursim
+    from tendtree.experiments.train import default_dqn_config
+    from tendtree.sim.config import CameraConfig, CellConfig
+    from tendtree.trees.exploration_training import ExplorationConfig
+
+    start = _save(tmp_path / "start.pt", LATERAL)
+    out = tmp_path / "ursim.pt"
+    cell = CellConfig(camera=CameraConfig(width=160, height=120))
+    dqn = default_dqn_config().replace(learning_starts=8, batch_size=8)
+    res = explore_via_ursim(cell, out, ExplorationConfig(episodes=2, seed=3), init=start, dqn=dqn)
+    assert res.status == "SUCCESS", res.reason
+    assert len(res.success) == 2 and res.env_steps > 8
+    ckpt, first = load_checkpoint(out), load_checkpoint(start)
+    assert ckpt.state_layout == "wrench+lateral" and ckpt.normaliser == LATERAL.normaliser
+    assert any(not torch.equal(ckpt.state_dict[k], first.state_dict[k]) for k in first.state_dict)

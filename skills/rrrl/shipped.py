@@ -2,8 +2,8 @@
 its learning curve beside it), read through :mod:`importlib.resources` so that it is found in a
 checkout, an editable install and a wheel alike.
 
-``tendtree train`` with its default seed and episodes reproduces it
-(``tendtree train --out skills/rrrl/data/rrrl_default.pt`` overwrites it in a checkout).
+:data:`SHIPPED_COMMAND` reproduces it (add ``--out skills/rrrl/data/rrrl_default.pt`` to
+overwrite it in a checkout); the checkpoint's ``training`` entry records the same settings.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from tendtree.skills.rrrl.checkpoint import Policy
 
 #: File name of the shipped policy in the package data.
 DEFAULT_POLICY_NAME = "rrrl_default.pt"
+#: The training run that wrote the shipped policy (deterministic for its seed).
+SHIPPED_COMMAND = "tendtree train --seed 0 --episodes 200"
 
 
 def default_policy_file() -> Traversable:
