@@ -124,3 +124,43 @@ def test_force_mode_presses_with_the_protocol_sign(robot) -> None:
     settled = float(np.mean(fz[-100:]))
     assert 7.0 < settled < 13.0, settled  # pressing down reads +Fz in the TCP frame
     assert robot.tcp_pose()[2, 3] < goal[2, 3] - 0.01  # it moved down onto the part
+
+
+def test_servo_in_force_mode_moves_the_held_axes_and_stops_with_it(robot) -> None:
+    """ur_rtde runs its servo thread beside force mode: a servo target moves the held axes (a
+    spiral search's lateral set point) while the compliant axis follows the force, and leaving
+    force mode ends the stream too (the arm must not be driven back to the last target)."""
+    robot.stop()
+    start = robot.tcp_pose()
+    for i in range(1, 151):  # 3 cm up, away from anything below the tool
+        robot.servo_tcp(start @ make_T(p=[0.0, 0.0, -0.03 * i / 150]))
+        robot.sync()
+    robot.stop()
+    robot.zero_ft()  # free air reads zero
+    p0 = robot.tcp_pose()
+    cmd = ForceModeCommand(
+        p0,
+        np.array([0, 0, 1, 0, 0, 0.0]),
+        np.array([0, 0, -5.0, 0, 0, 0]),  # in free air: climb along -z at the speed limit
+        np.array([0.01, 0.01, 0.02, 0.05, 0.05, 0.05]),
+        damping=0.05,
+        gain_scaling=1.0,
+    )
+    robot.force_mode(cmd)
+    n = 250  # 0.5 s: 5 mm along the tool's x, held axis
+    for i in range(1, n + 1):
+        robot.servo_tcp(p0 @ make_T(p=[0.005 * i / n, 0.0, 0.0]))
+        robot.sync()
+    for _ in range(100):
+        robot.servo_tcp(p0 @ make_T(p=[0.005, 0.0, 0.0]))
+        robot.sync()
+    moved = np.linalg.inv(p0) @ robot.tcp_pose()
+    assert abs(moved[0, 3] - 0.005) < 0.5e-3, moved[:3, 3]  # the held axis followed the target
+    assert moved[2, 3] < -0.004, moved[:3, 3]  # the compliant axis followed the force
+    robot.force_mode_stop()
+    p_stop = robot.tcp_pose()
+    for _ in range(250):
+        robot.sync()
+    drift = float(np.linalg.norm(robot.tcp_pose()[:3, 3] - p_stop[:3, 3]))
+    assert drift < 0.5e-3, drift  # not pulled back to the last servo target's z
+    assert float(np.max(np.abs(robot.joint_velocities()))) < 1e-2

@@ -1,8 +1,9 @@
 """The teaching and tending trees end to end through the real ur_rtde client, the simulated
 controller's real-time MuJoCo cell, the MJPEG camera and the dashboard operator.
 
-Default: a protective stop injected mid-insertion (the skill is taught with SimRobot, which is
-fast; the tending episode runs through ur_rtde, about 20 s of wall time). Slow: teaching through
+Default: a protective stop injected mid-insertion, and a spiral search for a holder 2 mm off (the
+skill is taught with SimRobot, which is fast; each tending episode runs through ur_rtde, about
+20 s of wall time). Slow: teaching through
 ur_rtde (its DFP error next to SimRobot's) and tending with spiral search and RRRL.
 """
 
@@ -17,7 +18,7 @@ import pytest
 
 from tendtree.experiments.teach_sim import teach_in_sim
 from tendtree.experiments.ur_e2e import FaultInjection, teach_via_ursim, tend_via_ursim
-from tendtree.sim.config import CameraConfig, CellConfig
+from tendtree.sim.config import BaseErrorConfig, CameraConfig, CellConfig
 from tendtree.sim.ursim.process import UrsimProcess
 from tendtree.sim.ursim.remote_operator import DashboardClient, RemoteOperator
 from tendtree.skills import operator as op
@@ -120,6 +121,19 @@ def test_teaching_through_ur_rtde_matches_sim_robot(sim_taught, tmp_path) -> Non
     assert abs(m["dfp_error_mm"] - ref["dfp_error_mm"]) <= 1.0
     assert m["max_holder_force_n"] < 1.0  # teaching touches nothing
     assert m["wall_time_s"] >= m["cell_time_s"] >= 0.8 * ref["run_time_s"]  # real time
+
+
+def test_spiral_search_through_ur_rtde_finds_an_offset_bore(sim_taught) -> None:
+    """The holder 2 mm from where the robot believes it: the part lands beside the bore, and the
+    spiral's lateral set point, streamed with servoJ while force mode presses, must find it (UR
+    runs the servo thread beside force mode)."""
+    cell = _cell().replace(base_error=BaseErrorConfig(offset_mm=(2.0, 0.0)))
+    trial = tend_via_ursim(sim_taught.skill, cell, "spiral")
+    print("spiral, 2 mm:", trial.summary())
+    assert trial.success, trial.reason
+    assert trial.tree_success and trial.released
+    assert trial.insert_time_s > 0.5  # it searched: an aligned part drops in within ~0.3 s
+    assert trial.max_holder_force_n < 35.0  # the spiral presses with 10 N; the bench's 35 N peak
 
 
 @pytest.mark.slow

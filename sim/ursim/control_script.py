@@ -43,6 +43,9 @@ class ControlScript:
         self.speed = np.zeros(6)
         self.speed_joint = True
         self.force_cmd: ForceModeCommand | None = None
+        # ur_rtde's servo thread runs beside its force-mode thread: servoJ in force mode moves
+        # the held axes' reference, and the thread outlives forceModeStop (until servoStop)
+        self.force_servo = False
         self.damping, self.gain_scaling = 0.025, 0.5
         self.op: Iterator[None] | None = None
         self.executing = False
@@ -57,7 +60,7 @@ class ControlScript:
             Cmd.FORCE_MODE_STOP: self._force_mode_stop,
             Cmd.ZERO_FT_SENSOR: lambda d, n: self.robot.zero_ft(),
             Cmd.SPEED_STOP: self._stop,
-            Cmd.SERVO_STOP: self._stop,
+            Cmd.SERVO_STOP: self._servo_stop,
             Cmd.STOPL: self._stop,
             Cmd.STOPJ: self._stop,
             Cmd.JOG_STOP: self._stop,
@@ -107,6 +110,7 @@ class ControlScript:
         self.executing = False
         self.op = None
         self.mode = "idle"
+        self.force_servo = False
         self.damping, self.gain_scaling = 0.025, 0.5
         self.out_int[0] = 1
 
@@ -115,6 +119,7 @@ class ControlScript:
         self.op = None
         self.mode = "idle"
         self.force_cmd = None
+        self.force_servo = False
 
     def end(self) -> None:
         """The program has ended: no command executing, no handshake."""
@@ -178,12 +183,26 @@ class ControlScript:
         self.op = op
 
     def _servoj(self, d: list[float], n: list[int]) -> None:
-        self._enter_mode("servo")
-        self.servo_target = np.array(d[0:6])
+        self._servo_to(np.array(d[0:6]))
 
     def _servol(self, d: list[float], n: list[int]) -> None:  # IK seeded at the current target
+        streaming = self.force_servo or self.mode == "servo"
+        seed = self.servo_target if streaming else self.robot.joint_positions()
+        self._servo_to(self.ik(pose_to_T(d[0:6]), seed))
+
+    def _servo_to(self, q: np.ndarray) -> None:
+        if self.mode == "force":  # the program motion of the held axes
+            self.servo_target, self.force_servo = q, True
+            self.robot.servo_joints(q)
+            return
         self._enter_mode("servo")
-        self.servo_target = self.ik(pose_to_T(d[0:6]), self.servo_target)
+        self.servo_target = q
+
+    def _servo_stop(self, d: list[float], n: list[int]) -> None:
+        if self.mode == "force":  # the servo thread ends; force mode goes on
+            self.force_servo = False
+            return
+        self._stop(d, n)
 
     def _speedj(self, d: list[float], n: list[int]) -> None:
         self._enter_mode("speed")
@@ -211,11 +230,16 @@ class ControlScript:
     def _force_mode_stop(self, d: list[float], n: list[int]) -> None:  # end_force_mode(); stopl
         self.force_cmd = None
         self.robot.force_mode_stop()
+        if self.force_servo:  # the servo thread goes on streaming its last target
+            self.force_servo = False
+            self.mode = "servo"
+            return
         self.mode = "idle"
         self.op = self._settle()
 
     def _stop(self, d: list[float], n: list[int]) -> None:  # speedStop, servoStop, stopL/J, jog
         self.mode = "idle"
+        self.force_cmd, self.force_servo = None, False
         self.robot.stop()
         self.op = self._settle()
 
@@ -243,6 +267,7 @@ class ControlScript:
             if self.mode == "force":
                 self.robot.force_mode_stop()
                 self.force_cmd = None
+                self.force_servo = False
             if mode == "servo":
                 self.servo_target = self.robot.joint_positions()
             self.mode = mode

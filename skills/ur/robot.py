@@ -69,11 +69,13 @@ RECEIVE_VARIABLES = [
     "actual_digital_output_bits",
     "actual_digital_input_bits",
 ]
-#: Deadlines of driver calls [s]: real-time calls and the period's state exchange, and calls
-#: that wait for the controller (a leaf must be able to fail within 100 ms).
+#: Deadlines of driver calls [s]: real-time calls and the period's state exchange (a stalled
+#: stream fails a leaf within 100 ms), and calls that wait for the script's handshake
+#: (``forceModeSetDamping``, ``zeroFtSensor``: several control periods plus the host's and the
+#: network's delays; the arm holds while they wait, nothing is streamed).
 RT_TIMEOUT_S = 0.09
 SYNC_TIMEOUT_S = 0.09
-BLOCKING_TIMEOUT_S = 0.09
+BLOCKING_TIMEOUT_S = 0.3
 
 
 def _require_ur_rtde() -> None:
@@ -184,6 +186,9 @@ class URRobot:
         self._reason = ""
         self._fault_time = 0.0
         self._q_cmd: np.ndarray | None = None
+        # the streamed command of this period, and one of another kind held for the next
+        self._streamed: str | None = None
+        self._deferred: tuple[str, str, tuple[Any, ...]] | None = None
         self._in_force_mode = False
         self._fm_params: tuple[float, float] | None = None
         self.overruns = 0
@@ -349,9 +354,21 @@ class URRobot:
 
     def _stream(self, iface: str, method: str, *args: Any) -> None:
         """A streaming command (``servoJ``, ``forceMode``): sent without waiting; a refusal comes
-        back with the next state and latches a fault there."""
+        back with the next state and latches a fault there.
+
+        The controller reads the command registers once a period, the latest write winning: a
+        second kind of streamed command in the same period (``forceMode`` then ``servoJ``) would
+        overwrite the first, so it is held and sent as the next period starts."""
         if self._drv is None:
             raise RobotFaultError(f"{method}: not connected (call connect())")
+        if self._streamed not in (None, method):
+            self._deferred = (iface, method, args)
+            return
+        self._streamed = method
+        self._send_stream(iface, method, args)
+
+    def _send_stream(self, iface: str, method: str, args: tuple[Any, ...]) -> None:
+        assert self._drv is not None
         try:
             self._drv.send(iface, method, list(args))
         except DriverDied as e:
@@ -383,6 +400,13 @@ class URRobot:
             pass  # latched: reported by fault(), motion calls refuse
         self._period_wall = time.perf_counter()
         self._time += self._dt
+        self._streamed, deferred, self._deferred = None, self._deferred, None
+        if deferred is not None and self._fault is Fault.NONE:
+            self._streamed = deferred[1]
+            try:
+                self._send_stream(*deferred)
+            except RobotFaultError:
+                pass  # latched
 
     # --- state --------------------------------------------------------------------------------
     def _raw_wrench_tcp(self) -> np.ndarray:
@@ -457,6 +481,7 @@ class URRobot:
     def _set_fault(self, fault: Fault, reason: str) -> None:
         if self._fault is not Fault.NONE:
             return
+        self._deferred = None
         self._fault, self._reason, self._fault_time = fault, reason, self._time
         log.error("UR fault at t=%.3f s: %s", self._time, reason)
         self._halt_without_waiting()
@@ -482,7 +507,7 @@ class URRobot:
                         [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
                     ],
                 )
-            elif self._q_cmd is not None:
+            if self._q_cmd is not None:  # the servo thread (also beside force mode): hold here
                 s = self.config.servo
                 drv.send(
                     "c",
@@ -528,13 +553,16 @@ class URRobot:
     # --- motion -------------------------------------------------------------------------------
     def servo_joints(self, q: np.ndarray) -> np.ndarray:
         """Stream one joint target [rad]; clipped to the joint limits and to
-        ``limits.max_joint_speed`` relative to the previous target. Returns what was sent."""
+        ``limits.max_joint_speed`` relative to the previous target. Returns what was sent.
+
+        In force mode the target moves the axes the selection holds (a spiral search's lateral
+        set point); the compliant axes ignore it. ``force_mode_stop`` and ``stop`` end both."""
         self._require_ok("servo_joints")
         q = np.asarray(q, float)
         if q.shape != (6,) or not np.all(np.isfinite(q)):
             raise ValueError(f"servo_joints needs 6 finite joint positions, got {q!r}")
-        if self._in_force_mode:
-            raise RobotFaultError("servo_joints during force mode: call force_mode_stop() first")
+        # during force mode the target is the reference of the held axes (UR's program motion:
+        # ur_rtde's script runs its servo thread beside the force-mode thread)
         q = np.clip(q, self._kin.q_min, self._kin.q_max)
         prev = self._q if self._q_cmd is None else self._q_cmd
         if self.config.limits.enforce:
@@ -615,12 +643,17 @@ class URRobot:
     def force_mode_stop(self) -> None:
         """Leave force mode and hold the current pose. While faulted it behaves like ``stop()``
         (never raises: a leaf cleaning up after a fault must not crash the tree)."""
+        self._deferred = None
         if self._drv is None:
             return
         if self._fault is not Fault.NONE:
             self.stop()
             return
         if self._in_force_mode:
+            if self._q_cmd is not None:
+                # first the servo thread: forceModeStop alone leaves it running, and it would
+                # drive the arm to the last held-axis target once force mode has ended
+                self._blocking("servoStop", "c", "servoStop", 10.0, timeout=0.3)
             self._blocking("forceModeStop", "c", "forceModeStop", timeout=0.3)
             self._in_force_mode = False
         self._q_cmd = None
@@ -637,6 +670,7 @@ class URRobot:
     def stop(self) -> None:
         """Stop servo and force mode and hold. While faulted, only real-time commands are sent
         (or nothing, when the robot's own safety system already stopped it)."""
+        self._deferred = None
         if self._drv is None:
             return
         if self._fault is not Fault.NONE:
@@ -644,11 +678,11 @@ class URRobot:
             self._q_cmd = None
             self._in_force_mode = False
             return
+        if self._q_cmd is not None:  # first: see force_mode_stop
+            self._blocking("servoStop", "c", "servoStop", 10.0, timeout=0.3)
         if self._in_force_mode:
             self._blocking("forceModeStop", "c", "forceModeStop", timeout=0.3)
             self._in_force_mode = False
-        elif self._q_cmd is not None:
-            self._blocking("servoStop", "c", "servoStop", 10.0, timeout=0.3)
         self._q_cmd = None
 
     # --- tool ---------------------------------------------------------------------------------
