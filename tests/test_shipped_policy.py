@@ -26,6 +26,7 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     args = _parse(SHIPPED_COMMAND)
     ckpt = load_default_policy().checkpoint
     training = ckpt.training
+    assert training["command"] == SHIPPED_COMMAND
     assert training["seed"] == args.seed and training["episodes"] == args.episodes
     assert "init" not in training and not args.init and not args.randomise
     assert training["env"]["offset_mm"] == list(args.offset_mm or UNCERTAINTY_MM)
