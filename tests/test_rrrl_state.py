@@ -41,8 +41,8 @@ def _save(path: Path, rrrl: RRRLConfig, layout: str | None = None) -> Path:
 def test_a_checkpoint_without_a_layout_is_a_wrench_policy_and_acts_as_before(tmp_path: Path):
     with default_policy_file().open("rb") as f:
         raw = torch.load(f, map_location="cpu", weights_only=True)
-    assert "state_layout" not in raw  # the shipped file predates layouts
-    policy = Policy.from_file(_as_file(raw, tmp_path / "shipped.pt"))
+    raw.pop("state_layout", None)  # a file written before layouts existed has no such key
+    policy = Policy.from_file(_as_file(raw, tmp_path / "old.pt"))
     assert policy.state_layout == "wrench" and policy.checkpoint.state_size == 6
     config = RRRLConfig.from_checkpoint(policy.checkpoint)
     assert config.state_layout == "wrench"
