@@ -107,7 +107,9 @@ class IbvsFollowConfig(Config):
     )
     latency_s: float = field(
         0.0,
-        "camera latency the law predicts over (0 in simulation; 0.03-0.1 s for a USB camera) [s]",
+        "camera latency the law predicts over: the camera motion between frames is taken at "
+        "the exposures and the error predicted to now (0 for the default simulated camera; "
+        "0.03-0.1 s for a USB camera) [s]",
         unit="s",
         bounds=(0.0, 0.5),
     )
@@ -213,6 +215,7 @@ class IbvsFollow(RobotLeaf):
         self._ctrl.reset()
         self._rate.reset()
         self._track: tuple[float, np.ndarray, np.ndarray] | None = None  # t, base_T_cam, L
+        self._cam_poses: deque[tuple[float, np.ndarray]] = deque()  # (t, base_T_cam), latency
         self._acquired_at = self.robot.time
         self._q_cmd = self.robot.joint_positions()
         self._qd = np.zeros(6)
@@ -291,7 +294,14 @@ class IbvsFollow(RobotLeaf):
                 self._tell(t, op.RESUMED)
         K = r.camera_intrinsics().K
         Z = point_depths(marker_pose(det.corners, self.side, K), self._obj_pts)
-        target_rate = self._target_rate(t, feature_error(det.corners, self._s_star, K))
+        # the frame shows the scene latency_s ago: the camera's motion is taken between the
+        # exposures, and the error is predicted over the camera's motion since this one
+        cam_now = r.tcp_pose() @ r.tcp_T_cam()
+        tau = self.cfg.latency_s
+        t_img, cam_img = (t, cam_now) if tau <= 0.0 else (t - tau, self._cam_pose_at(t - tau))
+        since = None if tau <= 0.0 else log6(inv_T(cam_img) @ cam_now)
+        e = feature_error(det.corners, self._s_star, K)
+        target_rate = self._target_rate(t_img, e, cam_img)
         res = self._ctrl.compute(
             det.corners,
             self._s_star,
@@ -300,9 +310,10 @@ class IbvsFollow(RobotLeaf):
             t,
             Z_star=self._Z_star,
             target_rate=target_rate,
-            latency_s=self.cfg.latency_s,
+            latency_s=tau,
+            camera_since=since,
         )
-        self._track = (t, r.tcp_pose() @ r.tcp_T_cam(), res.interaction)
+        self._track = (t_img, cam_img, res.interaction)
         self._ff = res.feedforward
         self._command(res.twist)
         if (
@@ -325,8 +336,17 @@ class IbvsFollow(RobotLeaf):
         self._settled = span_ok and mean < self.cfg.settle_error_px
         return None
 
-    def _target_rate(self, t: float, e: np.ndarray) -> np.ndarray | None:
-        """Fold this frame into the rate filter; the feed-forward term (None: proportional)."""
+    def _cam_pose_at(self, t: float) -> np.ndarray:
+        """The camera pose measured at the last control period at or before ``t`` (the oldest
+        kept when none is that old)."""
+        q = self._cam_poses
+        while len(q) > 1 and q[1][0] <= t + 1e-9:
+            q.popleft()
+        return q[0][1]
+
+    def _target_rate(self, t: float, e: np.ndarray, base_T_cam: np.ndarray) -> np.ndarray | None:
+        """Fold this frame (exposed at ``t``, the camera at ``base_T_cam``) into the rate
+        filter; the feed-forward term (None: proportional)."""
         if self.cfg.law == "proportional":
             return None
         if self._track is None:  # first frame of a track: no camera motion to account for yet
@@ -335,9 +355,8 @@ class IbvsFollow(RobotLeaf):
             self._acquired_at = t
             return np.zeros_like(e)
         t_prev, base_T_cam_prev, L_prev = self._track
-        r = self.robot
         # the camera's measured motion since the last frame: its twist in that frame's axes
-        cam_twist = log6(inv_T(base_T_cam_prev) @ r.tcp_pose() @ r.tcp_T_cam()) / (t - t_prev)
+        cam_twist = log6(inv_T(base_T_cam_prev) @ base_T_cam) / (t - t_prev)
         rate = self._rate.update(t, e, L_prev @ cam_twist)
         ramp = self.cfg.feedforward_ramp_s
         weight = 1.0 if ramp <= 0.0 else min(1.0, (t - self._acquired_at) / ramp)
@@ -377,6 +396,8 @@ class IbvsFollow(RobotLeaf):
 
     def step(self) -> Status:
         r = self.robot
+        if self.cfg.latency_s > 0.0:
+            self._cam_poses.append((r.time, r.tcp_pose() @ r.tcp_T_cam()))
         if r.time + 1e-9 >= self._next_frame:
             self._next_frame += 1.0 / self.cfg.camera_rate_hz
             reason = self._frame()

@@ -24,6 +24,8 @@
 ``dfp_error_vs_part_deg``      teaching (what the teaching measured, before any seating) [mm, deg]
 ``ibvs_final_error_px``        RMS distance of RF2's marker corners from RF1's [px] (IBVS only)
 ``ibvs_max_error_px``          largest IBVS feature error while following [px] (IBVS only)
+``ibvs_p95_error_px``          95th percentile of the IBVS feature error over the frames while
+                               following [px] (IBVS only)
 ``feedback``                   ``[t, message]`` of what the follower told the person (slow
                                down, lost the part, resumed, yielding) (IBVS only)
 ``max_wrist_reading_n``        largest wrist F/T force while the teaching leaf runs [N] (includes
@@ -105,6 +107,7 @@ def teaching_metrics(
     if hist:
         m["ibvs_final_error_px"] = float(hist[-1][1])
         m["ibvs_max_error_px"] = float(max(h[1] for h in hist))
+        m["ibvs_p95_error_px"] = float(np.percentile([h[1] for h in hist], 95.0))
         m["feedback"] = [
             [float(t), str(msg)] for t, msg in run.blackboard.get(keys.IBVS_EVENTS) or []
         ]

@@ -168,6 +168,12 @@ class CameraConfig(Config):
         0.5, "std of Gaussian pixel noise [grey levels 0-255]", bounds=(0.0, 20.0)
     )
     rate_hz: float = field(30.0, "frame rate [Hz]", unit="Hz", bounds=(1.0, 120.0))
+    latency_frames: int = field(
+        0,
+        "the camera gives the frame rendered this many frame periods earlier (a USB camera's "
+        "30-100 ms: 1-3 at 30 Hz) [frames]",
+        bounds=(0, 30),
+    )
 
 
 @dataclass(frozen=True)

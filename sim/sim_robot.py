@@ -10,7 +10,9 @@
 - Wrist F/T: MuJoCo force/torque sensor between flange and tool, payload-compensated with the
   tool's mass model (like UR's configured payload), expressed at the TCP in the TCP frame with the
   protocol's sign, plus a constant bias and white noise, then the 9.37 Hz low-pass.
-- Camera: the eye-in-hand camera rendered offscreen at most once per frame period (30 Hz).
+- Camera: the eye-in-hand camera rendered offscreen at most once per frame period (30 Hz); with
+  ``camera.latency_frames`` = N it gives the frame rendered N frame periods earlier (a real delay:
+  the image shows the scene as it was then).
 - Transfer effects of a real cell (all off in the default cell): the joint command reaches the
   servo ``control.latency_ms`` late, the controller sees the wrist reading ``ft.latency_ms``
   late (both in whole control periods), and the sensor's bias drifts at ``ft.drift_n_per_s`` in
@@ -128,6 +130,7 @@ class SimRobot:
         self._render_buffer = np.empty((0, 0, 3), np.uint8)
         self._frame_index = -1
         self._frame: np.ndarray | None = None
+        self._delayed: deque[tuple[int, np.ndarray]] = deque()  # (frame index, frame) rendered
         self._update_wrench()
         self._lp.reset(self._raw_tcp.copy())
         self._tare_avg = self._raw_tcp.copy()
@@ -381,7 +384,20 @@ class SimRobot:
             self._renderer.update_scene(self.cell.data, camera="wrist_cam")
             self._frame = self._pixel_noise(self._renderer.render(out=self._render_buffer))
             self._frame_index = idx
+            if cfg.latency_frames > 0:
+                self._frame = self._delay(idx, self._frame, cfg.latency_frames)
         return self._frame.copy()
+
+    def _delay(self, idx: int, frame: np.ndarray, n: int) -> np.ndarray:
+        """The newest rendered frame at least ``n`` frame periods older than frame ``idx`` (the
+        oldest one kept until there is one that old: at the start the delay is shorter).
+        Frames are rendered when asked for, so the delay is exact while the camera is read
+        every frame period."""
+        q = self._delayed
+        q.append((idx, frame))
+        while len(q) > 1 and q[1][0] <= idx - n:
+            q.popleft()
+        return q[0][1]
 
     def latest_camera_frame(self) -> np.ndarray | None:
         """A copy of the frame :meth:`camera_image` last gave, None before the first. Renders

@@ -5,7 +5,10 @@ eye-in-hand camera): ``v_cam = −λ(e) L⁺ e`` with ``e = s − s*`` in normal
 optionally with the smooth start of Mansard & Chaumette (2007). To track a moving target the law
 takes the target's own error rate ``∂e/∂t`` (estimated by
 :class:`tendtree.skills.feature_rate.FeatureRateFilter`) as a feed-forward term (Chaumette &
-Hutchinson 2006, eq. (29)): ``v_cam = −λ L⁺ (e + τ ∂e/∂t) − L⁺ ∂e/∂t``, τ the camera latency.
+Hutchinson 2006, eq. (29)): ``v_cam = −λ L⁺ ê(t) − L⁺ ∂e/∂t``. With a camera latency τ the
+features are τ old; the law acts on the error predicted to now (a Smith predictor),
+``ê(t) = e(t − τ) + τ ∂e/∂t + L Δ``, ``Δ`` the camera's own displacement since the frame was
+exposed (from the joint encoders): the target's part and the camera's part of ``ė`` over τ.
 
 Why it tracks, and when it is stable. With four points L (8×6) has full column rank near the
 reference, so ``L⁺ L = I``; write ``ε = L⁺ e`` and ``δ = ∂e/∂t − ê`` (the rate estimate's
@@ -294,6 +297,7 @@ class IbvsController:
         *,
         target_rate: np.ndarray | None = None,
         latency_s: float = 0.0,
+        camera_since: np.ndarray | None = None,
     ) -> IbvsResult:
         """Camera twist that drives the features ``s`` to the reference ``s*``.
 
@@ -310,6 +314,9 @@ class IbvsController:
                 proportional law.
             latency_s: age of the features when the command acts [s]; with ``target_rate``
                 the error is predicted that far ahead.
+            camera_since: the camera's displacement since the frame was exposed, as a twist
+                times time in the camera frame of that moment (6,) [m, rad]; the error is
+                predicted by ``L`` times it (the camera's own part over the latency).
 
         Returns:
             The twist and error metrics.
@@ -343,8 +350,14 @@ class IbvsController:
         Lp = np.linalg.pinv(L, rcond=self.config.pinv_threshold)  # (6, 2n)
         lam = self._gain(e)
         v_ff = np.zeros(6)
+        e_now = e
+        if camera_since is not None:
+            d = np.asarray(camera_since, dtype=float)
+            if d.shape != (6,) or not np.all(np.isfinite(d)):
+                raise SensorError(f"camera_since must be a finite (6,) twist, got {d.shape}")
+            e_now = e + L_now @ d
         if target_rate is None:
-            v = -lam * (Lp @ e)
+            v = -lam * (Lp @ e_now)
         else:
             check_value("latency_s", latency_s, bounds=(0.0, 1.0), unit="s")
             rate = np.asarray(target_rate, dtype=float)
@@ -354,7 +367,7 @@ class IbvsController:
             k = min(self.config.feedforward_rank, int(np.sum(sv > sv[0] * 1e-12)))
             Lp_ff = (Vt[:k].T / sv[:k]) @ U[:, :k].T  # (6, 2n): L⁺ on the best k directions
             v_ff = -(Lp_ff @ rate)
-            v = -lam * (Lp @ (e + latency_s * rate)) + v_ff
+            v = -lam * (Lp @ (e_now + latency_s * rate)) + v_ff
         mu = self.config.smooth_start_mu
         if mu > 0.0:
             if self._initial is None:

@@ -24,6 +24,7 @@ from tendtree.skills.transforms import (
     R_to_rotvec,
     exp6,
     inv_T,
+    log6,
     make_T,
     pose_error,
     rot_x,
@@ -251,6 +252,48 @@ def test_speed_limits_scale_the_twist_and_keep_its_direction() -> None:
     assert rc.rms_px == rf.rms_px > 100.0
 
 
+def late_servo(n_late: int, compensate: bool, n: int = 90) -> list[float]:
+    """A constant-gain law (λ = 8 1/s, λT = 0.27) servoing on features ``n_late`` frames old;
+    ``compensate``: the error predicted over the camera's motion since their exposure. The RMS
+    error [px] of the camera's *current* view at every frame."""
+    obj, cd_T_o, _ = CELL
+    c_T_o = cd_T_o @ exp6(np.array([0.004, -0.003, 0.002, 0.02, -0.015, 0.03]))
+    ctl = IbvsController(IbvsConfig(gain_zero=8.0, gain_inf=8.0, gain_slope=0.0))
+    s_star = project_points(K, in_cam(cd_T_o, obj))
+    poses = [inv_T(c_T_o)]  # o_T_c at every frame
+    now = []
+    for k in range(n):
+        seen = inv_T(poses[max(0, k - n_late)])  # the frame exposed n_late periods ago
+        since = np.zeros(6)
+        if compensate:
+            since = log6(inv_T(poses[max(0, k - n_late)]) @ poses[k])
+        r = ctl.compute(
+            project_points(K, in_cam(seen, obj)),
+            s_star,
+            point_depths(seen, obj),
+            K,
+            k * DT,
+            camera_since=since if compensate else None,
+        )
+        c_now = inv_T(poses[k])
+        err = project_points(K, in_cam(c_now, obj)) - s_star
+        now.append(float(np.sqrt(np.mean(np.sum(err**2, axis=1)))))
+        poses.append(poses[k] @ exp6(r.twist * DT))
+    return now
+
+
+def test_a_late_camera_compensated_servos_like_a_prompt_one() -> None:
+    prompt, late, compensated = late_servo(0, False), late_servo(3, False), late_servo(3, True)
+    assert prompt[0] > 20.0
+    # uncompensated, the 0.1 s delay (λτ = 0.8) overshoots and rings: the error grows back
+    assert max(late[5:]) > 5.0 * min(late[:5])
+    assert late[40] > 100.0 * compensated[40]
+    # predicted over the camera's own motion since the exposure, the late loop decays as the
+    # prompt one does (the camera is known to have rested before the first frame)
+    assert all(b < a for a, b in zip(compensated[:40], compensated[1:41], strict=True))
+    np.testing.assert_allclose(compensated[:40], prompt[:40], rtol=0.1)
+
+
 def test_compute_rejects_bad_features() -> None:
     ctl = IbvsController()
     with pytest.raises(SensorError, match="at least 3"):
@@ -261,6 +304,9 @@ def test_compute_rejects_bad_features() -> None:
     bad[0, 0] = np.nan
     with pytest.raises(SensorError, match="NaN"):
         ctl.compute(bad, np.zeros((4, 2)), np.ones(4), K, 0.0)
+    good = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    with pytest.raises(SensorError, match="camera_since"):
+        ctl.compute(good, good + 1.0, np.ones(4), K, 0.0, camera_since=np.full(6, np.inf))
 
 
 # --- camera twist to TCP twist -----------------------------------------------------------------

@@ -7,10 +7,12 @@ from __future__ import annotations
 import cv2
 import mujoco
 import numpy as np
+import pytest
 
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CameraConfig, CellConfig
 from tendtree.sim.sim_robot import WRIST_CAMERA_SAMPLES, SimRobot
+from tendtree.skills.errors import ConfigError
 from tendtree.skills.markers import detect_marker, project_points
 from tendtree.skills.scripted import move_tcp_linear
 from tendtree.skills.transforms import exp6, inv_T, make_T
@@ -57,3 +59,35 @@ def test_marker_pixels_and_corners_match_a_multisampled_rendering():
             assert np.any(ours != multisampled)
         reference.close()
     assert m.vis.quality.offsamples == 4  # the model is left as it was
+
+
+def test_a_late_camera_gives_the_frame_rendered_n_periods_earlier():
+    # the same seeded cell, one camera 2 frames late: while the arm moves, its frame k is the
+    # prompt camera's frame k - 2, pixel for pixel (noise included); at the start it gives the
+    # oldest frame it has
+    late = 2
+
+    def frames(latency: int) -> list[np.ndarray]:
+        cfg = CellConfig(camera=CameraConfig(width=160, height=120, latency_frames=latency))
+        out = []
+        with SimRobot(SimCell(cfg)) as robot:
+            q0 = robot.joint_positions()
+            period = 1.0 / cfg.camera.rate_hz
+            n = round(period / robot.period)
+            for k in range(6):
+                out.append(robot.camera_image())
+                for i in range(n):  # the wrist turns between frames: every frame differs
+                    robot.servo_joints(q0 + [0, 0, 0, 0, 0, 0.02 * (k * n + i + 1) / n])
+                    robot.sync()
+        return out
+
+    prompt, delayed = frames(0), frames(late)
+    assert all(not np.array_equal(a, b) for a, b in zip(prompt, prompt[1:], strict=False))
+    for k in range(late, 6):
+        assert np.array_equal(delayed[k], prompt[k - late])
+    assert all(np.array_equal(delayed[k], prompt[0]) for k in range(late))
+
+
+def test_camera_latency_is_checked():
+    with pytest.raises(ConfigError, match="latency_frames"):
+        CameraConfig(latency_frames=-1)
