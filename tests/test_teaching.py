@@ -122,8 +122,12 @@ def events(res) -> list[str]:
     return [m for _, m in res.run.blackboard.get(keys.IBVS_EVENTS) or []]
 
 
-def test_a_hand_in_the_view_for_1_5_s_the_robot_waits_and_resumes():
-    res = teach_in_sim(fast(0.20), occlude=(3.0, 1.5))  # mid-demonstration
+@pytest.mark.parametrize(
+    ("speed", "seed"),
+    [(0.20, 5), (0.25, 0)],  # at 0.25 m/s seed 0 lost the part when coasting in camera axes
+)
+def test_a_hand_in_the_view_for_1_5_s_the_robot_waits_and_resumes(speed, seed):
+    res = teach_in_sim(fast(speed, seed), occlude=(3.0, 1.5))  # mid-demonstration
     assert res.success, res.run.reason
     check_tracking_quality(res.metrics)
     said = events(res)
