@@ -11,7 +11,6 @@ import json
 import os
 import secrets
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _view_helpers import free_port
 
 from tendtree.cli.main import main
 from tendtree.sim.cell import SimCell
@@ -28,12 +28,6 @@ from tendtree.sim.oracle import oracle_skill
 from tendtree.skills.taught_skill import save
 
 pytestmark = pytest.mark.slow
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def ray_cli() -> str:

@@ -4,23 +4,15 @@ the episode logs of every trial kept when ``--log`` is given too."""
 from __future__ import annotations
 
 import functools
-import json
-import socket
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from _view_helpers import free_port, read_frames
 
-websockets_sync = pytest.importorskip("websockets.sync.client")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+pytest.importorskip("websockets.sync.client")
 
 
 def test_the_chosen_bench_trial_is_served_live(tmp_path: Path) -> None:
@@ -39,21 +31,7 @@ def test_the_chosen_bench_trial_is_served_live(tmp_path: Path) -> None:
     port = free_port()
     frames: list[dict[str, Any]] = []
 
-    def page() -> None:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            try:
-                ws = websockets_sync.connect(f"ws://127.0.0.1:{port}/ws", open_timeout=2)
-            except OSError:
-                time.sleep(0.05)
-                continue
-            with ws:
-                for text in ws:
-                    frames.append(json.loads(text))
-                    if frames[-1]["type"] == "end":
-                        return
-
-    reader = threading.Thread(target=page, daemon=True)
+    reader = threading.Thread(target=read_frames, args=(port, frames, 120.0), daemon=True)
     reader.start()
     results = [
         r

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-import json
 import socket
 import textwrap
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from _view_helpers import free_port, read_frames
 
 from tendtree.cli.main import main
 
-websockets_sync = pytest.importorskip("websockets.sync.client")
+pytest.importorskip("websockets.sync.client")
 
 FACTORY = """
 import py_trees
@@ -29,27 +28,6 @@ def lift() -> py_trees.behaviour.Behaviour:
 """
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def watch(port: int, frames: list[dict[str, Any]]) -> None:
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            ws = websockets_sync.connect(f"ws://127.0.0.1:{port}/ws", open_timeout=2)
-        except OSError:
-            time.sleep(0.02)
-            continue
-        with ws:
-            for text in ws:
-                frames.append(json.loads(text))
-                if frames[-1]["type"] == "end":
-                    return
-
-
 def test_run_view_serves_a_users_tree_while_it_ticks(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -57,7 +35,7 @@ def test_run_view_serves_a_users_tree_while_it_ticks(
     monkeypatch.syspath_prepend(str(tmp_path))
     port = free_port()
     frames: list[dict[str, Any]] = []
-    reader = threading.Thread(target=watch, args=(port, frames), daemon=True)
+    reader = threading.Thread(target=read_frames, args=(port, frames), daemon=True)
     reader.start()
     code = main(["run", "user_view_trees:lift", "--view", "--view-port", str(port)])
     reader.join(10)
