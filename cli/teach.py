@@ -50,6 +50,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the IBVS law: 'feedforward' tracks a moving part (the target's motion fed "
         "forward), 'proportional' is v = -λ L⁺ e alone (lags by v/λ)",
     )
+    p.add_argument(
+        "--station",
+        metavar="NAME",
+        help="the station whose bore the part is carried into (a [[station]] of the cell, "
+        "or 'A', its [holder]; default A); the skill records it",
+    )
     add_observe_args(p)
     add_view_args(p)
     p.set_defaults(func=run)
@@ -59,9 +65,11 @@ def run(args: argparse.Namespace) -> int:
     from tendtree.behaviours.ibvs_follow import IbvsFollowConfig
     from tendtree.episodes.replay import teach_run_spec
     from tendtree.experiments.teach_sim import teach_in_sim
+    from tendtree.sim.layout import station
     from tendtree.trees.teaching import TeachingConfig
 
     cfg = load_cell(args)
+    st = station(cfg, args.station).name if args.station is not None else None  # known, or refused
     occlude = (float(args.occlude[0]), float(args.occlude[1])) if args.occlude else None
     spec = teach_run_spec(
         cfg,
@@ -69,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
         occlude=occlude,
         correct_residual=args.correct_residual,
         law=args.law,
+        station=st,
     )
     bar = Progress("teach", 1.0)
     tick = bar.tick_hook()
@@ -83,13 +92,15 @@ def run(args: argparse.Namespace) -> int:
                 correct_residual=args.correct_residual, follow=IbvsFollowConfig(law=args.law)
             ),
             occlude=occlude,
+            station=st,
         )
         bar.close("ok" if res.success else "FAILED")
         obs.close(res.run, res.metrics)
         view.close(res.run)
     m = res.metrics
     if res.success:
-        print(f"taught skill written to {m.get('skill_dir', args.out)}")
+        where = f" (station {st})" if st is not None else ""
+        print(f"taught skill written to {m.get('skill_dir', args.out)}{where}")
         contact = (
             f"{m['max_contact_force_n']:.2f} N (holder {m['max_holder_force_n']:.2f} N, "
             f"robot {m['max_robot_contact_force_n']:.2f} N)"
@@ -116,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     write_json(
         args.json,
         m
-        | {"cell": cfg.to_dict(), "failure_reason": res.run.reason}
+        | {"cell": cfg.to_dict(), "station": st or "A", "failure_reason": res.run.reason}
         | ({"episode_log": str(obs.episode_dir)} if obs.episode_dir else {}),
     )
     return 0 if res.success else 1

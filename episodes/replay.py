@@ -4,7 +4,8 @@ The header's ``run`` holds what rebuilds the episode::
 
     {"command": "teach", "cell": {...CellConfig.to_dict()...}, "seed": 0,
      "namespace": "/tendtree", "options": {"timeout_s": 240.0, "occlude": null,
-                                            "correct_residual": false}}
+                                            "correct_residual": false, "law": "feedforward",
+                                            "station": "B"}}
     {"command": "tend", "cell": {...}, "seed": 3, "skill_dir": "skill", "namespace": "/tend",
      "options": {"insertion": "spiral", "timeout_s": 120.0}}
 
@@ -61,10 +62,12 @@ def teach_run_spec(
     correct_residual: bool = False,
     namespace: str = "/tendtree",
     law: str = "feedforward",
+    station: str | None = None,
 ) -> dict[str, Any]:
     """The header ``run`` of a :func:`~tendtree.experiments.teach_sim.teach_in_sim` episode
-    (the IBVS teaching of ``tendtree teach``)."""
-    return {
+    (the IBVS teaching of ``tendtree teach``); ``station`` (None: the first) is recorded only
+    when given, so older logs read the same."""
+    spec: dict[str, Any] = {
         "command": "teach",
         "cell": cell.to_dict(),
         "seed": int(cell.seed),
@@ -76,6 +79,9 @@ def teach_run_spec(
             "law": str(law),
         },
     }
+    if station is not None:
+        spec["options"]["station"] = str(station)
+    return spec
 
 
 def tend_run_spec(
@@ -138,6 +144,12 @@ def _law(name: str, v: Any) -> str:
     return str(v)
 
 
+def _station_name(name: str, v: Any) -> str:
+    if not isinstance(v, str) or not v or len(v) > 64 or not v.replace("_", "").isalnum():
+        raise ArtefactError(f"{name} must be a station name (letters, digits, '_'), got {v!r:.80}")
+    return v
+
+
 def _flag(name: str, v: Any) -> bool:
     if not isinstance(v, bool):
         raise ArtefactError(f"{name} must be true or false, got {v!r:.80}")
@@ -168,7 +180,13 @@ def _replay_teach(run: dict[str, Any], hook: TickHook) -> Any:
     cfg = _cell(run)
     opts = _options(
         run,
-        {"timeout_s": _timeout, "occlude": _occlusion, "correct_residual": _flag, "law": _law},
+        {
+            "timeout_s": _timeout,
+            "occlude": _occlusion,
+            "correct_residual": _flag,
+            "law": _law,
+            "station": _station_name,
+        },
     )
     occ = opts.get("occlude")
     follow = IbvsFollowConfig(law=opts.get("law", "feedforward"))
@@ -183,6 +201,7 @@ def _replay_teach(run: dict[str, Any], hook: TickHook) -> Any:
             timeout_s=float(opts.get("timeout_s", 240.0)),
             occlude=occ,
             post_tick=[hook],
+            station=opts.get("station"),
         )
     return res.run
 
