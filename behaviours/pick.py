@@ -81,6 +81,9 @@ class Pick(RobotLeaf):
             or a placing left the part).
         lift: lift after sealing (False: succeed as soon as the cup holds, still pressing; an
             :class:`~tendtree.behaviours.extract.Extract` then pulls the part out).
+        seal_key: write the TCP pose at the seal under this key, unless the key already holds
+            a pose (``BASE_T_SEATED``: the first seal on the seated part measures where the bore
+            is; later picks take the part from wherever a search left it).
         name: the leaf's name.
         namespace: the episode's blackboard namespace.
     """
@@ -91,19 +94,32 @@ class Pick(RobotLeaf):
         *,
         target_key: str = keys.BASE_T_DGP,
         lift: bool = True,
+        seal_key: str | None = None,
         name: str = "Pick",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
         super().__init__(name, namespace)
         self.cfg = config or PickConfig()
-        self.target_key, self.lift = target_key, bool(lift)
+        self.target_key, self.lift, self.seal_key = target_key, bool(lift), seal_key
         self.reads(target_key)
+        if seal_key is not None:
+            self.reads(seal_key)
+            self.writes(seal_key)
         self._phase = "descend"
         self._line: TcpLine | None = None
         self._t_phase = 0.0
 
     def sealed_at(self, base_T_tcp: np.ndarray) -> None:
-        """Called once, with the TCP pose, when the cup has sealed on the part (a hook)."""
+        """Called once, with the TCP pose, when the cup has sealed on the part (a hook); writes
+        it under ``seal_key`` if that is given and empty."""
+        if self.seal_key is None:
+            return
+        try:
+            known = self.bb.get(self.seal_key) is not None
+        except KeyError:
+            known = False
+        if not known:
+            self.bb.set(self.seal_key, np.array(base_T_tcp, float))
 
     def _begin(self, phase: str, line: TcpLine | None) -> None:
         self._phase, self._line, self._t_phase = phase, line, self.robot.time

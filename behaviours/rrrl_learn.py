@@ -6,7 +6,7 @@ The same control law as the tending leaf and the training environment
 every decision. What the reward needs is what a real cell measures, never a simulator's truth:
 
 - the bore's position is ``BASE_T_SEATED``, the TCP pose measured when the cup sealed on the
-  seated part (:class:`~tendtree.behaviours.extract_part.ExtractPart`);
+  seated part (a :class:`~tendtree.behaviours.pick.Pick` with ``seal_key``);
 - success is the TCP's depth past the bore's mouth (``success_fraction`` of the bore depth);
 - the reward is eq. (9) on these: ``1 − k/k_max`` on success, else ``−‖CP − seated‖`` [mm],
   and ``failure_reward_scale`` times that when the search ends in failure (seal lost, fault).

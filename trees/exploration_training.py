@@ -9,8 +9,10 @@
     └── Episodes (Repeat ``episodes``)
         └── Force guard (reactive)         a force above ``guard_limit_n`` stops the run
             └── Episode (Sequence, memory)
-                ├── Extract part           grasp the seated part at the DFP (or keep it), lift;
-                │                          the first seal measures BASE_T_SEATED
+                ├── Grasp the seated part  a Pick at the DFP (or keep holding it); the first
+                │                          seal measures BASE_T_SEATED
+                ├── Extract part           pull it out in force mode (Extract), clear of the
+                │                          holder's top
                 ├── Move to a random offset  |δP| in ``offset_mm`` (inside D), above the bore
                 └── RRRL learn             one search with learning on; checkpoint written
 
@@ -29,11 +31,12 @@ from typing import ClassVar
 
 import py_trees
 
-from tendtree.behaviours.extract_part import ExtractPart
+from tendtree.behaviours import keys
+from tendtree.behaviours.extract import Extract, ExtractConfig
 from tendtree.behaviours.force_guard import ForceGuard
 from tendtree.behaviours.insertion import InsertionConfig
 from tendtree.behaviours.move_to_offset import MoveToOffset
-from tendtree.behaviours.pick import PickConfig
+from tendtree.behaviours.pick import Pick, PickConfig
 from tendtree.behaviours.rrrl_learn import RRRLLearn
 from tendtree.skills.config_io import Config, field
 from tendtree.skills.rrrl.session import LearningSession
@@ -101,12 +104,20 @@ def exploration_training_tree(
             f"= {list(cfg.offset_mm)!r} reaches the α region's radius D = "
             f"{rrrl.radius_d_m * 1e3:g} mm: a start outside it is π_H's, not the policy's",
         )
-    lift = PickConfig(lift_m=depth + cfg.gap_m + 0.005, lift_speed=0.05)
+    out = ExtractConfig(distance_m=depth + cfg.gap_m + 0.005)
     episode = py_trees.composites.Sequence(
         name="Episode",
         memory=True,
         children=[
-            ExtractPart(lift, namespace=namespace),
+            Pick(
+                PickConfig(),
+                target_key=keys.BASE_T_DFP,
+                lift=False,
+                seal_key=keys.BASE_T_SEATED,
+                name="Grasp the seated part",
+                namespace=namespace,
+            ),
+            Extract(out, name="Extract part", namespace=namespace),
             MoveToOffset(cfg.offset_mm, depth + cfg.gap_m, seed=cfg.seed, namespace=namespace),
             RRRLLearn(session, namespace=namespace),
         ],
@@ -125,8 +136,6 @@ def exploration_training_tree(
 
 
 def _skill_to_bb(skill: TaughtSkill, namespace: str) -> py_trees.behaviour.Behaviour:
-    from tendtree.behaviours import keys
-
     return py_trees.behaviours.SetBlackboardVariable(
         name=f"Set {keys.BASE_T_DFP}",
         variable_name=f"{namespace.rstrip('/')}/{keys.BASE_T_DFP}",
