@@ -8,6 +8,7 @@ load_skill             (the skill given)                                TAUGHT_S
                                                                         BASE_T_DGP, BASE_T_DFP
 approach_and_pick      BASE_T_DGP or ``grasp_key`` (e.g. PART_GRASP)    --
 replay                 TAUGHT_SKILL, BASE_T_DFP                         PRE_INSERT, REPLAY
+approach_from_above    the pose under ``key``                           ``write_key`` if given
 move_to_pre_insert     BASE_T_DFP                                       PRE_INSERT
 guarded_insertion      PRE_INSERT, BASE_T_DFP                           INSERTION, PART_GRASP,
                                                                         GUARD_TRIPPED
@@ -103,6 +104,52 @@ def replay(*, namespace: str, config: ReplayConfig | None = None) -> py_trees.be
     return ReplayTrajectory(config or ReplayConfig(), namespace=namespace)
 
 
+def _moves_from_above(
+    key: str,
+    namespace: str,
+    stop_m: float,
+    clearance_m: float,
+    write_key: str | None,
+    speed_scale: float,
+    names: tuple[str, str],
+) -> list[py_trees.behaviour.Behaviour]:
+    return [
+        MoveToPose(
+            key,
+            tool_offset=(0.0, 0.0, -(stop_m + clearance_m)),
+            speed_scale=speed_scale,
+            name=names[0],
+            namespace=namespace,
+        ),
+        MoveToPose(
+            key,
+            tool_offset=(0.0, 0.0, -stop_m),
+            write_key=write_key,
+            speed_scale=speed_scale,
+            name=names[1],
+            namespace=namespace,
+        ),
+    ]
+
+
+def approach_from_above(
+    key: str,
+    *,
+    namespace: str,
+    stop_m: float,
+    clearance_m: float = 0.05,
+    write_key: str | None = None,
+    speed_scale: float = 0.3,
+    names: tuple[str, str] = ("Move above", "Move down"),
+    name: str = "Approach from above",
+) -> py_trees.behaviour.Behaviour:
+    """Move ``stop_m + clearance_m`` short of the pose under ``key`` along its tool axis (above
+    it), then straight down to ``stop_m`` short of it; ``write_key``: write the pose reached
+    there. ``names``: the two moves' node names."""
+    moves = _moves_from_above(key, namespace, stop_m, clearance_m, write_key, speed_scale, names)
+    return py_trees.composites.Sequence(name=name, memory=True, children=moves)
+
+
 def move_to_pre_insert(
     *,
     namespace: str,
@@ -114,26 +161,15 @@ def move_to_pre_insert(
     """Without a taught path: move ``clearance_m`` above the pre-insertion pose over
     ``BASE_T_DFP``, then straight down to it (``pre_insert_m`` above the DFP along the tool
     axis); writes the pose reached as ``PRE_INSERT``."""
-    return py_trees.composites.Sequence(
+    return approach_from_above(
+        keys.BASE_T_DFP,
+        namespace=namespace,
+        stop_m=pre_insert_m,
+        clearance_m=clearance_m,
+        write_key=keys.PRE_INSERT,
+        speed_scale=speed_scale,
+        names=("Move above the bore", "Move down to the pre-insertion pose"),
         name=name,
-        memory=True,
-        children=[
-            MoveToPose(
-                keys.BASE_T_DFP,
-                tool_offset=(0.0, 0.0, -(pre_insert_m + clearance_m)),
-                speed_scale=speed_scale,
-                name="Move above the bore",
-                namespace=namespace,
-            ),
-            MoveToPose(
-                keys.BASE_T_DFP,
-                tool_offset=(0.0, 0.0, -pre_insert_m),
-                write_key=keys.PRE_INSERT,
-                speed_scale=speed_scale,
-                name="Move down to the pre-insertion pose",
-                namespace=namespace,
-            ),
-        ],
     )
 
 
@@ -216,24 +252,10 @@ def place_part(
 ) -> py_trees.behaviour.Behaviour:
     """Move ``clearance_m`` above ``PLACE_TARGET``, then ``standoff_m`` above it, and set the
     part down there (:class:`~tendtree.behaviours.place.Place`; writes ``PART_GRASP``)."""
+    names = ("Move above the target", "Move down to the target")
+    moves = _moves_from_above(
+        keys.PLACE_TARGET, namespace, standoff_m, clearance_m, None, speed_scale, names
+    )
     return py_trees.composites.Sequence(
-        name=name,
-        memory=True,
-        children=[
-            MoveToPose(
-                keys.PLACE_TARGET,
-                tool_offset=(0.0, 0.0, -(standoff_m + clearance_m)),
-                speed_scale=speed_scale,
-                name="Move above the target",
-                namespace=namespace,
-            ),
-            MoveToPose(
-                keys.PLACE_TARGET,
-                tool_offset=(0.0, 0.0, -standoff_m),
-                speed_scale=speed_scale,
-                name="Move down to the target",
-                namespace=namespace,
-            ),
-            Place(place, namespace=namespace),
-        ],
+        name=name, memory=True, children=[*moves, Place(place, namespace=namespace)]
     )
