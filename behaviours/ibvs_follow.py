@@ -15,8 +15,9 @@ Success: the mean feature error over the last ``settle_time_s`` of tracking is b
 ``settle_error_px`` and the demonstrator is done (the operator says so).
 
 Lost features (a hand in the view, the part out of view): the robot first moves on with the
-part's last motion for ``predict_s`` (where the part went: the camera's measured velocity over
-the last ``coast_window_s`` of tracking, held in the base frame), then holds
+part's last estimated motion for ``predict_s`` (where the part went: the last feed-forward
+twist, held constant in the base frame), then backs away along the optical axis by
+``search_backoff_m`` (a wider view) and holds
 still and waits, up to ``lost_grace_s`` on the robot clock, for the marker to come back; then it
 resumes following (the rate filter starts a new track). Only after the window the leaf fails,
 with the reason. Feedback to the person (:meth:`Operator.notify`, also kept under
@@ -55,7 +56,7 @@ from tendtree.skills.ibvs import (
 )
 from tendtree.skills.markers import detect_marker, marker_object_points, marker_pose
 from tendtree.skills.operator_models import FreedriveConfig, freedrive_velocity, reach_of
-from tendtree.skills.transforms import R_to_rotvec, inv_T, log6
+from tendtree.skills.transforms import inv_T, log6
 
 #: The IBVS laws a follower can use.
 LAWS = ("feedforward", "proportional")
@@ -148,13 +149,15 @@ class IbvsFollowConfig(Config):
         unit="s",
         bounds=(0.0, 5.0),
     )
-    coast_window_s: float = field(
-        0.2,
-        "the part's last motion is the camera's measured velocity (base frame) over this "
-        "long of tracking before the loss [s]",
-        unit="s",
-        positive=True,
-        bounds=(0.0, 2.0),
+    search_backoff_m: float = field(
+        0.06,
+        "after the prediction the camera backs away along its optical axis this far, widening "
+        "its view for a part that ended up near the image edge (0: hold where it is) [m]",
+        unit="m",
+        bounds=(0.0, 0.3),
+    )
+    search_speed: float = field(
+        0.05, "speed of that back-off [m/s]", unit="m/s", positive=True, bounds=(0.0, 0.25)
     )
     lost_notice_s: float = field(
         0.2,
@@ -233,8 +236,8 @@ class IbvsFollow(RobotLeaf):
         self._told_lost = False
         self._told_slow = -float("inf")
         self._coast = np.zeros(6)  # the part's last motion: camera velocity, base frame [v; w]
-        self._seen: deque[tuple[float, np.ndarray]] = deque()  # (t, base_T_cam) while tracked
         self._ff = np.zeros(6)
+        self._search_from: np.ndarray | None = None  # camera pose where the back-off began
         self._window: deque[tuple[float, float]] = deque()  # (t, rms) of the settle window
         self._settled = False
         self._rms = float("inf")
@@ -275,7 +278,7 @@ class IbvsFollow(RobotLeaf):
         if self._lost_since is None:
             self._lost_since = t
             self._coast = self._last_motion()
-            self._seen.clear()
+            self._search_from = None
             self._rate.reset()
             self._track = None
         lost_for = t - self._lost_since
@@ -288,25 +291,30 @@ class IbvsFollow(RobotLeaf):
                 f"(occluded or out of view; waited {self.cfg.lost_grace_s:g} s for it)"
             )
         # the constant-velocity prediction (straight on in the base frame, as the part went),
-        # then zero: decelerate within the limits and hold
+        # then back away along the optical axis (a wider view), then decelerate and hold
+        cam = self.robot.kinematics.fk(self._q_cmd) @ self.robot.tcp_T_cam()
         if lost_for < self.cfg.predict_s:
-            R = (self.robot.kinematics.fk(self._q_cmd) @ self.robot.tcp_T_cam())[:3, :3]
+            R = cam[:3, :3]
             self._command(np.r_[R.T @ self._coast[:3], R.T @ self._coast[3:]])
+            return None
+        if self._search_from is None:
+            self._search_from = cam
+        start = self._search_from
+        backed = -float(start[:3, 2] @ (cam[:3, 3] - start[:3, 3]))  # along −z of the camera
+        if backed < self.cfg.search_backoff_m:
+            v = min(self.cfg.search_speed, (self.cfg.search_backoff_m - backed) * 5.0)
+            self._command(np.r_[0.0, 0.0, -v, 0.0, 0.0, 0.0])
         else:
             self._command(np.zeros(6))
         return None
 
     def _last_motion(self) -> np.ndarray:
-        """The camera's measured velocity over the last ``coast_window_s`` of tracking, base
-        frame ``[v; w]`` [m/s, rad/s]: while it tracked, the part's motion."""
-        if len(self._seen) < 2:
+        """The part's last estimated motion (the feed-forward twist of the last frame: the
+        camera motion that keeps up with it) in base axes ``[v; w]`` [m/s, rad/s]."""
+        if self._track is None:
             return np.zeros(6)
-        (t0, T0), (t1, T1) = self._seen[0], self._seen[-1]
-        dt = t1 - t0
-        if dt <= 0.0:
-            return np.zeros(6)
-        w = R_to_rotvec(T1[:3, :3] @ T0[:3, :3].T) / dt
-        return np.r_[(T1[:3, 3] - T0[:3, 3]) / dt, w]
+        R = self._track[1][:3, :3]  # the camera's orientation at that frame
+        return np.r_[R @ self._ff[:3], R @ self._ff[3:]]
 
     def _frame(self) -> str | None:
         """Process one camera frame; returns a failure reason or None."""
@@ -342,10 +350,6 @@ class IbvsFollow(RobotLeaf):
             camera_since=since,
         )
         self._track = (t_img, cam_img, res.interaction)
-        seen = self._seen
-        seen.append((t_img, cam_img))
-        while len(seen) > 2 and seen[1][0] <= t_img - self.cfg.coast_window_s + 1e-9:
-            seen.popleft()
         self._ff = res.feedforward
         self._command(res.twist)
         if (

@@ -137,12 +137,26 @@ def test_a_hand_in_the_view_for_1_5_s_the_robot_waits_and_resumes(speed, seed):
 
 
 def test_a_hand_in_the_view_for_10_s_fails_with_its_reason_and_touches_nothing():
-    res = teach_in_sim(fast(0.20), occlude=(3.0, 10.0))
+    cams: list[tuple[float, np.ndarray]] = []  # the camera while the follower runs
+    res = teach_in_sim(
+        fast(0.20),
+        occlude=(3.0, 10.0),
+        post_tick=[lambda _t, r: cams.append((r.time, r.tcp_pose() @ r.tcp_T_cam()))],
+    )
     assert not res.success
     assert "IBVS follow: features lost" in res.run.reason
     assert "waited 3 s" in res.run.reason and "not seen for 3.0" in res.run.reason
     assert events(res) == [op.LOST_PART]
     assert res.metrics["max_contact_force_n"] <= 5.0  # the person stopped when told
+    # after the prediction the camera backed away along its optical axis, then held
+    cfg = IbvsFollowConfig()
+    t_told = res.run.blackboard.get(keys.IBVS_EVENTS)[0][0]
+    t_search = t_told - cfg.lost_notice_s + cfg.predict_s
+    start = next(T for t, T in cams if t >= t_search + 0.05)  # decelerated from the coast
+    end = cams[-1][1]
+    back = -start[:3, 2] @ (end[:3, 3] - start[:3, 3])
+    assert 0.8 * cfg.search_backoff_m < back < 1.2 * cfg.search_backoff_m
+    assert np.linalg.norm(end[:3, 3] - cams[-100][1][:3, 3]) < 1e-4  # at rest at the end
 
 
 @pytest.mark.slow
