@@ -40,8 +40,28 @@ def test_a_second_controller_waits_for_the_first_and_then_starts() -> None:
 
 
 def test_a_controller_held_too_long_is_a_clear_error() -> None:
+    errors: list[BaseException] = []
+
+    def start_second() -> None:
+        try:
+            UrsimProcess(["--kinematic"], lock_timeout=0.5).start().stop()
+        except RuntimeError as e:
+            errors.append(e)
+
     with UrsimProcess(["--kinematic", "--camera-port", "0"]):
         t0 = time.monotonic()
-        with pytest.raises(RuntimeError, match="another simulated controller held .* for more"):
-            UrsimProcess(["--kinematic"], lock_timeout=0.5).start()
+        t = threading.Thread(target=start_second)
+        t.start()
+        t.join(30.0)
         assert time.monotonic() - t0 < 5.0
+    assert len(errors) == 1
+    assert "another simulated controller held" in str(errors[0]) and "for more" in str(errors[0])
+
+
+def test_a_second_start_from_the_same_thread_is_refused_at_once() -> None:
+    """The thread that holds a controller would wait for itself: refused, not queued."""
+    with UrsimProcess(["--kinematic", "--camera-port", "0"]):
+        with pytest.raises(RuntimeError, match="started by this thread is still running"):
+            UrsimProcess(["--kinematic"]).start()  # queued, it would wait 30 min for itself
+    with UrsimProcess(["--kinematic", "--camera-port", "0"]) as again:  # stopped: starts again
+        assert again.proc is not None and again.proc.poll() is None

@@ -15,7 +15,9 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -25,6 +27,11 @@ UR_PORTS = (30004, 29999, 30003)
 #: How long a start waits for UR ports held by a controller that took no lock [s].
 PORT_WAIT_S = 60.0
 HOST_LOCK = Path(tempfile.gettempdir()) / f"tendtree-ursim-{os.getuid()}.lock"
+#: The UrsimProcess objects of this process holding the host lock (at most one), by the thread
+#: that started them.
+_RUNNING: dict[int, int] = {}
+#: Lines of the controller's output kept for :meth:`UrsimProcess.stop` (the newest ones).
+OUTPUT_LINES = 2000
 
 
 def port_free(port: int, host: str = "127.0.0.1") -> bool:
@@ -65,8 +72,18 @@ class UrsimProcess:
         self.env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **(env or {})}
         self.proc: subprocess.Popen[str] | None = None
         self.info: dict[str, Any] = {}
+        # the controller's stderr (and stdout after the ready line), read as it comes: a pipe
+        # nobody reads fills at 64 kB and then blocks every log call in the controller, its
+        # 500 Hz loop included
+        self.output: deque[str] = deque(maxlen=OUTPUT_LINES)
+        self._readers: list[threading.Thread] = []
 
     def _acquire_host_lock(self) -> None:
+        if threading.get_ident() in _RUNNING.values():  # waiting for ourselves: for ever
+            raise RuntimeError(
+                "a simulated controller started by this thread is still running (UR's ports "
+                "admit one per host): stop it before starting another"
+            )
         f = open(HOST_LOCK, "ab")  # noqa: SIM115 - held until stop()
         deadline = time.monotonic() + self.lock_timeout
         while True:
@@ -82,12 +99,14 @@ class UrsimProcess:
                 time.sleep(0.2)
             else:
                 self._lock = f
+                _RUNNING[id(self)] = threading.get_ident()
                 return
 
     def _release_host_lock(self) -> None:
         if self._lock is not None:
             self._lock.close()  # closing the file releases the lock
             self._lock = None
+            _RUNNING.pop(id(self), None)
 
     def start(self) -> UrsimProcess:
         self._acquire_host_lock()
@@ -115,21 +134,39 @@ class UrsimProcess:
             env=self.env,
             start_new_session=True,
         )
+        self.output.clear()
+        self._readers = []
+        assert self.proc.stdout is not None and self.proc.stderr is not None
+        self._read_in_background(self.proc.stderr)
         deadline = time.monotonic() + self.startup_timeout
-        assert self.proc.stdout is not None
         while time.monotonic() < deadline:
             ready, _, _ = select.select([self.proc.stdout], [], [], 0.2)
             if ready:
                 line = self.proc.stdout.readline()
                 if line.startswith("URSIM READY "):
                     self.info = json.loads(line[len("URSIM READY ") :])
+                    self._read_in_background(self.proc.stdout)
                     return self
+                if line:
+                    self.output.append(line)
                 if not line and self.proc.poll() is not None:
                     break
             elif self.proc.poll() is not None:
                 break
         err = self._kill()
         raise RuntimeError(f"ursim did not start: {err[-2000:]}")
+
+    def _read_in_background(self, pipe: IO[str]) -> None:
+        def read() -> None:
+            try:
+                for line in pipe:
+                    self.output.append(line)
+            except (OSError, ValueError):
+                pass  # closed
+
+        t = threading.Thread(target=read, name="ursim-output", daemon=True)
+        t.start()
+        self._readers.append(t)
 
     def dashboard(self, request: str, timeout: float = 2.0) -> str:
         """Send one dashboard request and return the reply line."""
@@ -160,15 +197,18 @@ class UrsimProcess:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(5.0)
-        try:
-            _, err = p.communicate(timeout=5.0)
-        except (subprocess.TimeoutExpired, ValueError):
-            err = ""
+        for t in self._readers:  # they end at the pipes' end of file
+            t.join(5.0)
+        self._readers = []
+        for pipe in (p.stdout, p.stderr):
+            if pipe is not None:
+                pipe.close()
         self.proc = None
-        return err or ""
+        return "".join(self.output)
 
     def stop(self) -> str:
-        """Terminate (then kill) the process group; returns its stderr."""
+        """Terminate (then kill) the process group; returns its output (the newest
+        ``OUTPUT_LINES`` lines of its stderr, and of stdout after the ready line)."""
         try:
             return self._kill()
         finally:

@@ -23,7 +23,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from tendtree.sim.ursim.tcp_server import MAX_CLIENTS, listen
+from tendtree.sim.ursim.tcp_server import MAX_CLIENTS, listen, throttled
 
 log = logging.getLogger(__name__)
 
@@ -379,13 +379,17 @@ class _Connection:
         elif ptype == DATA_PACKAGE:
             recipe = self.inputs.get(payload[0])
             if recipe is None or len(payload) - 1 != recipe.fmt.size:
-                log.warning(
-                    "rtde: data package with unknown recipe %d / size %d", payload[0], len(payload)
+                throttled(
+                    logging.WARNING,
+                    "rtde-recipe",
+                    "rtde: data package with unknown recipe %d / size %d",
+                    payload[0],
+                    len(payload),
                 )
                 return
             srv.board.write_inputs(recipe.unpack(payload[1:]))
         else:
-            log.warning("rtde: unsupported package type %d", ptype)
+            throttled(logging.WARNING, "rtde-type", "rtde: unsupported package type %d", ptype)
 
     def handle(self, ptype: int, payload: bytes) -> None:
         """Answer one package; a malformed one gets a protocol error, never an exception."""
@@ -397,7 +401,7 @@ class _Connection:
     def _protocol_error(self, ptype: int, e: Exception) -> None:
         """A malformed package: answer with an RTDE text message (level error), keep serving."""
         text = f"malformed package {chr(ptype) if 32 < ptype < 127 else ptype}: {e}"
-        log.warning("rtde %s: %s", self.addr, text)
+        throttled(logging.WARNING, "rtde-malformed", "rtde %s: %s", self.addr, text)
         msg, source = text.encode()[:255], b"ursim"
         body = bytes([len(msg)]) + msg + bytes([len(source)]) + source + bytes([TEXT_ERROR])
         self._send(_package(TEXT_MESSAGE, body))
@@ -478,7 +482,12 @@ class RTDEServer:
             with self._lock:
                 full = len(self._conns) >= MAX_CLIENTS
             if full:
-                log.warning("rtde: %d clients already, closing a new one", MAX_CLIENTS)
+                throttled(
+                    logging.WARNING,
+                    "rtde-refused",
+                    "rtde: %d clients already, closing a new one",
+                    MAX_CLIENTS,
+                )
                 c.close()
                 continue
             c.settimeout(None)

@@ -13,12 +13,46 @@ from __future__ import annotations
 import logging
 import socket
 import threading
+import time
 from collections.abc import Callable, Iterator
 
 log = logging.getLogger(__name__)
 
 #: Clients served at once per server (UR's own servers admit a handful).
 MAX_CLIENTS = 16
+
+
+class ThrottledLog:
+    """A logger for what a client can make happen at will (refused connections, malformed
+    packages): each kind of message at most once per ``interval_s``, the next one saying how
+    many were held back, so a hostile client cannot turn the log into work for the process.
+
+    Args:
+        logger: where the messages go.
+        interval_s: shortest time between two messages of one kind [s].
+    """
+
+    def __init__(self, logger: logging.Logger, interval_s: float = 1.0) -> None:
+        self._log = logger
+        self.interval_s = interval_s
+        self._last: dict[str, float] = {}
+        self._held: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, level: int, kind: str, msg: str, *args: object) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if now - self._last.get(kind, -1e9) < self.interval_s:
+                self._held[kind] = self._held.get(kind, 0) + 1
+                return
+            self._last[kind] = now
+            held = self._held.pop(kind, 0)
+        if held:
+            msg += f" ({held} more like it in the last {self.interval_s:g} s not logged)"
+        self._log.log(level, msg, *args)
+
+
+throttled = ThrottledLog(log)
 
 
 class LineTooLong(OSError):
@@ -132,8 +166,12 @@ class TcpServer:
                     self._clients.append(c)
             if full:
                 self.refused += 1
-                log.warning(
-                    "%s: %d clients already, closing a new one", self._name, self.max_clients
+                throttled(
+                    logging.WARNING,
+                    f"{self._name}-refused",
+                    "%s: %d clients already, closing a new one",
+                    self._name,
+                    self.max_clients,
                 )
                 c.close()
                 continue
@@ -144,7 +182,13 @@ class TcpServer:
         try:
             self._serve(c)
         except TimeoutError:
-            log.info("%s: closing a client idle for %s s", self._name, self.idle_timeout_s)
+            throttled(
+                logging.INFO,
+                f"{self._name}-idle",
+                "%s: closing a client idle for %s s",
+                self._name,
+                self.idle_timeout_s,
+            )
         except OSError:
             pass
         finally:
