@@ -147,6 +147,8 @@ def test_servo_in_force_mode_moves_the_held_axes_and_stops_with_it(robot) -> Non
         gain_scaling=1.0,
     )
     robot.force_mode(cmd)
+    for _ in range(10):  # the controller reads one command a cycle: let it take this one
+        robot.sync()
     n = 250  # 0.5 s: 5 mm along the tool's x, held axis
     for i in range(1, n + 1):
         robot.servo_tcp(p0 @ make_T(p=[0.005 * i / n, 0.0, 0.0]))
@@ -156,7 +158,7 @@ def test_servo_in_force_mode_moves_the_held_axes_and_stops_with_it(robot) -> Non
         robot.sync()
     moved = np.linalg.inv(p0) @ robot.tcp_pose()
     assert abs(moved[0, 3] - 0.005) < 0.5e-3, moved[:3, 3]  # the held axis followed the target
-    assert moved[2, 3] < -0.004, moved[:3, 3]  # the compliant axis followed the force
+    assert moved[2, 3] < -0.004, moved[:3, 3]  # the compliant axis followed the force (climbed)
     robot.force_mode_stop()
     p_stop = robot.tcp_pose()
     for _ in range(250):

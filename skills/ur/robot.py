@@ -186,8 +186,10 @@ class URRobot:
         self._reason = ""
         self._fault_time = 0.0
         self._q_cmd: np.ndarray | None = None
-        # the streamed command of this period, and one of another kind held for the next
+        # the kind of streamed command the controller may not have read yet (and the state
+        # timestamp when it was sent), and one of another kind held until it has
         self._streamed: str | None = None
+        self._streamed_ts = 0.0
         self._deferred: tuple[str, str, tuple[Any, ...]] | None = None
         self._in_force_mode = False
         self._fm_params: tuple[float, float] | None = None
@@ -350,21 +352,25 @@ class URRobot:
         """A ur_rtde call that waits for the controller's answer, with a time-out [s] (run in the
         driver's worker thread, so real-time calls still pass while it waits)."""
         limit = BLOCKING_TIMEOUT_S if timeout is None else timeout
-        return self._call(name, "block", iface, method, list(args), timeout=limit)
+        out = self._call(name, "block", iface, method, list(args), timeout=limit)
+        self._streamed = None  # the controller has read everything sent before it
+        return out
 
     def _stream(self, iface: str, method: str, *args: Any) -> None:
         """A streaming command (``servoJ``, ``forceMode``): sent without waiting; a refusal comes
         back with the next state and latches a fault there.
 
-        The controller reads the command registers once a period, the latest write winning: a
-        second kind of streamed command in the same period (``forceMode`` then ``servoJ``) would
-        overwrite the first, so it is held and sent as the next period starts."""
+        The controller reads the command registers once a cycle, the latest write winning: a
+        second kind of streamed command before it has read the first (``forceMode`` then
+        ``servoJ``) would overwrite it, so it is held (the newest one) until the controller's
+        state shows two cycles since the first was sent, at most ~4 ms."""
         if self._drv is None:
             raise RobotFaultError(f"{method}: not connected (call connect())")
         if self._streamed not in (None, method):
             self._deferred = (iface, method, args)
             return
-        self._streamed = method
+        if self._streamed is None:
+            self._streamed, self._streamed_ts = method, self._last_ts
         self._send_stream(iface, method, args)
 
     def _send_stream(self, iface: str, method: str, args: tuple[Any, ...]) -> None:
@@ -400,13 +406,16 @@ class URRobot:
             pass  # latched: reported by fault(), motion calls refuse
         self._period_wall = time.perf_counter()
         self._time += self._dt
-        self._streamed, deferred, self._deferred = None, self._deferred, None
-        if deferred is not None and self._fault is Fault.NONE:
-            self._streamed = deferred[1]
-            try:
-                self._send_stream(*deferred)
-            except RobotFaultError:
-                pass  # latched
+        if self._streamed is not None and self._last_ts - self._streamed_ts > 1.5 * self._dt:
+            self._streamed = None  # the controller has read it
+        if self._streamed is None and self._deferred is not None:
+            deferred, self._deferred = self._deferred, None
+            if self._fault is Fault.NONE:
+                self._streamed, self._streamed_ts = deferred[1], self._last_ts
+                try:
+                    self._send_stream(*deferred)
+                except RobotFaultError:
+                    pass  # latched
 
     # --- state --------------------------------------------------------------------------------
     def _raw_wrench_tcp(self) -> np.ndarray:
