@@ -186,6 +186,19 @@ class IbvsFollowConfig(Config):
         default_factory=_yield_admittance,
         doc="how the arm gives way to a push while following (the freedrive admittance)",
     )
+    yield_lead_s: float = field(
+        0.04,
+        "the push is predicted this far ahead from its rate of change (the 9.37 Hz wrist "
+        "filter delays the reading by ~24 ms; 0: react on the reading) [s]",
+        unit="s",
+        bounds=(0.0, 0.2),
+    )
+    yield_lead_gate: float = field(
+        0.7,
+        "the prediction acts only while the reading exceeds this fraction of the breakaway "
+        "force (below it the tool's own inertia, up to 1.4 N at 0.4 m/s, would read as pushes)",
+        bounds=(0.0, 1.0),
+    )
     timeout_s: float = field(180.0, "longest demonstration accepted [s]", unit="s", positive=True)
     wait_for_operator: bool = field(
         True, "also require the operator to report the demonstration done"
@@ -246,6 +259,7 @@ class IbvsFollow(RobotLeaf):
         self.bounds: set[str] = set()
         self.yielding = False
         self.max_push_n = 0.0
+        self._f_prev: tuple[float, np.ndarray] | None = None  # (t, push) of the last period
         if self.cfg.yield_on_contact:
             self.robot.zero_ft()  # the tool's own weight is no push
 
@@ -410,9 +424,21 @@ class IbvsFollow(RobotLeaf):
         r = self.robot
         T = r.tcp_pose()
         f_ext = -T[:3, :3] @ r.wrench()[:3]  # the push on the tool, base axes
+        cfg = self.cfg.yield_admittance
+        prev, self._f_prev = self._f_prev, (r.time, f_ext)
+        lead = self.cfg.yield_lead_s
+        if (
+            lead > 0.0
+            and prev is not None
+            and r.time > prev[0]
+            and float(np.linalg.norm(f_ext)) > self.cfg.yield_lead_gate * cfg.breakaway_n
+        ):
+            # the reading lags the contact by the wrist filter's delay: react on the force
+            # predicted that far ahead from its rate of change (only once it is clearly more
+            # than the tool's own inertia, which a lead would amplify into false pushes)
+            f_ext = f_ext + lead * (f_ext - prev[1]) / (r.time - prev[0])
         push = float(np.linalg.norm(f_ext))
         self.max_push_n = max(self.max_push_n, push)
-        cfg = self.cfg.yield_admittance
         if push <= cfg.breakaway_n:
             if push < 0.5 * cfg.breakaway_n:  # hysteresis: one push, one report
                 self.yielding = False

@@ -167,11 +167,13 @@ def test_dfp_accuracy_over_seeds(seed):
     check_quality(res.metrics)
 
 
-def pushed_into_the_cup(yield_on_contact: bool):
+def pushed_into_the_cup(yield_on_contact: bool, lead_s: float | None = None):
     # a person who does not stop when told: with the marker hidden from the lift on, the robot
     # soon holds and the hand carries the part up into the cup
     cfg = small(seed=5, demonstrator=DemonstratorConfig(speed_m_s=0.20, stops_when_lost=False))
     follow = IbvsFollowConfig(yield_on_contact=yield_on_contact)
+    if lead_s is not None:
+        follow = follow.replace(yield_lead_s=lead_s)
     return teach_in_sim(cfg, occlude=(0.3, 10.0), config=TeachingConfig(follow=follow))
 
 
@@ -179,8 +181,15 @@ def test_the_arm_gives_way_when_the_hand_pushes_the_part_into_the_cup():
     res = pushed_into_the_cup(True)
     assert not res.success and "features lost" in res.run.reason
     assert events(res) == [op.LOST_PART, op.YIELDING]  # the tree reports the push
-    assert res.metrics["max_robot_contact_force_n"] < 15.0  # 495 N held stiff (below)
+    assert res.metrics["max_robot_contact_force_n"] < 11.5  # 10.1 N measured; 495 N held stiff
     assert res.metrics["max_wrist_reading_n"] < 10.0
+    # reacting on the reading itself (no prediction over the wrist filter's delay): later
+    lagging = pushed_into_the_cup(True, lead_s=0.0)
+    assert events(lagging) == [op.LOST_PART, op.YIELDING]
+    peak, lagging_peak = (
+        r.metrics["max_robot_contact_force_n"] for r in (res, lagging)
+    )  # measured 10.1 vs 12.7 N
+    assert peak < 0.9 * lagging_peak
 
 
 @pytest.mark.slow
