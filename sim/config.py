@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from tendtree.sim.holder_geometry import BoreGeometry, HolderOffset, HolderPlacement
 from tendtree.sim.stations import StationConfig, TrayConfig
 from tendtree.skills.config_io import Config, field
 
@@ -25,16 +26,9 @@ HOLDER_WALL_MM = 12.0
 
 
 @dataclass(frozen=True)
-class HoleConfig(Config):
+class HoleConfig(BoreGeometry):
     SECTION: ClassVar[str] = "hole"
 
-    clearance_mm: float = field(
-        0.5, "diametral clearance between part and bore [mm]", unit="mm", bounds=(0.2, 5.0)
-    )
-    depth_mm: float = field(20.0, "bore depth [mm]", unit="mm", bounds=(5.0, 60.0))
-    chamfer_mm: float = field(
-        0.5, "chamfer width at the bore mouth [mm] (0 for none)", unit="mm", bounds=(0.0, 3.0)
-    )
     segments: int = field(32, "number of boxes forming the round bore wall", bounds=(12, 96))
     friction: float = field(
         0.4,
@@ -88,22 +82,9 @@ def _check_reach(cfg: Config, name: str, position_m: tuple[float, ...]) -> None:
 
 
 @dataclass(frozen=True)
-class HolderConfig(Config):
+class HolderConfig(HolderPlacement):
     SECTION: ClassVar[str] = "holder"
 
-    position_m: tuple[float, float, float] = field(
-        (0.45, 0.25, 0.0),
-        "top of the table under the holder's axis, in the robot base frame [m] (0.25-0.75 m "
-        "from the base axis)",
-        unit="m",
-        bounds=((None, None), (None, None), (-0.2, 0.3)),
-    )
-    yaw_deg: float = field(
-        0.0, "holder rotation about the vertical [deg]", unit="deg", bounds=(-180.0, 180.0)
-    )
-    height_mm: float = field(
-        40.0, "height of the holder block above the table [mm]", unit="mm", bounds=(25.0, 120.0)
-    )
     box: bool = field(True, "surround the holder with an opaque box open at the top")
     box_inner_mm: float = field(
         170.0, "inner side of the box [mm]", unit="mm", bounds=(100.0, 400.0)
@@ -141,15 +122,8 @@ class PickConfig(Config):
 
 
 @dataclass(frozen=True)
-class BaseErrorConfig(Config):
+class BaseErrorConfig(HolderOffset):
     SECTION: ClassVar[str] = "base_error"
-
-    offset_mm: tuple[float, float] = field(
-        (0.0, 0.0),
-        "holder offset from its believed position (x, y) [mm]",
-        unit="mm",
-        bounds=(-10.0, 10.0),
-    )
 
 
 @dataclass(frozen=True)

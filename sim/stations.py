@@ -24,45 +24,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from tendtree.skills.config_io import Config, field
+from tendtree.sim.holder_geometry import BoreGeometry, HolderOffset, HolderPlacement
+from tendtree.skills.config_io import Config, field, field_as
 
 #: The name of the station the cell's ``[holder]`` section describes.
 PRIMARY_STATION = "A"
 
 
 @dataclass(frozen=True)
-class StationConfig(Config):
-    """One more holder with its own bore (``[[station]]``)."""
+class StationConfig(HolderPlacement, BoreGeometry, HolderOffset):
+    """One more holder with its own bore (``[[station]]``): the fields of
+    :class:`~tendtree.sim.holder_geometry.HolderPlacement`, ``BoreGeometry`` and
+    ``HolderOffset`` (the same keys as ``[holder]``, ``[hole]`` and ``[base_error]``), and a
+    name."""
 
     SECTION: ClassVar[str] = "station"
 
     name: str = field("B", "the station's name (unique in the cell; 'A' is the [holder])")
-    position_m: tuple[float, float, float] = field(
-        (0.45, 0.0, 0.0),
-        "top of the table under the holder's axis, robot base frame [m] (0.25-0.75 m from "
-        "the base axis)",
-        unit="m",
-        bounds=((None, None), (None, None), (-0.2, 0.3)),
-    )
-    yaw_deg: float = field(
-        0.0, "holder rotation about the vertical [deg]", unit="deg", bounds=(-180.0, 180.0)
-    )
-    height_mm: float = field(
-        40.0, "height of the holder block above the table [mm]", unit="mm", bounds=(25.0, 120.0)
-    )
-    clearance_mm: float = field(
-        0.5, "diametral clearance between part and bore [mm]", unit="mm", bounds=(0.2, 5.0)
-    )
-    depth_mm: float = field(20.0, "bore depth [mm]", unit="mm", bounds=(5.0, 60.0))
-    chamfer_mm: float = field(
-        0.5, "chamfer width at the bore mouth [mm] (0 for none)", unit="mm", bounds=(0.0, 3.0)
-    )
-    offset_mm: tuple[float, float] = field(
-        (0.0, 0.0),
-        "the holder's offset from its believed position (x, y), robot base frame [mm] (the "
-        "mobile base's error at this station)",
-        unit="mm",
-        bounds=(-10.0, 10.0),
+    position_m: tuple[float, float, float] = field_as(
+        HolderPlacement, "position_m", (0.45, 0.0, 0.0)
     )
 
     def check(self) -> None:

@@ -81,6 +81,16 @@ def field(
     return dataclasses.field(default=default, metadata=meta)
 
 
+def field_as(cls: type, name: str, default: Any) -> Any:
+    """Field ``name`` of config ``cls`` (its documentation, unit and rules) with another
+    default: a config that derives from ``cls`` and only differs there redeclares it with this
+    instead of repeating the declaration."""
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples for sequence defaults")
+    base = {f.name: f for f in dataclasses.fields(cls)}[name]
+    return dataclasses.field(default=default, metadata=base.metadata)
+
+
 def _fmt(v: Any) -> str:
     return repr(v)
 
