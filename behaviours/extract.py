@@ -29,12 +29,13 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
-from tendtree.skills.config_io import Config, field
+from tendtree.behaviours.force_settings import ForceModeSettings
+from tendtree.skills.config_io import field
 from tendtree.skills.robot import ForceModeCommand
 
 
 @dataclass(frozen=True)
-class ExtractConfig(Config):
+class ExtractConfig(ForceModeSettings):
     """Parameters of :class:`Extract`."""
 
     SECTION: ClassVar[str] = "extract"
@@ -86,11 +87,6 @@ class ExtractConfig(Config):
         positive=True,
     )
     time_budget_s: float = field(5.0, "the leaf fails after this long [s]", unit="s", positive=True)
-    rotation_limit_rad: float = field(
-        0.1, "allowed deviation of the held rotations [rad]", unit="rad", positive=True
-    )
-    damping: float = field(0.025, "force-mode damping in [0, 1]", bounds=(0.0, 1.0))
-    gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2]", bounds=(0.0, 2.0))
 
     def check(self) -> None:
         if self.max_force_n <= self.pull_force_n:

@@ -28,14 +28,15 @@ from py_trees.common import Status
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE, RobotLeaf
+from tendtree.behaviours.force_settings import ForceModeSettings
 from tendtree.behaviours.insertion import pose_from_blackboard
-from tendtree.skills.config_io import Config, field
+from tendtree.skills.config_io import field
 from tendtree.skills.part_estimate import CupCompliance, part_grasp_estimate
 from tendtree.skills.robot import ForceModeCommand
 
 
 @dataclass(frozen=True)
-class PlaceConfig(Config):
+class PlaceConfig(ForceModeSettings):
     """Parameters of :class:`Place`."""
 
     SECTION: ClassVar[str] = "place"
@@ -77,12 +78,7 @@ class PlaceConfig(Config):
         unit="m",
         positive=True,
     )
-    rotation_limit_rad: float = field(
-        0.1, "allowed deviation of the held rotations [rad]", unit="rad", positive=True
-    )
     time_budget_s: float = field(5.0, "the leaf fails after this long [s]", unit="s", positive=True)
-    damping: float = field(0.025, "force-mode damping in [0, 1]", bounds=(0.0, 1.0))
-    gain_scaling: float = field(0.5, "force-mode gain scaling in [0, 2]", bounds=(0.0, 2.0))
     cup: CupCompliance = field(
         default_factory=CupCompliance,
         doc="the cup's compliance, to estimate where the part stands once released",
