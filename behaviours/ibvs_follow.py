@@ -15,7 +15,9 @@ Success: the mean feature error over the last ``settle_time_s`` of tracking is b
 ``settle_error_px`` and the demonstrator is done (the operator says so).
 
 Lost features (a hand in the view, the part out of view): the robot first moves on with the
-part's last estimated motion for ``predict_s`` (where the part went), then holds
+part's last estimated motion for ``predict_s`` (where the part went: the last feed-forward
+twist, held constant in the base frame), then backs away along the optical axis by
+``search_backoff_m`` (a wider view) and holds
 still and waits, up to ``lost_grace_s`` on the robot clock, for the marker to come back; then it
 resumes following (the rate filter starts a new track). Only after the window the leaf fails,
 with the reason. Feedback to the person (:meth:`Operator.notify`, also kept under
@@ -147,6 +149,16 @@ class IbvsFollowConfig(Config):
         unit="s",
         bounds=(0.0, 5.0),
     )
+    search_backoff_m: float = field(
+        0.06,
+        "after the prediction the camera backs away along its optical axis this far, widening "
+        "its view for a part that ended up near the image edge (0: hold where it is) [m]",
+        unit="m",
+        bounds=(0.0, 0.3),
+    )
+    search_speed: float = field(
+        0.05, "speed of that back-off [m/s]", unit="m/s", positive=True, bounds=(0.0, 0.25)
+    )
     lost_notice_s: float = field(
         0.2,
         "the person is told the part is lost once it has been missing this long [s]",
@@ -223,8 +235,9 @@ class IbvsFollow(RobotLeaf):
         self._lost_since: float | None = None
         self._told_lost = False
         self._told_slow = -float("inf")
-        self._coast = np.zeros(6)  # the part's last estimated motion, camera frame
+        self._coast = np.zeros(6)  # the part's last motion: camera velocity, base frame [v; w]
         self._ff = np.zeros(6)
+        self._search_from: np.ndarray | None = None  # camera pose where the back-off began
         self._window: deque[tuple[float, float]] = deque()  # (t, rms) of the settle window
         self._settled = False
         self._rms = float("inf")
@@ -264,7 +277,8 @@ class IbvsFollow(RobotLeaf):
         self._settled = False
         if self._lost_since is None:
             self._lost_since = t
-            self._coast = self._ff.copy()
+            self._coast = self._last_motion()
+            self._search_from = None
             self._rate.reset()
             self._track = None
         lost_for = t - self._lost_since
@@ -276,9 +290,31 @@ class IbvsFollow(RobotLeaf):
                 f"features lost: marker {self.marker_id} not seen for {lost_for:.2f} s "
                 f"(occluded or out of view; waited {self.cfg.lost_grace_s:g} s for it)"
             )
-        # the constant-velocity prediction, then zero: decelerate within the limits and hold
-        self._command(self._coast if lost_for < self.cfg.predict_s else np.zeros(6))
+        # the constant-velocity prediction (straight on in the base frame, as the part went),
+        # then back away along the optical axis (a wider view), then decelerate and hold
+        cam = self.robot.kinematics.fk(self._q_cmd) @ self.robot.tcp_T_cam()
+        if lost_for < self.cfg.predict_s:
+            R = cam[:3, :3]
+            self._command(np.r_[R.T @ self._coast[:3], R.T @ self._coast[3:]])
+            return None
+        if self._search_from is None:
+            self._search_from = cam
+        start = self._search_from
+        backed = -float(start[:3, 2] @ (cam[:3, 3] - start[:3, 3]))  # along −z of the camera
+        if backed < self.cfg.search_backoff_m:
+            v = min(self.cfg.search_speed, (self.cfg.search_backoff_m - backed) * 5.0)
+            self._command(np.r_[0.0, 0.0, -v, 0.0, 0.0, 0.0])
+        else:
+            self._command(np.zeros(6))
         return None
+
+    def _last_motion(self) -> np.ndarray:
+        """The part's last estimated motion (the feed-forward twist of the last frame: the
+        camera motion that keeps up with it) in base axes ``[v; w]`` [m/s, rad/s]."""
+        if self._track is None:
+            return np.zeros(6)
+        R = self._track[1][:3, :3]  # the camera's orientation at that frame
+        return np.r_[R @ self._ff[:3], R @ self._ff[3:]]
 
     def _frame(self) -> str | None:
         """Process one camera frame; returns a failure reason or None."""
