@@ -15,7 +15,9 @@ Success: the mean feature error over the last ``settle_time_s`` of tracking is b
 ``settle_error_px`` and the demonstrator is done (the operator says so).
 
 Lost features (a hand in the view, the part out of view): the robot first moves on with the
-part's last estimated motion for ``predict_s`` (where the part went), then holds
+part's last estimated motion for ``predict_s`` (where the part went: the last feed-forward
+twist, held constant in the base frame), then backs away along the optical axis by
+``search_backoff_m`` (a wider view) and holds
 still and waits, up to ``lost_grace_s`` on the robot clock, for the marker to come back; then it
 resumes following (the rate filter starts a new track). Only after the window the leaf fails,
 with the reason. Feedback to the person (:meth:`Operator.notify`, also kept under
@@ -107,7 +109,9 @@ class IbvsFollowConfig(Config):
     )
     latency_s: float = field(
         0.0,
-        "camera latency the law predicts over (0 in simulation; 0.03-0.1 s for a USB camera) [s]",
+        "camera latency the law predicts over: the camera motion between frames is taken at "
+        "the exposures and the error predicted to now (0 for the default simulated camera; "
+        "0.03-0.1 s for a USB camera) [s]",
         unit="s",
         bounds=(0.0, 0.5),
     )
@@ -145,6 +149,16 @@ class IbvsFollowConfig(Config):
         unit="s",
         bounds=(0.0, 5.0),
     )
+    search_backoff_m: float = field(
+        0.06,
+        "after the prediction the camera backs away along its optical axis this far, widening "
+        "its view for a part that ended up near the image edge (0: hold where it is) [m]",
+        unit="m",
+        bounds=(0.0, 0.3),
+    )
+    search_speed: float = field(
+        0.05, "speed of that back-off [m/s]", unit="m/s", positive=True, bounds=(0.0, 0.25)
+    )
     lost_notice_s: float = field(
         0.2,
         "the person is told the part is lost once it has been missing this long [s]",
@@ -171,6 +185,19 @@ class IbvsFollowConfig(Config):
     yield_admittance: FreedriveConfig = field(
         default_factory=_yield_admittance,
         doc="how the arm gives way to a push while following (the freedrive admittance)",
+    )
+    yield_lead_s: float = field(
+        0.04,
+        "the push is predicted this far ahead from its rate of change (the 9.37 Hz wrist "
+        "filter delays the reading by ~24 ms; 0: react on the reading) [s]",
+        unit="s",
+        bounds=(0.0, 0.2),
+    )
+    yield_lead_gate: float = field(
+        0.7,
+        "the prediction acts only while the reading exceeds this fraction of the breakaway "
+        "force (below it the tool's own inertia, up to 1.4 N at 0.4 m/s, would read as pushes)",
+        bounds=(0.0, 1.0),
     )
     timeout_s: float = field(180.0, "longest demonstration accepted [s]", unit="s", positive=True)
     wait_for_operator: bool = field(
@@ -213,6 +240,7 @@ class IbvsFollow(RobotLeaf):
         self._ctrl.reset()
         self._rate.reset()
         self._track: tuple[float, np.ndarray, np.ndarray] | None = None  # t, base_T_cam, L
+        self._cam_poses: deque[tuple[float, np.ndarray]] = deque()  # (t, base_T_cam), latency
         self._acquired_at = self.robot.time
         self._q_cmd = self.robot.joint_positions()
         self._qd = np.zeros(6)
@@ -220,8 +248,9 @@ class IbvsFollow(RobotLeaf):
         self._lost_since: float | None = None
         self._told_lost = False
         self._told_slow = -float("inf")
-        self._coast = np.zeros(6)  # the part's last estimated motion, camera frame
+        self._coast = np.zeros(6)  # the part's last motion: camera velocity, base frame [v; w]
         self._ff = np.zeros(6)
+        self._search_from: np.ndarray | None = None  # camera pose where the back-off began
         self._window: deque[tuple[float, float]] = deque()  # (t, rms) of the settle window
         self._settled = False
         self._rms = float("inf")
@@ -230,6 +259,7 @@ class IbvsFollow(RobotLeaf):
         self.bounds: set[str] = set()
         self.yielding = False
         self.max_push_n = 0.0
+        self._f_prev: tuple[float, np.ndarray] | None = None  # (t, push) of the last period
         if self.cfg.yield_on_contact:
             self.robot.zero_ft()  # the tool's own weight is no push
 
@@ -261,7 +291,8 @@ class IbvsFollow(RobotLeaf):
         self._settled = False
         if self._lost_since is None:
             self._lost_since = t
-            self._coast = self._ff.copy()
+            self._coast = self._last_motion()
+            self._search_from = None
             self._rate.reset()
             self._track = None
         lost_for = t - self._lost_since
@@ -273,9 +304,31 @@ class IbvsFollow(RobotLeaf):
                 f"features lost: marker {self.marker_id} not seen for {lost_for:.2f} s "
                 f"(occluded or out of view; waited {self.cfg.lost_grace_s:g} s for it)"
             )
-        # the constant-velocity prediction, then zero: decelerate within the limits and hold
-        self._command(self._coast if lost_for < self.cfg.predict_s else np.zeros(6))
+        # the constant-velocity prediction (straight on in the base frame, as the part went),
+        # then back away along the optical axis (a wider view), then decelerate and hold
+        cam = self.robot.kinematics.fk(self._q_cmd) @ self.robot.tcp_T_cam()
+        if lost_for < self.cfg.predict_s:
+            R = cam[:3, :3]
+            self._command(np.r_[R.T @ self._coast[:3], R.T @ self._coast[3:]])
+            return None
+        if self._search_from is None:
+            self._search_from = cam
+        start = self._search_from
+        backed = -float(start[:3, 2] @ (cam[:3, 3] - start[:3, 3]))  # along −z of the camera
+        if backed < self.cfg.search_backoff_m:
+            v = min(self.cfg.search_speed, (self.cfg.search_backoff_m - backed) * 5.0)
+            self._command(np.r_[0.0, 0.0, -v, 0.0, 0.0, 0.0])
+        else:
+            self._command(np.zeros(6))
         return None
+
+    def _last_motion(self) -> np.ndarray:
+        """The part's last estimated motion (the feed-forward twist of the last frame: the
+        camera motion that keeps up with it) in base axes ``[v; w]`` [m/s, rad/s]."""
+        if self._track is None:
+            return np.zeros(6)
+        R = self._track[1][:3, :3]  # the camera's orientation at that frame
+        return np.r_[R @ self._ff[:3], R @ self._ff[3:]]
 
     def _frame(self) -> str | None:
         """Process one camera frame; returns a failure reason or None."""
@@ -291,7 +344,14 @@ class IbvsFollow(RobotLeaf):
                 self._tell(t, op.RESUMED)
         K = r.camera_intrinsics().K
         Z = point_depths(marker_pose(det.corners, self.side, K), self._obj_pts)
-        target_rate = self._target_rate(t, feature_error(det.corners, self._s_star, K))
+        # the frame shows the scene latency_s ago: the camera's motion is taken between the
+        # exposures, and the error is predicted over the camera's motion since this one
+        cam_now = r.tcp_pose() @ r.tcp_T_cam()
+        tau = self.cfg.latency_s
+        t_img, cam_img = (t, cam_now) if tau <= 0.0 else (t - tau, self._cam_pose_at(t - tau))
+        since = None if tau <= 0.0 else log6(inv_T(cam_img) @ cam_now)
+        e = feature_error(det.corners, self._s_star, K)
+        target_rate = self._target_rate(t_img, e, cam_img)
         res = self._ctrl.compute(
             det.corners,
             self._s_star,
@@ -300,9 +360,10 @@ class IbvsFollow(RobotLeaf):
             t,
             Z_star=self._Z_star,
             target_rate=target_rate,
-            latency_s=self.cfg.latency_s,
+            latency_s=tau,
+            camera_since=since,
         )
-        self._track = (t, r.tcp_pose() @ r.tcp_T_cam(), res.interaction)
+        self._track = (t_img, cam_img, res.interaction)
         self._ff = res.feedforward
         self._command(res.twist)
         if (
@@ -325,8 +386,17 @@ class IbvsFollow(RobotLeaf):
         self._settled = span_ok and mean < self.cfg.settle_error_px
         return None
 
-    def _target_rate(self, t: float, e: np.ndarray) -> np.ndarray | None:
-        """Fold this frame into the rate filter; the feed-forward term (None: proportional)."""
+    def _cam_pose_at(self, t: float) -> np.ndarray:
+        """The camera pose measured at the last control period at or before ``t`` (the oldest
+        kept when none is that old)."""
+        q = self._cam_poses
+        while len(q) > 1 and q[1][0] <= t + 1e-9:
+            q.popleft()
+        return q[0][1]
+
+    def _target_rate(self, t: float, e: np.ndarray, base_T_cam: np.ndarray) -> np.ndarray | None:
+        """Fold this frame (exposed at ``t``, the camera at ``base_T_cam``) into the rate
+        filter; the feed-forward term (None: proportional)."""
         if self.cfg.law == "proportional":
             return None
         if self._track is None:  # first frame of a track: no camera motion to account for yet
@@ -335,9 +405,8 @@ class IbvsFollow(RobotLeaf):
             self._acquired_at = t
             return np.zeros_like(e)
         t_prev, base_T_cam_prev, L_prev = self._track
-        r = self.robot
         # the camera's measured motion since the last frame: its twist in that frame's axes
-        cam_twist = log6(inv_T(base_T_cam_prev) @ r.tcp_pose() @ r.tcp_T_cam()) / (t - t_prev)
+        cam_twist = log6(inv_T(base_T_cam_prev) @ base_T_cam) / (t - t_prev)
         rate = self._rate.update(t, e, L_prev @ cam_twist)
         ramp = self.cfg.feedforward_ramp_s
         weight = 1.0 if ramp <= 0.0 else min(1.0, (t - self._acquired_at) / ramp)
@@ -355,9 +424,21 @@ class IbvsFollow(RobotLeaf):
         r = self.robot
         T = r.tcp_pose()
         f_ext = -T[:3, :3] @ r.wrench()[:3]  # the push on the tool, base axes
+        cfg = self.cfg.yield_admittance
+        prev, self._f_prev = self._f_prev, (r.time, f_ext)
+        lead = self.cfg.yield_lead_s
+        if (
+            lead > 0.0
+            and prev is not None
+            and r.time > prev[0]
+            and float(np.linalg.norm(f_ext)) > self.cfg.yield_lead_gate * cfg.breakaway_n
+        ):
+            # the reading lags the contact by the wrist filter's delay: react on the force
+            # predicted that far ahead from its rate of change (only once it is clearly more
+            # than the tool's own inertia, which a lead would amplify into false pushes)
+            f_ext = f_ext + lead * (f_ext - prev[1]) / (r.time - prev[0])
         push = float(np.linalg.norm(f_ext))
         self.max_push_n = max(self.max_push_n, push)
-        cfg = self.cfg.yield_admittance
         if push <= cfg.breakaway_n:
             if push < 0.5 * cfg.breakaway_n:  # hysteresis: one push, one report
                 self.yielding = False
@@ -377,6 +458,8 @@ class IbvsFollow(RobotLeaf):
 
     def step(self) -> Status:
         r = self.robot
+        if self.cfg.latency_s > 0.0:
+            self._cam_poses.append((r.time, r.tcp_pose() @ r.tcp_T_cam()))
         if r.time + 1e-9 >= self._next_frame:
             self._next_frame += 1.0 / self.cfg.camera_rate_hz
             reason = self._frame()
