@@ -12,6 +12,8 @@ approach_from_above    the pose under ``key``                           ``write_
 move_to_pre_insert     BASE_T_DFP                                       PRE_INSERT
 guarded_insertion      PRE_INSERT, BASE_T_DFP                           INSERTION, PART_GRASP,
                                                                         GUARD_TRIPPED
+insertion_attempts     BASE_T_DFP (PRE_INSERT for the first)            as guarded_insertion,
+                                                                        PRE_INSERT
 release_and_retreat    --                                               --
 extract_part           PART_GRASP                                       EXTRACTION
 place_part             PLACE_TARGET                                     PLACEMENT, PART_GRASP
@@ -24,6 +26,7 @@ the tree it goes into (the runner refuses a mismatch when the tree is set up). C
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import py_trees
@@ -37,6 +40,7 @@ from tendtree.behaviours.place import Place, PlaceConfig
 from tendtree.behaviours.release import Release
 from tendtree.behaviours.replay_trajectory import ReplayConfig, ReplayTrajectory
 from tendtree.behaviours.retreat import Retreat
+from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
 
 
@@ -193,6 +197,45 @@ def guarded_insertion(
     )
     guarded = ForceGuard(leaf, limit_n=guard_limit_n, namespace=namespace)
     return py_trees.composites.Selector(name=name, memory=True, children=[guarded, back_off])
+
+
+def insertion_attempts(
+    leaves: Sequence[py_trees.behaviour.Behaviour],
+    *,
+    namespace: str,
+    pre_insert_m: float,
+    guard_limit_n: float = 50.0,
+    retreat_m: float = 0.05,
+    name: str = "Insert or back off",
+) -> py_trees.behaviour.Behaviour:
+    """One :func:`guarded_insertion` per leaf, tried in turn until one succeeds: the first from
+    where the tree stands (``PRE_INSERT``), every later one after the failed search has backed
+    off, from the pre-insertion pose over ``BASE_T_DFP`` again (:func:`move_to_pre_insert`,
+    ``pre_insert_m`` above the DFP). A search that fails is listed in the run's ``recovered``
+    when a later one succeeds; when all fail, the part is held, backed off, and this fails."""
+    if not leaves:
+        raise ConfigError("insertion_attempts needs at least one insertion leaf")
+
+    def attempt(leaf: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
+        return guarded_insertion(
+            leaf, namespace=namespace, guard_limit_n=guard_limit_n, retreat_m=retreat_m
+        )
+
+    if len(leaves) == 1:
+        return attempt(leaves[0])
+    children = [attempt(leaves[0])]
+    for i, leaf in enumerate(leaves[1:], start=2):
+        again = move_to_pre_insert(
+            namespace=namespace,
+            pre_insert_m=pre_insert_m,
+            name=f"Back to the pre-insertion pose ({i})",
+        )
+        children.append(
+            py_trees.composites.Sequence(
+                name=f"Attempt {i}", memory=True, children=[again, attempt(leaf)]
+            )
+        )
+    return py_trees.composites.Selector(name=name, memory=True, children=children)
 
 
 def release_and_retreat(

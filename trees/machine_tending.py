@@ -5,7 +5,8 @@ A worked example of composing a task from the public subtrees
 
     Machine tending (Sequence, memory)
     ├── Take from the input tray        skill A's DGP: approach, pick, replay A's taught path
-    ├── Insert in A                     guarded insertion, release, retreat (writes PART_GRASP)
+    ├── Insert in A                     guarded insertion (a failed search backs off and
+    │                                   searches once more), release, retreat (PART_GRASP)
     ├── Extract from A                  pick again at PART_GRASP, pull out in force mode, lift
     ├── Insert in B                     skill B's DFP: move above B, down to the pre-insertion
     │                                   pose, guarded insertion, release, retreat
@@ -16,7 +17,9 @@ Each station's skill is taught at that station (its DFP is where the part sits i
 the input-tray pick and the path into A come from skill A, the move to B is a straight joint
 move above its bore (no path is taught between stations). Every insertion searches with its own
 leaf (``insertion``, from the insertion registry), so each station's own base error is found
-by force, not known. The step names (:func:`step_names`) are what a judge watches.
+by force, not known; a search that fails backs off and the next of ``insert_attempts`` (2)
+starts again from the pre-insertion pose (the run lists the failed one in ``recovered``). The
+step names (:func:`step_names`) are what a judge watches.
 
 This module imports no simulator: the same tree drives a real cell.
 :func:`tendtree.experiments.machine_tending.machine_tending_in_sim` runs it in the simulated
@@ -70,6 +73,12 @@ class MachineTendingConfig(Config):
     guard_limit_n: float = field(
         50.0, "force limit of the guards around the insertions [N]", unit="N", positive=True
     )
+    insert_attempts: int = field(
+        2,
+        "searches per insertion: a failed one backs off and the next starts again from the "
+        "pre-insertion pose [1]",
+        bounds=(1, 5),
+    )
     retreat_m: float = field(0.05, "retreat after each release [m]", unit="m", positive=True)
     lift_m: float = field(0.05, "lift after each extraction [m]", unit="m", positive=True)
 
@@ -117,11 +126,15 @@ def machine_tending_tree(
     opts = dict(leaf_options or {})
 
     def insert(station: str, icfg: InsertionConfig) -> py_trees.behaviour.Behaviour:
-        leaf = make_insertion_leaf(insertion, icfg, namespace=ns, **opts)
-        leaf.name = f"{leaf.name} ({station})"
-        return bb.guarded_insertion(
-            mark_slot(leaf, "insertion"),
+        leaves = []
+        for i in range(cfg.insert_attempts):
+            leaf = make_insertion_leaf(insertion, icfg, namespace=ns, **opts)
+            leaf.name = f"{leaf.name} ({station})" + (f", attempt {i + 1}" if i else "")
+            leaves.append(mark_slot(leaf, "insertion") if i == 0 else leaf)
+        return bb.insertion_attempts(
+            leaves,
             namespace=ns,
+            pre_insert_m=icfg.bore_depth_m + cfg.approach_gap_m,
             guard_limit_n=cfg.guard_limit_n,
             retreat_m=cfg.retreat_m,
         )
