@@ -1,12 +1,23 @@
-"""Shared fixtures: headless rendering, a clean py_trees blackboard for every test."""
+"""Shared fixtures: headless rendering, a clean py_trees blackboard for every test, Ctrl-C
+handled even when the runner started pytest with SIGINT ignored."""
 
 from __future__ import annotations
 
 import os
+import signal
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """A runner that starts pytest in the background (``cmd &`` in a non-interactive shell)
+    hands it SIGINT ignored, and every child inherits that: the Ctrl-C tests (a held signal
+    during a row's write, an interrupted bench) need Python's own handler, in the children too
+    (a handled signal is reset to the default on exec, an ignored one stays ignored)."""
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(autouse=True)
