@@ -516,7 +516,9 @@ class URRobot:
                         [0.005, 0.005, 0.005, 0.02, 0.02, 0.02],
                     ],
                 )
-            if self._q_cmd is not None:  # the servo thread (also beside force mode): hold here
+            elif self._q_cmd is not None:
+                # (in force mode no servoJ after it: the controller reads one command a cycle,
+                # a servoJ would overwrite the hold and leave the compliant axes pressing)
                 s = self.config.servo
                 drv.send(
                     "c",
