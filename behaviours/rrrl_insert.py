@@ -11,6 +11,15 @@ Each tick is one control period of :class:`~tendtree.skills.rrrl.insertion.RRRLI
 lets it act (inside the region of radius D around the DFP) or runs π_H (outside it). The search
 succeeds as soon as the depth threshold is reached, as in training (no settle time: further
 decisions would push the part against the bore's wall), and fails after k_max decisions.
+
+**The force ceiling.** Once the part has dropped into the bore the paper's actions keep
+pressing 10 N on each lateral axis against the bore's wall: force mode drifts the TCP sideways,
+bending the cup, until the measured force equals the command (norm 17.3 N); the holder then
+carries 15-16 N in the last decisions before success (measured: every search of the
+machine-tending bench above 15 N peaked so, with the part 12-14 mm deep). The leaf therefore
+runs with ``RRRLConfig.force_limit_n`` = :data:`FORCE_LIMIT_N`: once the measured force at the
+TCP reaches it, the action's force is scaled down to that norm until the next decision. The
+search on the holder's top, where the force stays lower, runs as trained.
 """
 
 from __future__ import annotations
@@ -29,6 +38,11 @@ from tendtree.skills.rrrl.checkpoint import Policy
 from tendtree.skills.rrrl.insertion import RRRLConfig, RRRLInsertion
 from tendtree.skills.rrrl.shipped import default_policy_file, load_default_policy
 
+#: The leaf's contact-force ceiling (``RRRLConfig.force_limit_n``) [N]: with the shipped policy
+#: 50/50 greedy searches at 4-5 mm succeeded with 11, 12 and 13 N, 49/50 with 10 N (the holder's
+#: maximum 0.5-0.9 N above the ceiling).
+FORCE_LIMIT_N = 12.0
+
 
 class RRRLInsert(InsertionLeaf):
     """Insert the held part with the RRRL policy (force actions at 10 Hz under the α guard).
@@ -38,8 +52,10 @@ class RRRLInsert(InsertionLeaf):
             speed, rotation limit, damping and gain scaling are also the search's. Without it,
             they come from ``rrrl``.
         rrrl: the rest of the search's parameters; if given, its policy fields must match the
-            checkpoint's (``RRRLConfig.from_checkpoint`` builds a matching one); if None, they
-            are taken from the checkpoint (action set, amplitude, D, k_max, state layout).
+            checkpoint's (``RRRLConfig.from_checkpoint`` builds a matching one) and its
+            ``force_limit_n`` is used as given; if None, they are taken from the checkpoint
+            (action set, amplitude, D, k_max, state layout) and the force ceiling is
+            :data:`FORCE_LIMIT_N`.
         policy_path: the policy checkpoint; None for the shipped default. Loaded in ``setup``.
         name: the leaf's name in the tree.
         namespace: the episode's blackboard namespace.
@@ -56,7 +72,7 @@ class RRRLInsert(InsertionLeaf):
         name: str = "RRRL insert",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
-        search = rrrl if rrrl is not None else RRRLConfig()
+        search = rrrl if rrrl is not None else RRRLConfig(force_limit_n=FORCE_LIMIT_N)
         if config is None:
             config = InsertionConfig(
                 bore_depth_m=search.bore_depth_m, success_fraction=search.success_fraction
@@ -150,6 +166,7 @@ class RRRLInsert(InsertionLeaf):
         ctrl = self._ctrl
         rec["decisions"] = 0 if ctrl is None else int(ctrl.k)
         rec["rl_decisions"] = int(self._rl_decisions)
+        rec["capped_decisions"] = 0 if ctrl is None else int(ctrl.capped_decisions)
         rec["lateral_error_m"] = (
             math.nan
             if ctrl is None

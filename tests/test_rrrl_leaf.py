@@ -8,7 +8,7 @@ import pytest
 from py_trees.common import Status
 
 from tendtree.behaviours import keys
-from tendtree.behaviours.rrrl_insert import RRRLInsert
+from tendtree.behaviours.rrrl_insert import FORCE_LIMIT_N, RRRLInsert
 from tendtree.behaviours.wiring import WiringError
 from tendtree.sim.insertion_env import InsertionEnv
 from tendtree.skills.errors import ConfigError
@@ -49,7 +49,8 @@ def test_shipped_policy_seats_the_part_from_3_mm():
     assert ins["success"] and ins["reason"] == "" and ins["leaf"] == "rrrl"
     assert ins["depth_m"] >= 0.8 * 0.020
     assert env.robot.cell.seated_depth() > 0.012  # the part itself is deep in the bore
-    assert env.robot.cell.max_holder_force < 15.0
+    assert env.robot.cell.max_holder_force <= FORCE_LIMIT_N + 1.0  # the leaf's force ceiling
+    assert ins["capped_decisions"] <= ins["decisions"]
     log = result.blackboard[keys.STEP_LOG]
     assert 1 <= len(log) == ins["decisions"] <= 50
     assert {"state", "action", "alpha", "wrench", "time_s"} <= set(log[0])

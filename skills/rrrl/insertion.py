@@ -12,7 +12,10 @@ decision period
    desired final pose;
 3. if α = 1, executes the RL action for one period: UR force mode in the task frame fixed at the
    search's start (the TCP frame), selection ``[1, 1, 1, 0, 0, 0]``: forces on x, y, z, torques 0,
-   orientation held in position mode so the suction cup's bellows can comply;
+   orientation held in position mode so the suction cup's bellows can comply; with a
+   ``force_limit_n`` below the action's force, once the measured force at the TCP reaches that
+   ceiling the action's force is scaled down to it until the next decision (an execution
+   setting, see the field);
 4. if α = 0, runs π_H for one period: it leaves force mode and moves the TCP in a straight line
    toward the DFP in the tool plane at ``home_speed_m_s``, holding height and orientation.
 
@@ -101,6 +104,18 @@ class RRRLConfig(Config):
         "paper's 6-D wrench) or 'wrench+lateral' (plus the TCP's lateral displacement since "
         "the search's start in the hole frame, scaled by D).",
         choices=tuple(STATE_LAYOUTS),
+    )
+    force_limit_n: float = field(
+        50.0,
+        "execution: contact-force ceiling. Once the measured force at the TCP reaches it, the "
+        "action's commanded force (Fx, Fy, Fz) is scaled down along its own direction to this "
+        "norm until the decision ends, so force mode stops pressing harder [N]. Not a policy "
+        "field. The default, 50 N, is never reached by the paper's 10 N actions: the law the "
+        "shipped policy was trained with; the RRRL leaf sets a lower one "
+        "(tendtree.behaviours.rrrl_insert).",
+        unit="N",
+        positive=True,
+        bounds=(0.0, 100.0),
     )
     decision_period_s: float = field(
         0.1, "time each decision is held (10 Hz sampling) [s].", unit="s", positive=True
@@ -259,7 +274,8 @@ class Decision:
         alpha: 1 if the RL policy acted, 0 if π_H did.
         proposed: the RL policy's action index (also when π_H overrode it).
         action: the executed action index, or None when π_H acted.
-        command: the commanded force-mode wrench (6,) [N, N·m] (zeros for π_H).
+        command: the force-mode wrench commanded at the decision (6,) [N, N·m] (zeros for
+            π_H; already scaled when the measured force was at ``force_limit_n``).
         lateral_error_m: ‖CP − DFP‖ in the tool plane at the decision [m].
         depth_m: insertion depth estimate at the decision [m] (see ``depth_m``).
     """
@@ -319,6 +335,9 @@ class RRRLInsertion:
         self.started = False
         self.approaching = False
         self._t_first = 0.0
+        self._action: np.ndarray | None = None  # the RL action being executed (6,) [N, N·m]
+        self._capped = False  # whether force_limit_n scales it down
+        self.capped_decisions = 0  # decisions in which the ceiling acted
 
     # --- geometry --------------------------------------------------------------------------
     def lateral_error(self, base_T_tcp: np.ndarray) -> np.ndarray:
@@ -366,6 +385,8 @@ class RRRLInsertion:
         self._t0 = robot.time
         self._t_next = robot.time
         self._home = None
+        self._action = None
+        self.capped_decisions = 0
         self.k = 0
         self.started = True
         self.approaching = True
@@ -433,11 +454,15 @@ class RRRLInsertion:
         now = robot.time
         self._t_next = self._t_first + self.k * self.config.decision_period_s
         if a == 1:
-            command = self._actions.wrench(int(proposed), self.config.amplitude_n)
+            self._action = self._actions.wrench(int(proposed), self.config.amplitude_n)
+            self._capped = self._force_reached(robot)
+            self.capped_decisions += int(self._capped)
+            command = self._commanded()
             self._home = None
             robot.force_mode(self._force_command(command))
             executed: int | None = int(proposed)
         else:
+            self._action = None
             command = np.zeros(6)
             robot.force_mode_stop()
             goal = T[:3, 3] - self.lateral_error(T)  # the DFP's axis, at the current height
@@ -464,6 +489,12 @@ class RRRLInsertion:
                 self._t_first = robot.time
                 self._t_next = robot.time
             return
+        if self._action is not None:
+            if not self._capped and self._force_reached(robot):
+                self._capped = True  # the ceiling holds until the next decision
+                self.capped_decisions += 1
+                robot.force_mode(self._force_command(self._commanded()))
+            return
         if self._home is None:
             return
         t_start, p_start, p_goal = self._home
@@ -479,9 +510,23 @@ class RRRLInsertion:
     def stop(self, robot: Robot) -> None:
         """End the search: leave force mode and hold the current pose."""
         self._home = None
+        self._action = None
         robot.force_mode_stop()
         self.started = False
         self.approaching = False
+
+    def _force_reached(self, robot: Robot) -> bool:
+        f = np.asarray(robot.wrench(), dtype=np.float64)[:3]
+        return bool(f @ f >= self.config.force_limit_n**2)
+
+    def _commanded(self) -> np.ndarray:
+        """The executed action's wrench, scaled to norm ``force_limit_n`` when capped."""
+        assert self._action is not None
+        w = self._action.copy()
+        norm = float(np.linalg.norm(w[:3]))
+        if self._capped and norm > self.config.force_limit_n:
+            w[:3] *= self.config.force_limit_n / norm
+        return w
 
     @property
     def elapsed_decisions(self) -> int:
