@@ -76,6 +76,15 @@ class UrsimOptions(Config):
         "client run with real-time priority. None leaves it alone; without the permission it "
         "is left alone with a warning",
     )
+    rt_priority: int = field(
+        20,
+        "the controller's 500 Hz loop runs at this real-time (SCHED_FIFO) priority, as a UR "
+        "controller's loop does (0: time-shared). Measured on a 2-core host at load 7-9 with "
+        "the camera streaming: time-shared at nice -10 the loop missed 1 558 of 3 760 periods "
+        "(cell clock 7.5 s in 14.6 s), real-time 5 of 8 090 (16.16 s in 16.2 s). Without the "
+        "permission the controller warns and runs time-shared",
+        bounds=(0, 99),
+    )
     extra_args: tuple[str, ...] = field(
         (), "further command-line options of ``python -m tendtree.sim.ursim``"
     )
@@ -167,6 +176,8 @@ def ursim_session(
             str(opt.unlock_delay_s),
             "--camera-port",
             str(opt.camera_port if camera else 0),
+            "--rt-priority",
+            str(opt.rt_priority),
             *opt.extra_args,
         ]
         _wait_for_ports(opt.port_wait_s)

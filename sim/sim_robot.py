@@ -41,6 +41,18 @@ from tendtree.skills.transforms import R_to_rotvec, inv_T, rotvec_to_R, skew, wr
 #: MuJoCo's default of 4 samples), and on the CPU renderer it doubled the cost of a frame.
 WRIST_CAMERA_SAMPLES = 0
 
+
+def wrist_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """An offscreen renderer for the wrist camera (``WRIST_CAMERA_SAMPLES``); the model's other
+    renderers (videos) keep its multisampling (the context reads the samples when made)."""
+    quality = model.vis.quality
+    samples, quality.offsamples = quality.offsamples, WRIST_CAMERA_SAMPLES
+    try:
+        return mujoco.Renderer(model, height, width)
+    finally:
+        quality.offsamples = samples
+
+
 #: Control periods of F/T noise drawn at once.
 _NOISE_BLOCK = 512
 
@@ -405,16 +417,10 @@ class SimRobot:
         return None if self._frame is None else self._frame.copy()
 
     def _wrist_renderer(self) -> mujoco.Renderer:
-        """The wrist camera's renderer, made once (the context reads the samples when made)."""
+        """The wrist camera's renderer, made once."""
         cfg = self.cell.cfg.camera
-        quality = self.cell.model.vis.quality
-        samples, quality.offsamples = quality.offsamples, WRIST_CAMERA_SAMPLES
-        try:
-            renderer = mujoco.Renderer(self.cell.model, cfg.height, cfg.width)
-        finally:
-            quality.offsamples = samples  # other renderers of the cell (videos) keep theirs
         self._render_buffer = np.empty((cfg.height, cfg.width, 3), np.uint8)
-        return renderer
+        return wrist_renderer(self.cell.model, cfg.width, cfg.height)
 
     def close(self) -> None:
         """Free the offscreen renderer."""

@@ -88,6 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-realtime", action="store_true", help="run the loop as fast as possible")
     p.add_argument(
+        "--rt-priority",
+        type=int,
+        choices=range(0, 100),
+        default=0,
+        metavar="N",
+        help="run the 500 Hz loop at real-time (SCHED_FIFO) priority N, 1-99 (0: time-shared)",
+    )
+    p.add_argument(
         "--exit-with-parent",
         action="store_true",
         help="exit when the process that started this one dies (used by tests)",
@@ -159,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         dashboard_port=args.dashboard_port,
         script_port=args.script_port,
         realtime=not args.no_realtime,
+        rt_priority=args.rt_priority,
         unlock_delay_s=args.unlock_delay,
         force_limit_n=args.force_limit,
     )

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import socket
 import threading
 import time
@@ -20,6 +21,8 @@ import cv2
 import mujoco
 import numpy as np
 
+from tendtree.sim.pixel_noise import PixelNoise
+from tendtree.sim.sim_robot import wrist_renderer
 from tendtree.sim.ursim.tcp_server import TcpServer
 
 log = logging.getLogger(__name__)
@@ -28,7 +31,11 @@ BOUNDARY = b"tendtreeframe"
 
 
 class SnapshotRenderer:
-    """Renders a named MuJoCo camera from ``qpos``/``mocap`` snapshots (own data and renderer).
+    """Renders a named MuJoCo camera from ``qpos``/``mocap`` snapshots (own data and renderer),
+    as :class:`~tendtree.sim.sim_robot.SimRobot`'s camera renders it: the same offscreen buffer
+    (:func:`~tendtree.sim.sim_robot.wrist_renderer`, no multisampling) and pixel noise
+    (:class:`~tendtree.sim.pixel_noise.PixelNoise`), a third of the cost of a multisampled frame
+    with float noise (measured 8-10 ms vs 21-24 ms of CPU at 320×240 on the CPU renderer).
 
     Args:
         model: the cell's model (read only).
@@ -50,15 +57,14 @@ class SnapshotRenderer:
         self.model = model
         self.camera = camera
         self.width, self.height = width, height
-        self.noise_px = noise_px
         self._data = mujoco.MjData(model)
         self._renderer: mujoco.Renderer | None = None
-        self._rng = np.random.default_rng(seed)
+        self._noise = PixelNoise(noise_px, np.random.default_rng(seed))
 
     def render(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> np.ndarray:
         """RGB image (H, W, 3) uint8 of the scene in the given state (call from one thread)."""
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            self._renderer = wrist_renderer(self.model, self.width, self.height)
         d = self._data
         d.qpos[:] = qpos
         d.mocap_pos[:] = mocap_pos
@@ -66,12 +72,7 @@ class SnapshotRenderer:
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_camlight(self.model, d)
         self._renderer.update_scene(d, camera=self.camera)
-        img = self._renderer.render()
-        if self.noise_px > 0:
-            img = np.clip(
-                img.astype(np.float32) + self._rng.normal(0.0, self.noise_px, img.shape), 0, 255
-            ).astype(np.uint8)
-        return img
+        return self._noise(self._renderer.render())
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -209,10 +210,34 @@ class CameraStream(TcpServer):
         super().stop(join_timeout)
 
 
+#: The camera process runs this much below the controller's priority (nice value above it).
+NICE_BELOW_CONTROLLER = 10
+
+
+def _stay_below(parent: int, offset: int = NICE_BELOW_CONTROLLER) -> None:
+    """Give every thread of this process the nice value ``offset`` above the controller's.
+
+    Checked again and again, not once: whoever raises the controller's priority (the episode's
+    session renices its whole process group, this process included) would otherwise lift the
+    renderer to the 500 Hz loop's level, where its frames (tens of ms of CPU each) made the loop
+    miss its period on a 2-core host.
+    """
+    try:
+        want = min(19, os.getpriority(os.PRIO_PROCESS, parent) + offset)
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return
+    for tid in tids:
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) != want:
+                os.setpriority(os.PRIO_PROCESS, tid, want)
+        except OSError:  # a thread that ended, or no permission to raise a priority
+            pass
+
+
 def _camera_main(
     cfg_dict: dict, host: str, port: int, shared: tuple, ready: object, stop: object
 ) -> None:  # pragma: no cover - runs in the child process
-    import os
     import signal
 
     # the parent stops this process through ``stop``; dying on the process group's SIGTERM
@@ -222,7 +247,6 @@ def _camera_main(
     parent = os.getppid()
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa's software rasteriser: leave a core free
-    os.nice(10)  # the control loop has priority over pictures
     from tendtree.sim.config import CellConfig
     from tendtree.sim.scene import build
 
@@ -239,10 +263,15 @@ def _camera_main(
     stream = CameraStream(make, host, port, cam.rate_hz)
     last = -1
     stream.start()
+    _stay_below(parent)  # the control loop has priority over pictures
     ready.set()  # type: ignore[attr-defined]
+    checked = time.monotonic()
     try:
         while not stop.value and os.getppid() == parent:  # type: ignore[attr-defined]
             time.sleep(0.2 / cam.rate_hz)
+            if time.monotonic() - checked > 0.5:
+                checked = time.monotonic()
+                _stay_below(parent)
             if seq.value != last:
                 with seq.get_lock():
                     last = seq.value

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -93,6 +94,12 @@ class ControllerOptions:
         unlock_delay_s: a protective stop can be unlocked this long after it happened [s].
         force_limit_n: a TCP force above this triggers a protective stop [N] (0: off).
         polyscope_version: reported by the dashboard; major > 3 selects 500 Hz in ur_rtde.
+        rt_priority: run the 500 Hz loop's thread in the real-time FIFO scheduling class at
+            this priority (1-99; 0: ordinary time sharing). A UR controller's loop runs on a
+            real-time kernel at real-time priority; under time sharing a host busy with other
+            work delays every wake-up of the loop by the other tasks' slices. Needs the
+            permission (root or CAP_SYS_NICE); without it the loop runs time-shared, with a
+            warning. The loop sleeps every period it is on time, so it never holds a core.
     """
 
     host: str = "127.0.0.1"
@@ -105,6 +112,7 @@ class ControllerOptions:
     unlock_delay_s: float = 5.0
     force_limit_n: float = 150.0
     polyscope_version: str = "5.15.0.1234"
+    rt_priority: int = 0
 
 
 @dataclass
@@ -232,7 +240,20 @@ class URController:
         for srv in (self.rtde, self.dashboard, self.script):
             srv.stop()
 
+    def _real_time(self) -> None:
+        """Put the calling thread (the loop) in the FIFO class at ``rt_priority``."""
+        prio = self.opt.rt_priority
+        if prio <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        except (OSError, AttributeError) as e:  # no permission, or not Linux
+            log.warning("loop stays time-shared: cannot use real-time priority %d: %s", prio, e)
+        else:
+            self.note(f"control loop at real-time priority {prio} (SCHED_FIFO)")
+
     def _loop(self) -> None:
+        self._real_time()
         next_t = time.perf_counter()
         while self._running.is_set():
             start = time.perf_counter()
@@ -398,7 +419,7 @@ class URController:
             out[f"output_double_register_{i}"] = sc.out_double[i]
         out["payload"] = self.payload[0]
         out["payload_cog"] = self.payload[1]
-        self.board.publish(out)
+        self.rtde.send_outputs(self.board.publish(out), out)
 
     # --- script port ---------------------------------------------------------------------------
     def _on_program(self, program: str) -> None:
