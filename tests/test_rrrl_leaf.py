@@ -17,20 +17,14 @@ from tendtree.skills.rrrl.shipped import default_policy_file
 from tendtree.skills.scripted import move_tcp_linear
 from tendtree.trees.runner import run_tree
 
+from _rrrl_helpers import start_above_dfp
+
 NS = "/test_rrrl"
 
 
 def _start(offset_m: tuple[float, float]) -> InsertionEnv:
     """The robot holding the part above the believed DFP, the bore δP away; keys set."""
-    env = InsertionEnv()
-    env.reset(seed=4, options={"offset_m": offset_m})
-    env.controller.stop(env.robot)  # the env's own approach touched the holder: back up
-    move_tcp_linear(env.robot, env.base_T_pre_insert, 0.3, settle=0.2)
-    bb = py_trees.blackboard.Client(name="test", namespace=NS)
-    for key, value in ((keys.PRE_INSERT, env.base_T_pre_insert), (keys.BASE_T_DFP, env.base_T_dfp)):
-        bb.register_key(key, access=py_trees.common.Access.WRITE)
-        bb.set(key, value)
-    return env
+    return start_above_dfp(offset_m, NS)
 
 
 def _tree() -> tuple[py_trees.composites.Sequence, RRRLInsert]:

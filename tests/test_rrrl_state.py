@@ -22,6 +22,8 @@ from tendtree.skills.rrrl.state import lateral_displacement
 from tendtree.skills.scripted import move_tcp_linear
 from tendtree.trees.runner import run_tree
 
+from _rrrl_helpers import start_above_dfp
+
 LATERAL = RRRLConfig(state_layout="wrench+lateral", radius_d_m=0.007)
 NS = "/test_rrrl_state"
 
@@ -108,21 +110,9 @@ def test_the_env_observes_the_lateral_state_of_the_tcp():
     np.testing.assert_allclose(obs6, plain.robot.wrench(), atol=1e-5)
 
 
-def _leaf_robot():
-    env = InsertionEnv()
-    env.reset(seed=4, options={"offset_m": (0.002, 0.0)})
-    env.controller.stop(env.robot)
-    move_tcp_linear(env.robot, env.base_T_pre_insert, 0.3, settle=0.2)
-    bb = py_trees.blackboard.Client(name="test", namespace=NS)
-    for key, value in ((keys.PRE_INSERT, env.base_T_pre_insert), (keys.BASE_T_DFP, env.base_T_dfp)):
-        bb.register_key(key, access=py_trees.common.Access.WRITE)
-        bb.set(key, value)
-    return env
-
-
 def test_the_leaf_takes_the_layout_from_the_policy_or_refuses_a_given_mismatch(tmp_path: Path):
     path = _save(tmp_path / "lat.pt", LATERAL)
-    env = _leaf_robot()
+    env = start_above_dfp((0.002, 0.0), NS)
     with pytest.raises(CheckpointError, match="state layout"):
         RRRLInsert(namespace=NS, rrrl=RRRLConfig(radius_d_m=0.007), policy_path=path).setup(
             robot=env.robot
