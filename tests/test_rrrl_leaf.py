@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import py_trees
 import pytest
+from _rrrl_helpers import start_above_dfp
 from py_trees.common import Status
 
 from tendtree.behaviours import keys
@@ -14,10 +15,7 @@ from tendtree.sim.insertion_env import InsertionEnv
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.shipped import default_policy_file
-from tendtree.skills.scripted import move_tcp_linear
 from tendtree.trees.runner import run_tree
-
-from _rrrl_helpers import start_above_dfp
 
 NS = "/test_rrrl"
 

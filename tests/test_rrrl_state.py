@@ -9,6 +9,7 @@ import numpy as np
 import py_trees
 import pytest
 import torch
+from _rrrl_helpers import start_above_dfp
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.rrrl_insert import RRRLInsert
@@ -19,10 +20,7 @@ from tendtree.skills.rrrl.dqn import DoubleDQN, QNetwork
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.shipped import default_policy_file
 from tendtree.skills.rrrl.state import lateral_displacement
-from tendtree.skills.scripted import move_tcp_linear
 from tendtree.trees.runner import run_tree
-
-from _rrrl_helpers import start_above_dfp
 
 LATERAL = RRRLConfig(state_layout="wrench+lateral", radius_d_m=0.007)
 NS = "/test_rrrl_state"
