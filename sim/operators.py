@@ -170,7 +170,7 @@ class SimPendantOperator(_SimPerson):
     def _begin_task(self) -> None:
         c = self.cfg
         self._coarse = np.r_[
-            self.rng.normal(0.0, c.coarse_sd_m, 2),
+            self.rng.normal(0.0, c.judgement.coarse_sd_m, 2),
             np.clip(self.rng.normal(0.0, c.hover_m / 4), -c.hover_m / 2, c.hover_m / 2),
         ]
         self._observe("lift")
@@ -214,7 +214,7 @@ class SimPendantOperator(_SimPerson):
             assert goal is not None
             axes: tuple[int, ...] = (2,) if self.phase in ("lift", "descend") else (0, 1)
             tol = 2e-3 if self.phase == "descend" else 5e-3
-            e = om.perceive(goal - p, np.zeros(3), self.rng, c.look_sd_m)
+            e = om.perceive(goal - p, np.zeros(3), self.rng, c.judgement.look_sd_m)
             plan = om.plan_press(e, c, self.rng, axes=axes, tol=tol)
             if plan is None:
                 if self.phase == "descend":
@@ -226,7 +226,7 @@ class SimPendantOperator(_SimPerson):
         if self.phase == "align":
             goal = self._goal()
             assert goal is not None
-            e = om.perceive(goal - p, self._bias, self.rng, c.look_sd_m)
+            e = om.perceive(goal - p, self._bias, self.rng, c.judgement.look_sd_m)
             plan = om.plan_press(e, c, self.rng, axes=(0, 1))
             if plan is None:  # looks aligned: lower until it stops
                 self.log.attempts += 1
@@ -263,7 +263,7 @@ class SimPendantOperator(_SimPerson):
             self._observe("align")
 
     def _new_attempt(self) -> None:
-        self._bias = om.alignment_bias(self.rng, self.cfg.align_sd_m)
+        self._bias = om.alignment_bias(self.rng, self.cfg.judgement.align_sd_m)
 
     def _lower(self) -> None:
         """Hold the jog-down button until the part is seen to stop."""
@@ -334,7 +334,7 @@ class SimHandGuideOperator(_SimPerson):
 
     def _begin_task(self) -> None:
         c = self.cfg
-        self._coarse = np.r_[self.rng.normal(0.0, c.coarse_sd_m, 2), 0.0]
+        self._coarse = np.r_[self.rng.normal(0.0, c.judgement.coarse_sd_m, 2), 0.0]
         self._goto("lift")
 
     def _goto(self, phase: str) -> None:
@@ -344,7 +344,7 @@ class SimHandGuideOperator(_SimPerson):
         self.log.presses += 1
 
     def _new_attempt(self) -> None:
-        self._bias = om.alignment_bias(self.rng, self.cfg.align_sd_m)
+        self._bias = om.alignment_bias(self.rng, self.cfg.judgement.align_sd_m)
 
     def _apply(self, f: np.ndarray) -> None:
         self.force = f
@@ -368,7 +368,9 @@ class SimHandGuideOperator(_SimPerson):
         c, t, dt = self.cfg, self.cell.time, self.cell.dt
         if t >= self._next_look:
             self._look = (
-                np.r_[self.rng.normal(0.0, c.look_sd_m, 2), 0.0] if c.look_sd_m > 0 else np.zeros(3)
+                np.r_[self.rng.normal(0.0, c.judgement.look_sd_m, 2), 0.0]
+                if c.judgement.look_sd_m > 0
+                else np.zeros(3)
             )
             self._next_look = t + c.observe_s
         transfer_z = self.rim_z + c.safe_height_m
@@ -405,7 +407,7 @@ class SimHandGuideOperator(_SimPerson):
                 self._goto(nxt)
         elif self.phase in ("align", "retry"):
             if (
-                np.linalg.norm(e[:2]) < c.align_tol_m
+                np.linalg.norm(e[:2]) < c.judgement.align_tol_m
                 and speed < c.settle_speed
                 and (self.phase == "align" or abs(e[2]) < 1e-3)
             ):

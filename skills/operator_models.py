@@ -204,12 +204,49 @@ class HumanTiming(Config):
 
 
 @dataclass(frozen=True)
+class VisualJudgement(Config):
+    """How well a person aligns the held part over the bore by eye (shared by both baseline
+    operators): a bias per attempt, a fresh error per look, the coarse placement's error, and the
+    perceived error below which the person goes on to insert."""
+
+    align_sd_m: float = field(
+        1.5e-3,
+        "visual alignment error of the part over the bore, per horizontal axis, drawn once per "
+        "insertion attempt (a bias the person does not see) [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    look_sd_m: float = field(
+        0.3e-3,
+        "fresh error of each look, per horizontal axis [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    coarse_sd_m: float = field(
+        5e-3,
+        "error of the coarse placement over the holder, per axis [m].",
+        unit="m",
+        bounds=(0.0, 0.02),
+    )
+    align_tol_m: float = field(
+        0.5e-3,
+        "the person goes on to insert when the perceived error is below this [m].",
+        unit="m",
+        bounds=(1e-05, 0.01),
+    )
+
+
+@dataclass(frozen=True)
 class PendantOperatorConfig(Config):
     """A person jogging the robot with the PolyScope jog buttons, aligning the held part with
     the holder by eye (observe–move).
     """
 
     timing: HumanTiming = field(HumanTiming(), "reaction and checking times.")
+    judgement: VisualJudgement = field(
+        VisualJudgement(),
+        "how well the person judges the part over the bore by eye; lowers once it looks centred.",
+    )
     observe_s: float = field(
         1.5,
         "mean time of one observe step of an observe–move cycle: look, judge, choose and press "
@@ -255,31 +292,6 @@ class PendantOperatorConfig(Config):
         unit="s",
         bounds=(0.0, 1.0),
     )
-    align_sd_m: float = field(
-        1.5e-3,
-        "visual alignment error of the part over the bore, per horizontal axis, drawn once per "
-        "insertion attempt (a bias the person does not see) [m].",
-        unit="m",
-        bounds=(0.0, 0.02),
-    )
-    look_sd_m: float = field(
-        0.3e-3,
-        "fresh error of each look, per horizontal axis [m].",
-        unit="m",
-        bounds=(0.0, 0.02),
-    )
-    coarse_sd_m: float = field(
-        5e-3,
-        "error of the coarse placement over the holder, per axis [m].",
-        unit="m",
-        bounds=(0.0, 0.02),
-    )
-    align_tol_m: float = field(
-        0.5e-3,
-        "the person starts lowering when the perceived error is below this [m].",
-        unit="m",
-        bounds=(1e-05, 0.01),
-    )
     hover_m: float = field(
         0.01,
         "intended height of the part's bottom over the holder top before the fine alignment [m].",
@@ -319,6 +331,11 @@ class HandGuideOperatorConfig(Config):
         HumanTiming(notice_stop_s=0.35, notice_stop_sd_s=0.1, check_s=1.0),
         "reaction and checking times.",
     )
+    judgement: VisualJudgement = field(
+        VisualJudgement(align_sd_m=1.0e-3, align_tol_m=0.6e-3),
+        "how well the person judges the part over the bore by eye; pushes down once it looks "
+        "centred and has slowed below ``settle_speed``.",
+    )
     stiffness: float = field(
         300.0,
         "proportional gain of the hand's force law [N/m] (arm endpoint stiffness).",
@@ -338,40 +355,16 @@ class HandGuideOperatorConfig(Config):
         unit="N",
         bounds=(0.0, None),
     )
-    align_sd_m: float = field(
-        1.0e-3,
-        "visual alignment error per horizontal axis, drawn per insertion attempt [m].",
-        unit="m",
-        bounds=(0.0, 0.02),
-    )
-    look_sd_m: float = field(
-        0.3e-3,
-        "per-look error per horizontal axis [m], refreshed every ``observe_s``.",
-        unit="m",
-        bounds=(0.0, 0.02),
-    )
-    coarse_sd_m: float = field(
-        5e-3,
-        "error of the transfer target over the holder, per axis [m].",
-        unit="m",
-        bounds=(0.0, 0.02),
-    )
     observe_s: float = field(
         0.3,
         "how often the person refreshes the perceived target [s].",
         unit="s",
         bounds=(0.01, 5.0),
     )
-    align_tol_m: float = field(
-        0.6e-3,
-        "the person starts pushing down when the perceived error is below this and the part has "
-        "slowed below ``settle_speed`` [m].",
-        unit="m",
-        bounds=(1e-05, 0.01),
-    )
     settle_speed: float = field(
         0.003,
-        "see ``align_tol_m`` [m/s].",
+        "the part must have slowed below this before the push (with ``judgement.align_tol_m``) "
+        "[m/s].",
         unit="m/s",
         bounds=(0.0001, 0.1),
     )
@@ -452,7 +445,7 @@ def plan_press(
 ) -> tuple[JogCommand, float] | None:
     """One move of an observe–move cycle: the button for the axis (among ``axes``) with the
     largest perceived error and how long to hold it [s], or None when every error on ``axes``
-    is within ``tol`` [m] (default ``align_tol_m``).
+    is within ``tol`` [m] (default ``judgement.align_tol_m``).
 
     The speed is ``coarse_speed`` for errors beyond ``fine_below_m``, else ``fine_speed``; the
     hold time is the distance over the speed plus the finger's timing error, at least
@@ -461,7 +454,7 @@ def plan_press(
     e = np.asarray(perceived, float)
     ax = max(axes, key=lambda a: abs(e[a]))
     dist = abs(float(e[ax]))
-    if dist < (cfg.align_tol_m if tol is None else tol):
+    if dist < (cfg.judgement.align_tol_m if tol is None else tol):
         return None
     speed = cfg.coarse_speed if dist > cfg.fine_below_m else cfg.fine_speed
     hold = max(cfg.min_press_s, dist / speed + rng.normal(0.0, cfg.press_sd_s))
