@@ -14,10 +14,15 @@ A factory takes the shared :class:`~.insertion.InsertionConfig` (or None), the e
 ``namespace`` and the leaf's own keyword options, and returns an
 :class:`~.insertion.InsertionLeaf` whose ``leaf_name`` is its registry name (the ``leaf`` of the
 INSERTION record). :func:`register_insertion_leaf` adds one.
+
+A *chain* ``"a+b"`` names leaves tried in turn (:func:`insertion_chain`): the tending tree
+searches with ``a`` and, when it fails, backs off, returns to the pre-insertion pose and searches
+with ``b`` (``"rrrl+spiral"``: the fast, gentle policy first, the slow, sure spiral after it).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any, Protocol
 
 from tendtree.behaviours.insert_spiral import InsertSpiral
@@ -50,6 +55,48 @@ def insertion_names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
+#: Separates the leaves of an insertion chain (``"rrrl+spiral"``).
+CHAIN_SEP = "+"
+
+
+def insertion_chain(spec: str) -> tuple[str, ...]:
+    """The leaf names of an insertion spec: one registered name, or a chain ``"a+b[+...]"`` of
+    them, tried in turn (a name may repeat: ``"rrrl+rrrl"`` searches twice).
+
+    Raises:
+        ConfigError: an empty part or an unknown name (the message lists the known ones).
+    """
+    parts = [p.strip() for p in str(spec).split(CHAIN_SEP)]
+    if any(not p for p in parts):
+        raise ConfigError(
+            f"insertion {spec!r}: empty leaf name; give a leaf or a chain like "
+            f"'rrrl{CHAIN_SEP}spiral'"
+        )
+    bad = [p for p in parts if p not in _REGISTRY]
+    if bad:
+        raise ConfigError(
+            f"unknown insertion {', '.join(map(repr, bad))} in {spec!r}; choose from "
+            f"{', '.join(_REGISTRY)}, or chain them with '{CHAIN_SEP}'"
+        )
+    return tuple(parts)
+
+
+def leaf_options(spec: str, name: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The tending tree's ``leaf=`` that gives ``options`` to the leaf ``name`` of ``spec`` (and
+    nothing to the others): ``options`` for a single leaf, ``{name: options}`` for a chain that
+    holds it, ``{}`` when ``spec`` does not use ``name``."""
+    chain = insertion_chain(spec)
+    if name not in chain:
+        return {}
+    return dict(options) if len(chain) == 1 else {name: dict(options)}
+
+
+def check_insertions(specs: Iterable[str]) -> None:
+    """Raise ConfigError for the first spec :func:`insertion_chain` refuses."""
+    for spec in specs:
+        insertion_chain(spec)
+
+
 def register_insertion_leaf(name: str, factory: LeafFactory) -> None:
     """Make ``factory`` available as the insertion leaf ``name``.
 
@@ -58,6 +105,8 @@ def register_insertion_leaf(name: str, factory: LeafFactory) -> None:
     """
     if name in _REGISTRY:
         raise ConfigError(f"insertion leaf {name!r} is already registered")
+    if not name or CHAIN_SEP in name:
+        raise ConfigError(f"insertion leaf name {name!r} must be non-empty, without '{CHAIN_SEP}'")
     _REGISTRY[name] = factory
 
 

@@ -13,7 +13,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.behaviours.insertion_leaves import insertion_chain, insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
 from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
@@ -68,10 +68,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cell", metavar="F", help="cell configuration TOML")
     p.add_argument(
         "--insertion",
-        type=options.names(insertion_names),
+        type=options.names(insertion_names, check=insertion_chain),
         default=list(insertion_names()),
         metavar="LIST",
-        help=f"comma-separated insertion leaves ({','.join(insertion_names())})",
+        help=f"comma-separated insertion leaves ({','.join(insertion_names())}) or chains "
+        "tried in turn ('rrrl+spiral': RRRL, then the spiral if it fails)",
     )
     p.add_argument(
         "--groups",

@@ -13,6 +13,8 @@ import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from tendtree.skills.errors import ConfigError
+
 #: Trials and workers a bench accepts (a billion trials would only build a list of specs).
 MAX_TRIALS = 1_000_000
 MAX_SEED = 2**31 - 1
@@ -76,8 +78,13 @@ def seed_list(text: str) -> list[int]:
     return list(dict.fromkeys(out))
 
 
-def names(choices: Callable[[], Sequence[str]] | Sequence[str]) -> Callable[[str], list[str]]:
-    """A non-empty comma-separated list of known names (order kept, duplicates dropped)."""
+def names(
+    choices: Callable[[], Sequence[str]] | Sequence[str],
+    check: Callable[[str], object] | None = None,
+) -> Callable[[str], list[str]]:
+    """A non-empty comma-separated list of known names (order kept, duplicates dropped); with
+    ``check``, an item is valid when ``check(item)`` raises no ConfigError (e.g. an insertion
+    chain ``rrrl+spiral``) instead of when it is one of ``choices``."""
 
     def parse(text: str) -> list[str]:
         known = list(choices() if callable(choices) else choices)
@@ -86,6 +93,10 @@ def names(choices: Callable[[], Sequence[str]] | Sequence[str]) -> Callable[[str
             raise argparse.ArgumentTypeError(
                 f"{text!r} is not a comma-separated list of names; use {','.join(known)}"
             )
+        if check is not None:
+            for item in items:
+                checked(check)(item)
+            return list(dict.fromkeys(items))
         bad = [s for s in items if s not in known]
         if bad:
             raise argparse.ArgumentTypeError(
@@ -94,6 +105,20 @@ def names(choices: Callable[[], Sequence[str]] | Sequence[str]) -> Callable[[str
         return list(dict.fromkeys(items))
 
     parse.__name__ = "names"
+    return parse
+
+
+def checked(check: Callable[[str], object]) -> Callable[[str], str]:
+    """An argument that ``check`` accepts (its ConfigError becomes argparse's usage error)."""
+
+    def parse(text: str) -> str:
+        try:
+            check(text)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+        return text
+
+    parse.__name__ = getattr(check, "__name__", "value")
     return parse
 
 
@@ -179,7 +204,6 @@ def add_arg_option(p: argparse.ArgumentParser) -> None:
 
 def factory_args(pairs: Sequence[tuple[str, str]]) -> dict[str, str]:
     """The ``--arg`` pairs as a dict; a key given twice is refused (a ConfigError)."""
-    from tendtree.skills.errors import ConfigError
 
     out: dict[str, str] = {}
     for k, v in pairs:

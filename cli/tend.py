@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.behaviours.insertion_leaves import insertion_chain, insertion_names
 from tendtree.cli import options
 from tendtree.cli.common import (
     Progress,
@@ -36,8 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--insertion",
         default="rrrl",
-        choices=insertion_names(),
-        help="insertion leaf (default: rrrl)",
+        type=options.checked(insertion_chain),
+        metavar="LEAF[+LEAF]",
+        help=f"insertion leaf ({', '.join(insertion_names())}; default: rrrl), or a chain "
+        "tried in turn: 'rrrl+spiral' searches with RRRL and, if it fails, backs off and "
+        "searches with the spiral",
     )
     p.add_argument(
         "--offset-mm",

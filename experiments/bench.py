@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 import numpy as np
 import py_trees
 
-from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.behaviours.insertion_leaves import check_insertions, insertion_names
 from tendtree.experiments.bench_trials import (
     BenchTrials,
     Task,
@@ -154,11 +154,8 @@ def run_bench(
     """
     if trials < 1 or workers < 1:
         raise ConfigError(f"trials and workers must be >= 1, got {trials}, {workers}")
-    known = insertion_names()
-    insertions = known if insertions is None else tuple(insertions)
-    for name in insertions:
-        if name not in known:
-            raise ConfigError(f"unknown insertion {name!r}; choose from {', '.join(known)}")
+    insertions = insertion_names() if insertions is None else tuple(insertions)
+    check_insertions(insertions)
     skills = _skill_sources(skill)
     if observe is not None:
         in_memory = [k for k, v in skills.items() if isinstance(v, TaughtSkill)]

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tendtree.behaviours.insertion_leaves import leaf_options
 from tendtree.experiments.engine import Row, Spec
 from tendtree.experiments.table2 import LOADED_SKILL
 from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
@@ -166,7 +167,11 @@ class BenchTrials:
     def __call__(self, prepared: Prepared, spec: Spec) -> Row:
         task = task_of(spec)
         skill = _task_skill(task, prepared)
-        leaf = {"policy_path": task.policy} if task.policy and task.insertion == "rrrl" else {}
+        leaf = (
+            leaf_options(task.insertion, "rrrl", {"policy_path": task.policy})
+            if task.policy
+            else {}
+        )
 
         def tend(post_tick: Any = ()) -> TrialResult:
             return tend_in_sim(

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.behaviours.insertion_leaves import check_insertions
 from tendtree.experiments.bench import ObserverFactory, Task, run_tasks, trial_cell
 from tendtree.experiments.table2 import GROUPS
 from tendtree.experiments.tend_sim import TrialResult
@@ -51,10 +51,7 @@ def population_tasks(
         raise ConfigError("a population bench needs at least one cell")
     if trials < 1:
         raise ConfigError(f"trials per cell must be >= 1, got {trials}")
-    known = insertion_names()
-    for name in insertions:
-        if name not in known:
-            raise ConfigError(f"unknown insertion {name!r}; choose from {', '.join(known)}")
+    check_insertions(insertions)
     return [
         Task(
             ins,

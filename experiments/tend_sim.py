@@ -24,6 +24,7 @@ from tendtree.sim.config import CellConfig
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.taught_skill import TaughtSkill
 from tendtree.trees.runner import RunResult, TickHook, run_tree
+from tendtree.trees.structure import SLOT_ATTR
 from tendtree.trees.tending import TendingConfig, tending_tree
 
 #: Ground truth: a part whose bottom centre is this close to the bore axis is in the bore [m]
@@ -170,13 +171,19 @@ def tend_in_sim(
         cfgs["insert"] = InsertionConfig(bore_depth_m=depth)
     cfg = cfgs.pop("config", None) or TendingConfig.from_kwargs(**cfgs)
     root = tending_tree(skill, insertion, namespace=namespace, config=cfg)
+    first_leaf = next(
+        n for n in root.iterate() if getattr(n, SLOT_ATTR, None) == "insertion"
+    )  # a chain's first search: its start is the insertion's start
     samples: list[tuple[float, float]] = []
     ticks = [0]
+    first_start: list[float] = []
 
     def sample_force(_tree: py_trees.trees.BehaviourTree, r: SimRobot) -> None:
         ticks[0] += 1
         if ticks[0] % force_every == 0:
             samples.append((r.time, cell.holder_force()))
+        if not first_start and first_leaf.status is not py_trees.common.Status.INVALID:
+            first_start.append(getattr(first_leaf, "t_start", r.time))
 
     try:
         run = run_tree(
@@ -193,15 +200,18 @@ def tend_in_sim(
     seated = cell.seated_depth()
     min_depth = cfg.insert.success_fraction * depth
     released = not robot.suction_on() and not robot.suction_sealed()
-    t_ins0 = ins.get("t_start")
+    t_ins0 = first_start[0] if first_start else ins.get("t_start")
     arr = np.array(samples) if samples else np.zeros((0, 2))
     if t_ins0 is not None and len(arr):
         sel = arr[:, 0] >= t_ins0
         force_t, force_n = arr[sel, 0] - t_ins0, arr[sel, 1]
     else:
         force_t, force_n = np.zeros(0), np.zeros(0)
+    fields = trial_fields(run, cell_cfg, insertion)
+    if first_start and "t_end" in ins:  # from the first search's start (a chain: to the last's end)
+        fields["insert_time_s"] = float(ins["t_end"]) - first_start[0]
     return TrialResult(
-        **trial_fields(run, cell_cfg, insertion),
+        **fields,
         success=judge(seated, cell.part_offset_from_bore(), released, min_depth),
         seated_depth_m=seated,
         released=released,

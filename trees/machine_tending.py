@@ -38,7 +38,7 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
 from tendtree.behaviours.extract import ExtractConfig
 from tendtree.behaviours.insertion import InsertionConfig
-from tendtree.behaviours.insertion_leaves import make_insertion_leaf
+from tendtree.behaviours.insertion_leaves import insertion_chain, make_insertion_leaf
 from tendtree.behaviours.namespace import tag_namespace
 from tendtree.behaviours.pick import PickConfig
 from tendtree.behaviours.place import PlaceConfig
@@ -113,11 +113,13 @@ def machine_tending_tree(
         skill_b: the skill taught at the second station (its DFP).
         base_T_place: TCP pose (4, 4), as the part is held, with the part standing in its
             output-tray slot.
-        insertion: the insertion leaf's registry name (one leaf per station is built).
+        insertion: the insertion leaf's registry name (``insert_attempts`` searches with it per
+            station), or a chain ``"rrrl+spiral"`` (one search per leaf of the chain, in turn).
         stations: the two stations' names (step names only).
         namespace: the episode's blackboard namespace.
         config: the tree's parameters.
-        leaf_options: extra keyword arguments for the insertion leaves.
+        leaf_options: extra keyword arguments for the insertion leaves (with a chain: leaf name
+            -> its options).
     """
     cfg = config or MachineTendingConfig()
     ns = namespace
@@ -127,8 +129,11 @@ def machine_tending_tree(
 
     def insert(station: str, icfg: InsertionConfig) -> py_trees.behaviour.Behaviour:
         leaves = []
-        for i in range(cfg.insert_attempts):
-            leaf = make_insertion_leaf(insertion, icfg, namespace=ns, **opts)
+        chain = insertion_chain(insertion)
+        names = chain if len(chain) > 1 else chain * cfg.insert_attempts
+        for i, name in enumerate(names):
+            own = dict(opts.get(name) or {}) if len(chain) > 1 else opts
+            leaf = make_insertion_leaf(name, icfg, namespace=ns, **own)
             leaf.name = f"{leaf.name} ({station})" + (f", attempt {i + 1}" if i else "")
             leaves.append(mark_slot(leaf, "insertion") if i == 0 else leaf)
         return bb.insertion_attempts(

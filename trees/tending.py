@@ -17,6 +17,12 @@
     │       └── Insertion failed                  Failure: the episode fails
     └── Retreat                                   the cup leaves the part
 
+With an insertion chain (``"rrrl+spiral"``, see
+:func:`~tendtree.behaviours.insertion_leaves.insertion_chain`) the insertion part is ``Insert and
+release`` = [:func:`~tendtree.trees.building_blocks.insertion_attempts` over the chain's leaves,
+Release]: each leaf under the force guard, a failed search backs off and
+the next starts again from the pre-insertion pose; when all fail the tree fails holding the part.
+
 The subtrees are the public building blocks of :mod:`tendtree.trees.building_blocks` (a
 multi-step task composes them: :mod:`tendtree.trees.machine_tending`). The insertion leaves
 share one blackboard contract (:mod:`tendtree.behaviours.insertion`), so
@@ -52,7 +58,7 @@ from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
 from tendtree.behaviours.force_guard import ForceGuard
 from tendtree.behaviours.insertion import InsertionConfig
-from tendtree.behaviours.insertion_leaves import make_insertion_leaf
+from tendtree.behaviours.insertion_leaves import CHAIN_SEP, insertion_chain, make_insertion_leaf
 from tendtree.behaviours.move_to_pose import MoveToPose
 from tendtree.behaviours.namespace import tag_namespace
 from tendtree.behaviours.pick import Pick, PickConfig
@@ -62,7 +68,7 @@ from tendtree.behaviours.retreat import Retreat
 from tendtree.skills.config_io import Config, field
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import TaughtSkill
-from tendtree.trees.building_blocks import load_skill
+from tendtree.trees.building_blocks import insertion_attempts, load_skill
 from tendtree.trees.structure import mark_slot
 
 
@@ -161,12 +167,13 @@ def tending_tree(
     Args:
         skill: the taught skill (DGP, trajectory, DFP).
         insertion: a registered insertion leaf ("rrrl", "spiral", "none": taught pose only,
-            no search), or a leaf that keeps the insertion contract (built with the same
-            ``namespace``).
+            no search), a chain of them tried in turn ("rrrl+spiral"), or a leaf that keeps the
+            insertion contract (built with the same ``namespace``).
         namespace: the episode's blackboard namespace.
         config: all parameters at once; or give its fields as keywords:
         **cfgs: fields of :class:`TendingConfig` (``pick=``, ``replay=``, ``insert=``,
-            ``leaf=``, ``guard_limit_n=``, ...).
+            ``leaf=``, ``guard_limit_n=``, ...). With a chain, ``leaf=`` maps a leaf name to its
+            options (``leaf={"rrrl": {"policy_path": p}}``).
 
     Raises:
         ConfigError: an unknown option or insertion name, or both ``config`` and fields.
@@ -175,23 +182,12 @@ def tending_tree(
         raise ConfigError(f"pass either config= or its fields, not both ({', '.join(cfgs)})")
     cfg = config if config is not None else TendingConfig.from_kwargs(**cfgs)
     ns = namespace
-    leaf = mark_slot(
-        insertion_leaf(insertion, namespace=ns, config=cfg.insert, **cfg.leaf), "insertion"
-    )
     skill_to_bb = load_skill(skill, namespace=ns)
-    insert_and_release = py_trees.composites.Sequence(
-        name="Insert and release",
-        memory=True,
-        children=[ForceGuard(leaf, limit_n=cfg.guard_limit_n, namespace=ns), Release(namespace=ns)],
-    )
-    back_off = py_trees.composites.Sequence(
-        name="Back off",
-        memory=True,
-        children=[
-            Retreat(distance_m=cfg.retreat_m, name="Back off with the part", namespace=ns),
-            py_trees.behaviours.Failure(name="Insertion failed"),
-        ],
-    )
+    chain = insertion_chain(insertion) if isinstance(insertion, str) else ()
+    if len(chain) > 1:
+        insert = _chain_insertion(chain, ns, cfg)
+    else:
+        insert = _single_insertion(insertion, ns, cfg)
     root = py_trees.composites.Sequence(
         name="Tend",
         memory=True,
@@ -206,10 +202,63 @@ def tending_tree(
             ),
             Pick(cfg.pick, namespace=ns),
             ReplayTrajectory(cfg.replay_config(), namespace=ns),
-            py_trees.composites.Selector(
-                name="Insert or back off", memory=True, children=[insert_and_release, back_off]
-            ),
+            insert,
             Retreat(distance_m=cfg.retreat_m, namespace=ns),
         ],
     )
     return tag_namespace(root, ns)
+
+
+def _single_insertion(
+    insertion: str | py_trees.behaviour.Behaviour, ns: str, cfg: TendingConfig
+) -> py_trees.behaviour.Behaviour:
+    """Insert or back off: [guarded leaf, Release], or back off holding the part and fail."""
+    leaf = mark_slot(
+        insertion_leaf(insertion, namespace=ns, config=cfg.insert, **cfg.leaf), "insertion"
+    )
+    insert_and_release = py_trees.composites.Sequence(
+        name="Insert and release",
+        memory=True,
+        children=[ForceGuard(leaf, limit_n=cfg.guard_limit_n, namespace=ns), Release(namespace=ns)],
+    )
+    back_off = py_trees.composites.Sequence(
+        name="Back off",
+        memory=True,
+        children=[
+            Retreat(distance_m=cfg.retreat_m, name="Back off with the part", namespace=ns),
+            py_trees.behaviours.Failure(name="Insertion failed"),
+        ],
+    )
+    return py_trees.composites.Selector(
+        name="Insert or back off", memory=True, children=[insert_and_release, back_off]
+    )
+
+
+def _chain_insertion(
+    chain: tuple[str, ...], ns: str, cfg: TendingConfig
+) -> py_trees.behaviour.Behaviour:
+    """Insert and release: the chain's leaves tried in turn (each guarded, backing off after a
+    failure), then Release. ``cfg.leaf`` maps leaf names to their options."""
+    unknown = sorted(set(cfg.leaf) - set(chain))
+    if unknown:
+        raise ConfigError(
+            f"with the insertion chain {CHAIN_SEP.join(chain)!r}, leaf= maps leaf names to their "
+            f"options; {', '.join(map(repr, unknown))} is not a leaf of the chain"
+        )
+    leaves = []
+    for i, name in enumerate(chain):
+        options = dict(cfg.leaf.get(name) or {})
+        leaf = make_insertion_leaf(name, cfg.insert, namespace=ns, **options)
+        if i:
+            leaf.name = f"{leaf.name}, attempt {i + 1}"
+        leaves.append(mark_slot(leaf, "insertion") if i == 0 else leaf)
+    attempts = insertion_attempts(
+        leaves,
+        namespace=ns,
+        pre_insert_m=cfg.replay_config().pre_insert_m,
+        guard_limit_n=cfg.guard_limit_n,
+        retreat_m=cfg.retreat_m,
+    )
+    return py_trees.composites.Sequence(
+        name="Insert and release", memory=True, children=[attempts, Release(namespace=ns)]
+    )
