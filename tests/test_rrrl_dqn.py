@@ -75,9 +75,10 @@ def test_q_network_shape() -> None:
     assert net(torch.zeros(3, 6)).shape == (3, 4)
 
 
-def _tiny_agent() -> DoubleDQN:
+def _tiny_agent(**config: object) -> DoubleDQN:
     """2 states → 2 actions, identity hidden layers: for s >= 0, Q(s) = M s + c."""
-    agent = DoubleDQN(2, 2, DQNConfig(hidden_sizes=(2, 2), lr=1e-2, learning_starts=1), seed=0)
+    cfg = DQNConfig(hidden_sizes=(2, 2), lr=1e-2, learning_starts=1, **config)  # type: ignore[arg-type]
+    agent = DoubleDQN(2, 2, cfg, seed=0)
 
     def set_net(net: QNetwork, m: list[list[float]], c: list[float]) -> None:
         with torch.no_grad():
@@ -115,6 +116,34 @@ def test_double_dqn_target_by_hand() -> None:
     # 2: a* = argmax Q(1, 3) = 1; Q_target(s', 1) = 3*1 - 0.5 = 2.5; y = -2 + 1.25 = -0.75.
     # 3: terminal: y = r = 0.3.
     np.testing.assert_allclose(y, [2.25, -0.75, 0.3], rtol=1e-6)
+
+
+def test_n_step_target_discounts_the_bootstrap_by_gamma_to_the_k() -> None:
+    agent = _tiny_agent()
+    b = _batch([1.0, 1.0, 1.0])
+    y = agent.td_target(
+        torch.as_tensor(b.rewards),
+        torch.as_tensor(b.next_obs),
+        torch.as_tensor(b.dones),
+        torch.tensor([3.0, 2.0, 3.0]),
+    ).numpy()
+    # The same bootstraps as above (2.5, 2.5, none), discounted by 0.5^3 and 0.5^2:
+    # 1 + 0.125 * 2.5 = 1.3125; -2 + 0.25 * 2.5 = -1.375; terminal: 0.3.
+    np.testing.assert_allclose(y, [1.3125, -1.375, 0.3], rtol=1e-6)
+    # An update on a batch with steps uses them: TD error = y - Q(s, a).
+    td = agent.update(b._replace(steps=np.array([3.0, 2.0, 3.0], np.float32)))
+    np.testing.assert_allclose(td, [1.3125 - 2.0, -1.375 - 3.0, 0.3 - 0.1], rtol=1e-6)
+
+
+def test_plain_dqn_target_when_double_q_is_off() -> None:
+    agent = _tiny_agent(double_q=False)
+    b = _batch([1.0, 1.0, 1.0])
+    y = agent.td_target(
+        torch.as_tensor(b.rewards), torch.as_tensor(b.next_obs), torch.as_tensor(b.dones)
+    ).numpy()
+    # max_a Q_target(s'): s' = (2, 1): max(2 + 0.5, 6 - 0.5) = 5.5 -> 1 + 2.75 = 3.75;
+    # s' = (1, 3): max(6.5, 2.5) = 6.5 -> -2 + 3.25 = 1.25; terminal 0.3.
+    np.testing.assert_allclose(y, [3.75, 1.25, 0.3], rtol=1e-6)
 
 
 def test_update_returns_td_errors_and_weighted_huber_loss() -> None:

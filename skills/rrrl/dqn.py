@@ -6,7 +6,8 @@ Schaul et al. 2016; the paper's Algorithm 1):
 1. act ε-greedily on the online network ``Q``;
 2. after ``learning_starts`` stored transitions, ``updates_per_step`` (C1) times per env step:
    sample a prioritized batch, build the Double-DQN target
-   ``a* = argmax_a Q(s', a)``, ``y = r + γ (1 − done) Q_target(s', a*)``,
+   ``a* = argmax_a Q(s', a)``, ``y = r + γ (1 − done) Q_target(s', a*)`` (with n-step
+   transitions ``r`` sums k rewards and the bootstrap is discounted by ``γ^k``),
    minimise the IS-weighted Huber loss of ``Q(s, a) − y`` and give the batch its new priorities
    ``|y − Q(s, a)| + ε``;
 3. every ``target_sync_steps`` (C2) env steps, copy ``Q`` into ``Q_target``.
@@ -85,6 +86,17 @@ class DQNConfig(Config):
     )
     per_eps: float = field(
         1e-6, "ε added to |δ| so every priority is positive [reward].", positive=True
+    )
+    n_step: int = field(
+        1,
+        "n of the n-step returns (tendtree.skills.rrrl.nstep): rewards summed per stored "
+        "transition before bootstrapping with γ^n; 1 = the paper's one-step target [steps].",
+        bounds=(1, 50),
+    )
+    double_q: bool = field(
+        True,
+        "Double-DQN target (the online network picks a*, the target network values it); "
+        "False: the plain DQN target max_a Q_target(s', a).",
     )
 
     def __post_init__(self) -> None:
@@ -196,12 +208,26 @@ class DoubleDQN:
 
     @torch.no_grad()
     def td_target(
-        self, rewards: torch.Tensor, next_obs: torch.Tensor, dones: torch.Tensor
+        self,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        dones: torch.Tensor,
+        steps: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Double-DQN target ``y = r + γ (1 − done) Q_target(s', argmax_a Q(s', a))`` (B,)."""
-        best_actions = self.q_network(next_obs).argmax(dim=1, keepdim=True)  # (B, 1)
-        next_q = self.target_network(next_obs).gather(1, best_actions).squeeze(1)  # (B,)
-        return rewards + self.config.gamma * (1.0 - dones) * next_q
+        """Double-DQN target ``y = r + γ^k (1 − done) Q_target(s', argmax_a Q(s', a))`` (B,).
+
+        ``steps`` holds k, the rewards summed in ``r`` (n-step transitions; None: k = 1). With
+        ``double_q`` off the bootstrap is ``max_a Q_target(s', a)``.
+        """
+        target_q = self.target_network(next_obs)  # (B, n_actions)
+        if self.config.double_q:
+            best_actions = self.q_network(next_obs).argmax(dim=1, keepdim=True)  # (B, 1)
+            next_q = target_q.gather(1, best_actions).squeeze(1)  # (B,)
+        else:
+            next_q = target_q.max(dim=1).values
+        gamma = self.config.gamma
+        discount = gamma if steps is None else gamma**steps
+        return rewards + discount * (1.0 - dones) * next_q
 
     def update(self, batch: Batch) -> np.ndarray:
         """One gradient step on ``batch``; returns its TD errors ``y − Q(s, a)`` before the step.
@@ -215,8 +241,9 @@ class DoubleDQN:
         next_obs = torch.as_tensor(batch.next_obs, dtype=torch.float32)
         dones = torch.as_tensor(batch.dones, dtype=torch.float32)
         weights = torch.as_tensor(batch.weights, dtype=torch.float32)
+        steps = None if batch.steps is None else torch.as_tensor(batch.steps, dtype=torch.float32)
 
-        target = self.td_target(rewards, next_obs, dones)
+        target = self.td_target(rewards, next_obs, dones, steps)
         q_taken = self.q_network(obs).gather(1, actions.unsqueeze(1)).squeeze(1)  # (B,)
         per_sample = F.huber_loss(q_taken, target, reduction="none", delta=self.config.huber_delta)
         loss = (weights * per_sample).mean()

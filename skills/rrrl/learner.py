@@ -5,6 +5,9 @@ behaviour-tree leaf that learns on a robot (:mod:`tendtree.behaviours.rrrl_learn
 from inside its ticks. Both then follow the same rules: ε-greedy actions on the step counter's
 schedule, only α = 1 transitions stored (π_H's motion is not one of the actions), C1 gradient
 updates per step once ``learning_starts`` transitions are stored, a target sync every C2 steps.
+With ``n_step`` > 1 the transitions go through an :class:`NStepAccumulator` first; a driver
+calls :meth:`Learner.end_episode` when an episode is cut (k_max, a stop), so that no chain spans
+two episodes.
 
 The seed is split into three independent streams (network initialisation, ε-greedy choices,
 replay sampling), so a seeded run repeats exactly.
@@ -19,6 +22,7 @@ import torch
 
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
+from tendtree.skills.rrrl.nstep import NStepAccumulator, NStepTransition
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
 
 
@@ -78,6 +82,7 @@ class Learner:
                     f"{config.hidden_sizes} hidden, {n_actions}-action Q-network: {e}"
                 ) from e
             self.agent.sync_target()
+        self.nstep = NStepAccumulator(config.n_step, config.gamma)
         self.step = int(start_step)  # env steps so far: drives ε, β, C1 updates and C2 syncs
         self.epsilon = config.epsilon_at(self.step)
 
@@ -98,11 +103,14 @@ class Learner:
         """Count one env step: store it if the RL policy acted (α = 1), learn, sync the target.
 
         ``terminated`` (the search ended for good) stops bootstrapping; a truncation at k_max
-        is not terminal. Returns whether the transition was stored.
+        is not terminal. Returns whether the step was kept (with n-step returns it reaches the
+        buffer once its chain of n steps, or a shorter one at its end, is complete).
         """
         stored = int(alpha) == 1
         if stored:
-            self.buffer.add(obs, action, float(reward), next_obs, bool(terminated))
+            self._store(self.nstep.push(obs, action, float(reward), next_obs, bool(terminated)))
+        else:  # π_H moved: the chain of RL steps ends here, bootstrapping from this state
+            self._store(self.nstep.flush())
         self.step += 1
         config = self.config
         if len(self.buffer) >= config.learning_starts:
@@ -114,3 +122,13 @@ class Learner:
         if self.step % config.target_sync_steps == 0:
             self.agent.sync_target()
         return stored
+
+    def end_episode(self) -> None:
+        """The episode was cut (k_max, a stop): store its pending n-step transitions, each
+        bootstrapping from the last state reached. Nothing to do with one-step returns or after
+        a terminal step."""
+        self._store(self.nstep.flush())
+
+    def _store(self, transitions: list[NStepTransition]) -> None:
+        for t in transitions:
+            self.buffer.add(t.obs, t.action, t.reward, t.next_obs, t.done, t.steps)

@@ -30,6 +30,7 @@ class Batch(NamedTuple):
     dones: np.ndarray  # (B,) float32, 1 if s_{t+1} is terminal (no bootstrap)
     weights: np.ndarray  # (B,) float32, importance-sampling weights, max 1
     indices: np.ndarray  # (B,) int64, buffer slots, for update_priorities
+    steps: np.ndarray | None = None  # (B,) float32, rewards k in r (n-step); None: all 1
 
 
 class PrioritizedReplayBuffer:
@@ -83,6 +84,7 @@ class PrioritizedReplayBuffer:
         self._actions = np.zeros(capacity, dtype=np.int64)
         self._rewards = np.zeros(capacity, dtype=np.float32)
         self._dones = np.zeros(capacity, dtype=np.float32)
+        self._steps = np.ones(capacity, dtype=np.float32)
         self._priorities = np.zeros(capacity, dtype=np.float64)  # raw, kept for inspection
         self._next = 0  # slot written by the next add()
         self._len = 0
@@ -117,6 +119,7 @@ class PrioritizedReplayBuffer:
         reward: float,
         next_obs: np.ndarray,
         done: bool,
+        steps: int = 1,
     ) -> int:
         """Store one transition with the maximal priority so far and return its slot.
 
@@ -127,13 +130,17 @@ class PrioritizedReplayBuffer:
             next_obs: state s_{t+1} (obs_dim,).
             done: True if s_{t+1} is terminal (the episode ended by success or failure, not by
                 a time limit), which disables bootstrapping from it.
+            steps: number k of rewards summed in ``reward`` (an n-step transition,
+                :mod:`tendtree.skills.rrrl.nstep`); ``next_obs`` is then s_{t+k}.
         """
+        check_value("replay steps", steps, bounds=(1, None), integer=True)
         slot = self._next
         self._obs[slot] = obs
         self._next_obs[slot] = next_obs
         self._actions[slot] = action
         self._rewards[slot] = reward
         self._dones[slot] = float(done)
+        self._steps[slot] = steps
         self._priorities[slot] = self._max_priority
         self._tree.update(slot, self._max_priority**self.alpha)
         self._next = (slot + 1) % self.capacity
@@ -166,6 +173,7 @@ class PrioritizedReplayBuffer:
             dones=self._dones[indices].copy(),
             weights=weights.astype(np.float32),
             indices=indices,
+            steps=self._steps[indices].copy(),
         )
 
     def stored(self) -> Batch:
@@ -179,6 +187,7 @@ class PrioritizedReplayBuffer:
             dones=self._dones[:n].copy(),
             weights=np.ones(n, dtype=np.float32),
             indices=np.arange(n, dtype=np.int64),
+            steps=self._steps[:n].copy(),
         )
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:

@@ -92,6 +92,7 @@ class LearningSession:
         """Record an episode and write the checkpoint; returns its path."""
         if not np.isfinite(episode_return):
             raise ConfigError(f"episode return must be finite, got {episode_return!r}")
+        self.learner.end_episode()  # n-step chains cut by k_max or a stop are stored now
         self.success.append(bool(success))
         self.returns.append(float(episode_return))
         rrrl = self.rrrl

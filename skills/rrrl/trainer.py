@@ -236,6 +236,7 @@ def train(
                 length += 1
                 obs = next_obs
                 if terminated or truncated:
+                    learner.end_episode()  # n-step chains cut by k_max are stored now
                     success = bool(info.get("success", False))
                     break
             epsilon = learner.epsilon
