@@ -2,12 +2,13 @@
 
 One controller session per variant on the MuJoCo cell (320×240 camera, as the UR teaching test),
 each with a URRobot streaming a hold target every period and reading + detecting the marker at
-30 Hz, as IBVS following does. Variants: the controller's loop time-shared or at real-time
-priority (``UrsimOptions.rt_priority``), the camera on or off. Per variant: the controller's
-cycles and overruns (cycles that started more than a period late), its mean / max cycle cost,
-its cell clock against the wall clock, the client's periods (robot clock) against the wall
-clock, the client's overruns, and how many controller cycles passed between two client reads
-(1 in a perfect world). Also the host's load average. Reports numbers; asserts nothing.
+30 Hz, as IBVS following does. Variants: the controller's loop and the client (the episode's
+thread and the ur_rtde driver) time-shared or at real-time priority (``UrsimOptions.rt_priority``
+/ ``client_rt_priority``), the camera on or off. Per variant: the controller's cycles and
+overruns (cycles that started more than a period late), its mean cycle cost and largest
+lateness, its cell clock against the wall clock, the client's periods (robot clock) against the
+wall clock, the client's overruns, and how many controller cycles passed between two client
+reads (1 in a perfect world). Also the host's load average. Reports numbers; asserts nothing.
 
     python benchmarks/ursim_realtime.py --seconds 8 --json ursim_realtime.json
 """
@@ -31,10 +32,11 @@ from tendtree.sim.config import CameraConfig, CellConfig  # noqa: E402
 from tendtree.skills.markers import detect_marker  # noqa: E402
 
 
-def _run(seconds: float, rt_priority: int, camera: bool) -> dict[str, Any]:
+def _run(seconds: float, rt_priority: int, client_rt: int, camera: bool) -> dict[str, Any]:
     cfg = CellConfig(camera=CameraConfig(width=320, height=240))
     marker = cfg.part.marker_id
-    with ursim_session(cfg, UrsimOptions(rt_priority=rt_priority), camera=camera) as s:
+    opt = UrsimOptions(rt_priority=rt_priority, client_rt_priority=client_rt)
+    with ursim_session(cfg, opt, camera=camera) as s:
         r, dash = s.robot, s.operator.dashboard
         q = r.joint_positions()
         dash.request("sim reset_stats")
@@ -57,6 +59,7 @@ def _run(seconds: float, rt_priority: int, camera: bool) -> dict[str, Any]:
     steps = np.round(np.diff(stamps) / 0.002).astype(int)
     return {
         "rt_priority": rt_priority,
+        "client_rt_priority": client_rt,
         "camera": camera,
         "wall_s": wall,
         "client_robot_time_s": seconds,
@@ -78,19 +81,26 @@ def _run(seconds: float, rt_priority: int, camera: bool) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seconds", type=float, default=8.0, help="client robot time per variant [s]")
-    p.add_argument("--rt-priorities", type=int, nargs="+", default=[0, 20])
+    p.add_argument(
+        "--variants",
+        nargs="+",
+        default=["0:0", "20:0", "20:15"],
+        help="CONTROLLER:CLIENT real-time priorities (0: time-shared)",
+    )
     p.add_argument("--no-camera-rows", action="store_true", help="only the camera-on variants")
     p.add_argument("--json", type=Path, help="write the rows here")
     a = p.parse_args(argv)
     rows = []
     cams = (True,) if a.no_camera_rows else (True, False)
     for cam in cams:
-        for prio in a.rt_priorities:
-            rows.append(_run(a.seconds, prio, cam))
+        for v in a.variants:
+            prio, client = (int(x) for x in v.split(":"))
+            rows.append(_run(a.seconds, prio, client, cam))
             print(json.dumps(rows[-1]), flush=True)
-    keys = [k for k in rows[0] if k not in ("rt_priority", "camera")]
+    keys = [k for k in rows[0] if k not in ("rt_priority", "client_rt_priority", "camera")]
     head = " ".join(
-        f"{'rt' + str(r['rt_priority']) + ('/cam' if r['camera'] else ''):>10s}" for r in rows
+        f"{'{}:{}{}'.format(r['rt_priority'], r['client_rt_priority'], '/cam' * r['camera']):>10s}"
+        for r in rows
     )
     print(f"{'':>28s} {head}")
     for k in keys:

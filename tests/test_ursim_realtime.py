@@ -1,7 +1,8 @@
 """What keeps the simulated controller's 500 Hz loop on time: its cycle writes the RTDE output
 packages itself and never blocks on a client (a client that stops reading loses whole packages,
-the framing survives), the loop can run at real-time priority, and the camera renderer stays
-below the loop's priority whoever renices the controller. (The loop's lateness is measured by
+the framing survives), the loop can run at real-time priority (and the client: the episode's
+thread and the ur_rtde driver), and the camera renderer stays below the loop's priority whoever
+renices the controller. (The loop's lateness is measured by
 benchmarks/ursim_realtime.py, not asserted.)"""
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ import time
 from pathlib import Path
 
 import pytest
-from _ursim_helpers import small_cell
+from _ursim_helpers import small_cell, ur_config
 from _view_helpers import free_port
 
+from tendtree.experiments.ursim_session import _client_real_time
 from tendtree.sim.ursim.process import UrsimProcess
 from tendtree.sim.ursim.remote_operator import DashboardClient
 from tendtree.sim.ursim.rtde_server import (
@@ -27,6 +29,7 @@ from tendtree.sim.ursim.rtde_server import (
     StateBoard,
     _Connection,
 )
+from tendtree.skills.ur.robot import URRobot
 
 
 def _recipe() -> Recipe:
@@ -208,3 +211,24 @@ def test_the_camera_renderer_stays_ten_nice_levels_below_the_controller(tmp_path
 
 def _cmdline(pid: int) -> str:
     return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+
+
+def test_the_driver_and_the_episodes_thread_run_real_time_when_asked(tmp_path) -> None:
+    if not _can_use_real_time():
+        pytest.skip("this host does not let this user use SCHED_FIFO (needs CAP_SYS_NICE)")
+    cell, _ = small_cell(tmp_path)
+    with UrsimProcess(["--kinematic", "--camera-port", "0"]) as sim:
+        base = ur_config(cell, sim.info, camera=False)
+        fast = base.replace(connection=base.connection.replace(rt_priority=12))
+        with URRobot(fast) as robot:
+            assert robot.driver_pid is not None
+            # the request thread and ur_rtde's receive threads made from it
+            assert _policies(robot.driver_pid).count(os.SCHED_FIFO) >= 2
+        with URRobot(base) as robot:
+            assert robot.driver_pid is not None
+            assert os.SCHED_FIFO not in _policies(robot.driver_pid)
+    before = os.sched_getscheduler(0)
+    with _client_real_time(7):
+        assert os.sched_getscheduler(0) == os.SCHED_FIFO
+        assert os.sched_getparam(0).sched_priority == 7
+    assert os.sched_getscheduler(0) == before

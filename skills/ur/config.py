@@ -48,6 +48,15 @@ class ConnectionConfig(Config):
         unit="s",
         bounds=(1.0, 120.0),
     )
+    rt_priority: int = field(
+        0,
+        "real-time (SCHED_FIFO) priority 1-99 of the ur_rtde driver process's request thread "
+        "and of ur_rtde's receive threads (0: time-shared). On a busy host a time-shared "
+        "driver reads the 500 Hz state late and unevenly (measured on 2 cores at load 7-8: "
+        "39 % of the periods read no new state, 19 % three or more cycles on); needs root or "
+        "CAP_SYS_NICE, else a warning",
+        bounds=(0, 99),
+    )
 
     def check(self) -> None:
         _named(self, "host", "the robot (IP address or host name)")

@@ -341,12 +341,22 @@ class _Child:
         failed, self.failed = self.failed, []
         return failed
 
-    def connect(self, host: str, frequency_hz: float, variables: list[str]) -> None:
-        """Receive first; refuse a stopped robot before uploading the control script."""
+    def connect(
+        self, host: str, frequency_hz: float, variables: list[str], rt_priority: int = 0
+    ) -> str:
+        """Receive first; refuse a stopped robot before uploading the control script. With
+        ``rt_priority`` the request thread runs SCHED_FIFO first, so ur_rtde's receive threads,
+        made from it, inherit the class. Returns a warning ('' when none)."""
         import rtde_control
         import rtde_io
         import rtde_receive
 
+        warning = ""
+        if rt_priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
+            except (OSError, AttributeError) as e:
+                warning = f"the driver stays time-shared: no real-time priority {rt_priority} ({e})"
         r = rtde_receive.RTDEReceiveInterface(host, frequency_hz, variables)
         self.ifaces["r"] = r
         t_end = time.monotonic() + 1.0
@@ -361,6 +371,7 @@ class _Child:
             )
         self.ifaces["c"] = rtde_control.RTDEControlInterface(host, frequency_hz)
         self.ifaces["io"] = rtde_io.RTDEIOInterface(host)
+        return warning
 
     def close(self) -> None:
         for name in ("io", "c", "r"):

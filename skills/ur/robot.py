@@ -224,15 +224,18 @@ class URRobot:
         for attempt in range(cfg.connection.connect_retries):
             drv = DriverProcess()
             try:
-                drv.call(
+                warning = drv.call(
                     "connect",
                     {
                         "host": host,
                         "frequency_hz": cfg.connection.frequency_hz,
                         "variables": RECEIVE_VARIABLES,
+                        "rt_priority": cfg.connection.rt_priority,
                     },
                     timeout=cfg.connection.connect_timeout_s,
                 )
+                if warning:
+                    log.warning(warning)
             except DriverError as e:
                 drv.kill()
                 if e.kind == "refused":  # a stopped robot is a person's job, not a retry's
