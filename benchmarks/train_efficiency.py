@@ -14,7 +14,12 @@ two seeds at a time (separate processes; each run is seeded, so the figures do n
 ``bench`` extra: ``pip install -e ".[bench]"``) on the same environment with the same state
 normaliser, hyper-parameters (replay 20 000, batch 64, γ 0.5, lr, target sync, learning start,
 ε schedule) and the same env-step budget as the mean of our runs, and evaluates it the same
-way. ``--dqn KEY=VALUE`` changes a field of our learner's :class:`DQNConfig` (a lever to try).
+way. ``--dqn KEY=VALUE`` changes a field of our learner's :class:`DQNConfig` (a lever to try:
+``per_alpha=0`` uniform replay, ``double_q=false``, ``n_step=3``, ``updates_per_step=2``).
+``--demo-episodes K`` first records K searches of the bore-aware demonstrator
+(:mod:`tendtree.sim.oracle_demos`) into the replay buffer (DQfD); their env steps count in the
+budget (``env_steps`` of a row includes them, and SB3 gets the same total), so compare
+``--episodes 90 --demo-episodes 10`` with ``--episodes 100``.
 
 This script prints and writes JSON and a PNG; it never asserts. Run it niced on a shared
 machine: the figures are success rates, not timings.
@@ -23,7 +28,7 @@ Usage::
 
     python benchmarks/train_efficiency.py [--seeds 0,1,2,3,4] [--episodes 100] [--eval 50]
         [--sb3] [--dqn epsilon_decay_steps=600] [--state wrench+lateral] [--radius-d-mm 7]
-        [--offset-mm 2 5] [--workers 2] [--out DIR]
+        [--offset-mm 2 5] [--demo-episodes 10] [--workers 2] [--out DIR]
 """
 
 from __future__ import annotations
@@ -108,6 +113,7 @@ def run_ours(
         env_config=env_config(args),
         dqn=dqn,
         out=out / f"s{seed}.pt",
+        demo_episodes=args.demo_episodes,
     )
     wall = time.perf_counter() - t0
     assert rep.checkpoint is not None
@@ -116,7 +122,9 @@ def run_ours(
     row = {
         "learner": "tendtree",
         "seed": seed,
-        "env_steps": rep.summary["env_steps"],
+        "env_steps": rep.summary["env_steps"] + rep.summary.get("demo_env_steps", 0),
+        "demo_env_steps": rep.summary.get("demo_env_steps", 0),
+        "demo_success": rep.summary.get("demo_success", 0),
         "train_wall_s": wall,
         "curve": running(rep.success),
         "greedy_uncertainty": evaluate(pol.act, rrrl, cell, UNCERTAINTY_MM, args.eval),
@@ -215,6 +223,7 @@ def main() -> None:
     p.add_argument("--state", choices=("wrench", "wrench+lateral"), help="state layout")
     p.add_argument("--radius-d-mm", type=float, help="region D [mm] (default 5)")
     p.add_argument("--offset-mm", type=float, nargs=2, help="training |δP| range [mm]")
+    p.add_argument("--demo-episodes", type=int, default=0, help="demonstrations first (DQfD)")
     p.add_argument("--workers", type=int, default=1, choices=(1, 2), help="seeds at a time")
     p.add_argument("--out", default="train_efficiency_out")
     args = p.parse_args()
@@ -259,6 +268,7 @@ def main() -> None:
             )
     doc = {
         "episodes": args.episodes,
+        "demo_episodes": args.demo_episodes,
         "eval_trials": args.eval,
         "dqn": to_dict(dqn),
         "rrrl": to_dict(search_config(args, cell)),

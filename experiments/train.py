@@ -20,6 +20,7 @@ import numpy as np
 
 from tendtree.sim.config import CellConfig
 from tendtree.sim.insertion_env import PERFECT_MM, UNCERTAINTY_MM, InsertionEnv, InsertionEnvConfig
+from tendtree.sim.oracle_demos import Demonstrations, collect_demonstrations
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl import DQNConfig, EpisodeStats, Policy, save_checkpoint, train
@@ -33,6 +34,8 @@ DEFAULT_SEED = 0
 DEFAULT_EPISODES = 200
 #: Window of the running success rate in reports [episodes].
 CURVE_WINDOW = 20
+#: Demonstrations of a run with seed S are recorded from env seed S + DEMO_SEED_OFFSET.
+DEMO_SEED_OFFSET = 10_000
 
 
 def default_dqn_config() -> DQNConfig:
@@ -120,6 +123,7 @@ def train_policy(
     out: str | os.PathLike[str] | None = None,
     on_episode: Callable[[int, EpisodeStats], None] | None = None,
     init: str | os.PathLike[str] | None = None,
+    demo_episodes: int = 0,
 ) -> TrainReport:
     """Train an RRRL policy in the simulated cell; write it to ``out`` if given.
 
@@ -138,6 +142,10 @@ def train_policy(
         init: a policy checkpoint to fine-tune: the network starts from its weights, the
             search's policy fields (action set, amplitude, D, k_max, state scaling) are its
             own, and the learner defaults to :func:`fine_tune_dqn_config`.
+        demo_episodes: searches of the bore-aware demonstrator
+            (:mod:`tendtree.sim.oracle_demos`, env seed ``seed + DEMO_SEED_OFFSET``) put into
+            the replay buffer before training (DQfD); their env steps are in the summary
+            (``demo_env_steps``), not in ``env_steps``. 0: none.
 
     Raises:
         ConfigError: ``rrrl`` that does not match the ``init`` checkpoint.
@@ -158,6 +166,9 @@ def train_policy(
     dqn = dqn if dqn is not None else default_dqn_config()
     env = InsertionEnv(cell, rrrl, env_config)
     resets: list[float] = []
+    demos = None
+    if demo_episodes:
+        demos = collect_demonstrations(env, demo_episodes, seed + DEMO_SEED_OFFSET)
 
     def hook(i: int, stats: EpisodeStats) -> None:
         resets.append(env.reset_time_s)
@@ -174,6 +185,7 @@ def train_policy(
         k_max=rrrl.k_max,
         normaliser=rrrl.normaliser,
         init_network=init_network,
+        demonstrations=demos.steps if demos is not None else (),
     )
     wall = time.perf_counter() - t0
     report = TrainReport(
@@ -182,14 +194,14 @@ def train_policy(
         wall_s=wall,
         checkpoint=None,
         curve_png=None,
-        summary=result.summary(),
+        summary=result.summary() | _demo_summary(demos),
         reset_s_mean=float(np.mean(resets)) if resets else 0.0,
     )
     if out is not None:
         assert result.agent is not None
         path = Path(out)
         training = {
-            **result.summary(),
+            **report.summary,
             "success_curve": report.success_curve(),
             "env": to_dict(env.env_config),
             "rrrl": to_dict(rrrl),
@@ -210,6 +222,16 @@ def train_policy(
         )
         report.curve_png = plot_learning_curve(report, path.with_suffix(".png"))
     return report
+
+
+def _demo_summary(demos: Demonstrations | None) -> dict[str, Any]:
+    if demos is None:
+        return {}
+    return {
+        "demo_episodes": len(demos.success),
+        "demo_env_steps": demos.env_steps,
+        "demo_success": sum(demos.success),
+    }
 
 
 def plot_learning_curve(report: TrainReport, path: str | os.PathLike[str]) -> Path:

@@ -203,6 +203,7 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
         self._holder_R = np.eye(3)
         self.base_T_dfp = np.eye(4)  # the believed (taught) DFP of the current episode
         self.base_T_pre_insert = np.eye(4)
+        self.base_T_task = np.eye(4)  # the search's task frame: the TCP at its start
         self.offset_m = np.zeros(2)  # δP of the current episode, holder plane [m]
         self.controller: RRRLInsertion | None = None
         self.decisions: list[Decision] = []
@@ -282,6 +283,7 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
 
         robot.cell.max_holder_force = 0.0
         self.controller = RRRLInsertion(self.rrrl, self.base_T_dfp)
+        self.base_T_task = robot.tcp_pose()  # what start() takes as the force-mode task frame
         self.controller.start(robot)
         while self.controller.approaching:  # the approach to contact, part of every search
             self.controller.control(robot)
@@ -333,6 +335,16 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
             ctrl.stop(robot)
         obs = self._observe()
         return obs, float(r), terminated, truncated, self._info(decision.alpha, success, reason)
+
+    def oracle_action(self) -> int:
+        """The action whose lateral force points most nearly from the TCP towards the true
+        seated pose, in the search's task frame: a demonstrator that knows the bore's position
+        (simulator truth; :mod:`tendtree.sim.oracle_demos`)."""
+        if self.robot is None:
+            raise ConfigError("oracle_action() needs an episode; call reset() first")
+        d = self._true_dfp[:3, 3] - self.robot.tcp_pose()[:3, 3]
+        d_task = self.base_T_task[:3, :3].T @ d
+        return int(np.argmax(self.rrrl.actions.wrenches[:, :2] @ d_task[:2]))
 
     # --- helpers ---------------------------------------------------------------------------
     def _observe(self) -> np.ndarray:

@@ -27,6 +27,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from tendtree.skills.config_io import Config, check_value, field
+from tendtree.skills.rrrl.demonstrations import margin_loss
 from tendtree.skills.rrrl.replay import Batch
 
 
@@ -97,6 +98,23 @@ class DQNConfig(Config):
         True,
         "Double-DQN target (the online network picks a*, the target network values it); "
         "False: the plain DQN target max_a Q_target(s', a).",
+    )
+    demo_loss_weight: float = field(
+        1.0,
+        "λ_E: weight of the large-margin loss on demonstration samples "
+        "(tendtree.skills.rrrl.demonstrations; only with demonstrations given) [1].",
+        bounds=(0.0, None),
+    )
+    demo_margin: float = field(
+        0.8, "DQfD's margin l(a_E, a) for the actions not demonstrated [reward].", positive=True
+    )
+    demo_priority_bonus: float = field(
+        1.0, "DQfD's ε_d: priority added to a demonstration's |δ| + ε [reward].", bounds=(0.0, None)
+    )
+    demo_pretrain_updates: int = field(
+        500,
+        "gradient updates on the demonstrations alone before the first own step [updates].",
+        bounds=(0, None),
     )
 
     def __post_init__(self) -> None:
@@ -233,7 +251,8 @@ class DoubleDQN:
         """One gradient step on ``batch``; returns its TD errors ``y − Q(s, a)`` before the step.
 
         The Huber loss of each transition is multiplied by its importance weight, which undoes
-        the bias of prioritized sampling as β → 1.
+        the bias of prioritized sampling as β → 1. Demonstration samples add ``λ_E · J_E``
+        (:func:`tendtree.skills.rrrl.demonstrations.margin_loss`).
         """
         obs = torch.as_tensor(batch.obs, dtype=torch.float32)
         actions = torch.as_tensor(batch.actions, dtype=torch.int64)
@@ -244,8 +263,13 @@ class DoubleDQN:
         steps = None if batch.steps is None else torch.as_tensor(batch.steps, dtype=torch.float32)
 
         target = self.td_target(rewards, next_obs, dones, steps)
-        q_taken = self.q_network(obs).gather(1, actions.unsqueeze(1)).squeeze(1)  # (B,)
+        q_all = self.q_network(obs)  # (B, n_actions)
+        q_taken = q_all.gather(1, actions.unsqueeze(1)).squeeze(1)  # (B,)
         per_sample = F.huber_loss(q_taken, target, reduction="none", delta=self.config.huber_delta)
+        if batch.demo is not None and self.config.demo_loss_weight > 0 and batch.demo.any():
+            demo = torch.as_tensor(batch.demo, dtype=torch.float32)
+            j_e = margin_loss(q_all, actions, self.config.demo_margin)
+            per_sample = per_sample + self.config.demo_loss_weight * demo * j_e
         loss = (weights * per_sample).mean()
 
         self.optimizer.zero_grad()

@@ -15,12 +15,13 @@ replay sampling), so a seeded run repeats exactly.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 import torch
 
 from tendtree.skills.errors import ConfigError
+from tendtree.skills.rrrl.demonstrations import DemoStep
 from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
 from tendtree.skills.rrrl.nstep import NStepAccumulator, NStepTransition
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
@@ -72,6 +73,7 @@ class Learner:
             beta_steps=beta_steps,
             eps=config.per_eps,
             seed=replay_seed,
+            demo_bonus=config.demo_priority_bonus,
         )
         if init_network is not None:
             try:
@@ -123,12 +125,49 @@ class Learner:
             self.agent.sync_target()
         return stored
 
+    def add_demonstrations(self, steps: Iterable[DemoStep]) -> int:
+        """Put demonstrations (normalised states) into the replay buffer for good, then run
+        ``demo_pretrain_updates`` updates on them alone (a target sync every C2 of them and at
+        the end). Call before the first own step; the env-step counter is not advanced.
+
+        Returns the number of transitions stored.
+
+        Raises:
+            ConfigError: own steps already stored, or more demonstrations than the buffer holds.
+        """
+        chain = NStepAccumulator(self.config.n_step, self.config.gamma)
+        stored = 0
+        for st in steps:
+            if int(st.alpha) == 1:
+                out = chain.push(st.obs, st.action, float(st.reward), st.next_obs, st.terminated)
+            else:
+                out = chain.flush()
+            if st.last:
+                out += chain.flush()
+            stored += self._store(out, demo=True)
+        stored += self._store(chain.flush(), demo=True)
+        if stored:
+            self.pretrain(self.config.demo_pretrain_updates)
+        return stored
+
+    def pretrain(self, updates: int) -> None:
+        """``updates`` gradient updates on the buffer as it is (β at its start value)."""
+        config = self.config
+        for i in range(updates):
+            batch = self.buffer.sample(config.batch_size, self.buffer.beta_start)
+            self.buffer.update_priorities(batch.indices, self.agent.update(batch))
+            if (i + 1) % config.target_sync_steps == 0:
+                self.agent.sync_target()
+        if updates:
+            self.agent.sync_target()
+
     def end_episode(self) -> None:
         """The episode was cut (k_max, a stop): store its pending n-step transitions, each
         bootstrapping from the last state reached. Nothing to do with one-step returns or after
         a terminal step."""
         self._store(self.nstep.flush())
 
-    def _store(self, transitions: list[NStepTransition]) -> None:
+    def _store(self, transitions: list[NStepTransition], demo: bool = False) -> int:
         for t in transitions:
-            self.buffer.add(t.obs, t.action, t.reward, t.next_obs, t.done, t.steps)
+            self.buffer.add(t.obs, t.action, t.reward, t.next_obs, t.done, t.steps, demo)
+        return len(transitions)

@@ -4,6 +4,11 @@ A transition ``i`` with priority ``p_i = |δ_i| + ε`` is drawn with probability
 ``P(i) = p_i^α / Σ_k p_k^α`` and its loss is scaled by the importance weight
 ``w_i = (N · P(i))^-β / max_j w_j`` (the max over the sampled batch), with β annealed linearly
 from ``beta_start`` to ``beta_end`` so the bias correction is complete at the end of training.
+
+Demonstrations (DQfD, Hester et al. AAAI 2018) are added before any own transition with
+``demo=True``: they take the first slots and are never overwritten (the FIFO cycles over the
+slots after them), their priority gets the bonus ``demo_bonus`` on top of ``|δ| + ε`` so they
+keep being replayed, and a batch says which of its samples are demonstrations.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ class Batch(NamedTuple):
     weights: np.ndarray  # (B,) float32, importance-sampling weights, max 1
     indices: np.ndarray  # (B,) int64, buffer slots, for update_priorities
     steps: np.ndarray | None = None  # (B,) float32, rewards k in r (n-step); None: all 1
+    demo: np.ndarray | None = None  # (B,) float32, 1 for a demonstration; None: none
 
 
 class PrioritizedReplayBuffer:
@@ -50,6 +56,7 @@ class PrioritizedReplayBuffer:
         beta_steps: number of steps over which β is annealed linearly [env steps].
         eps: constant ε added to |δ| so no transition gets zero probability [1].
         seed: seed of the buffer's own ``numpy.random.Generator``.
+        demo_bonus: priority added to a demonstration's ``|δ| + ε`` (DQfD's ε_d) [1].
     """
 
     def __init__(
@@ -62,6 +69,7 @@ class PrioritizedReplayBuffer:
         beta_steps: int = 10_000,
         eps: float = 1e-6,
         seed: int | np.random.SeedSequence = 0,
+        demo_bonus: float = 1.0,
     ) -> None:
         sizes = (("obs_dim", obs_dim), ("capacity", capacity), ("beta_steps", beta_steps))
         for key, value in sizes:
@@ -70,6 +78,8 @@ class PrioritizedReplayBuffer:
         for key, fraction in (("alpha", alpha), ("beta_start", beta_start), ("beta_end", beta_end)):
             check_value(f"replay {key}", fraction, bounds=(0.0, 1.0))
         check_value("replay eps", eps, positive=True)  # so that every priority is positive
+        check_value("replay demo_bonus", demo_bonus, bounds=(0.0, None))
+        self.demo_bonus = float(demo_bonus)
         self.obs_dim = obs_dim
         self.capacity = capacity
         self.alpha = float(alpha)
@@ -85,6 +95,8 @@ class PrioritizedReplayBuffer:
         self._rewards = np.zeros(capacity, dtype=np.float32)
         self._dones = np.zeros(capacity, dtype=np.float32)
         self._steps = np.ones(capacity, dtype=np.float32)
+        self._demo = np.zeros(capacity, dtype=np.float32)
+        self.n_demo = 0  # slots [0, n_demo) hold demonstrations, kept for good
         self._priorities = np.zeros(capacity, dtype=np.float64)  # raw, kept for inspection
         self._next = 0  # slot written by the next add()
         self._len = 0
@@ -120,6 +132,7 @@ class PrioritizedReplayBuffer:
         next_obs: np.ndarray,
         done: bool,
         steps: int = 1,
+        demo: bool = False,
     ) -> int:
         """Store one transition with the maximal priority so far and return its slot.
 
@@ -132,8 +145,22 @@ class PrioritizedReplayBuffer:
                 a time limit), which disables bootstrapping from it.
             steps: number k of rewards summed in ``reward`` (an n-step transition,
                 :mod:`tendtree.skills.rrrl.nstep`); ``next_obs`` is then s_{t+k}.
+            demo: a demonstration, kept for good; only before any own transition.
+
+        Raises:
+            ConfigError: a demonstration after own transitions, or one that would fill the
+                buffer (no slot left for own transitions).
         """
         check_value("replay steps", steps, bounds=(1, None), integer=True)
+        if demo:
+            if self._len > self.n_demo:
+                raise ConfigError("demonstrations go into the replay buffer before any own step")
+            if self.n_demo + 1 >= self.capacity:
+                raise ConfigError(
+                    f"{self.n_demo + 1} demonstrations would fill the replay buffer "
+                    f"(capacity {self.capacity}); keep them fewer than the capacity"
+                )
+            self.n_demo += 1
         slot = self._next
         self._obs[slot] = obs
         self._next_obs[slot] = next_obs
@@ -141,9 +168,11 @@ class PrioritizedReplayBuffer:
         self._rewards[slot] = reward
         self._dones[slot] = float(done)
         self._steps[slot] = steps
-        self._priorities[slot] = self._max_priority
-        self._tree.update(slot, self._max_priority**self.alpha)
-        self._next = (slot + 1) % self.capacity
+        self._demo[slot] = float(demo)
+        priority = self._max_priority + (self.demo_bonus if demo else 0.0)
+        self._priorities[slot] = priority
+        self._tree.update(slot, priority**self.alpha)
+        self._next = slot + 1 if slot + 1 < self.capacity else self.n_demo  # demos stay
         self._len = min(self._len + 1, self.capacity)
         return slot
 
@@ -174,6 +203,7 @@ class PrioritizedReplayBuffer:
             weights=weights.astype(np.float32),
             indices=indices,
             steps=self._steps[indices].copy(),
+            demo=self._demo[indices].copy(),
         )
 
     def stored(self) -> Batch:
@@ -188,10 +218,11 @@ class PrioritizedReplayBuffer:
             weights=np.ones(n, dtype=np.float32),
             indices=np.arange(n, dtype=np.int64),
             steps=self._steps[:n].copy(),
+            demo=self._demo[:n].copy(),
         )
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
-        """Set the priorities of sampled transitions to ``|δ| + ε``.
+        """Set the priorities of sampled transitions to ``|δ| + ε`` (+ the demonstration bonus).
 
         Args:
             indices: slots from :attr:`Batch.indices` (B,).
@@ -202,10 +233,11 @@ class PrioritizedReplayBuffer:
             raise ValueError(f"td_errors shape {td.shape} != indices shape {np.shape(indices)}")
         if not np.all(np.isfinite(td)):
             raise ValueError("TD errors must be finite (diverging Q-network?)")
-        priorities = td + self.eps
         idx = np.asarray(indices, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= self._len):
             raise IndexError(f"replay slots must be in [0, {self._len}), got {indices}")
+        priorities = td + self.eps + self.demo_bonus * self._demo[idx]
         self._priorities[idx] = priorities
         self._tree.update(idx, priorities**self.alpha)
-        self._max_priority = max(self._max_priority, float(priorities.max(initial=0.0)))
+        # New own transitions start at the largest |δ| + ε, without the demonstrations' bonus.
+        self._max_priority = max(self._max_priority, float((td + self.eps).max(initial=0.0)))

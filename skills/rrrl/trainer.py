@@ -14,7 +14,7 @@ Episode-end ``terminated`` (insertion succeeded or failed for good) stops bootst
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -25,6 +25,7 @@ import torch
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.actions import WrenchNormaliser
+from tendtree.skills.rrrl.demonstrations import DemoStep
 from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
 from tendtree.skills.rrrl.learner import Learner
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
@@ -92,6 +93,7 @@ class TrainResult:
         learner_time_s: wall-clock time outside ``env.reset``, ``env.step`` and
             ``on_episode``: action selection, replay and updates (reporting only) [s].
         buffer: the replay buffer at the end of training (for inspection).
+        demo_transitions: demonstration transitions put into the buffer before training.
     """
 
     success: list[bool] = field(default_factory=list)
@@ -109,6 +111,7 @@ class TrainResult:
     wall_time_s: float = 0.0
     learner_time_s: float = 0.0
     buffer: PrioritizedReplayBuffer | None = None
+    demo_transitions: int = 0
 
     def success_rate(self, last: int | None = None) -> float:
         """Fraction of successful episodes, over the ``last`` ones if given."""
@@ -123,6 +126,7 @@ class TrainResult:
             "seed": self.seed,
             "env_steps": self.env_steps,
             "stored_transitions": self.stored_transitions,
+            "demo_transitions": self.demo_transitions,
             "updates": self.agent.n_updates if self.agent is not None else 0,
             "success_rate": self.success_rate(),
             "success_rate_last_20": self.success_rate(min(20, n)),
@@ -162,6 +166,7 @@ def train(
     beta_steps: int | None = None,
     normaliser: WrenchNormaliser | None = None,
     init_network: Mapping[str, torch.Tensor] | None = None,
+    demonstrations: Sequence[DemoStep] = (),
 ) -> TrainResult:
     """Train a Double DQN with prioritized replay on ``env`` for ``episodes`` episodes.
 
@@ -183,6 +188,9 @@ def train(
             :class:`WrenchNormaliser` for raw wrenches); None passes observations unchanged.
         init_network: Q-network weights to start from (fine-tuning a trained policy; its
             layer widths must be ``dqn_config.hidden_sizes``); None: a seeded random start.
+        demonstrations: recorded steps (raw states, normalised here) put into the replay buffer
+            for good before the first episode, followed by ``demo_pretrain_updates`` updates
+            on them (DQfD; :mod:`tendtree.skills.rrrl.demonstrations`).
 
     Raises:
         ConfigError: bad counts, a non-discrete action space, or ``init_network`` that does not
@@ -215,6 +223,9 @@ def train(
         agent = learner.agent
         result.agent = agent
         result.buffer = learner.buffer
+        result.demo_transitions = learner.add_demonstrations(
+            st._replace(obs=observe(st.obs), next_obs=observe(st.next_obs)) for st in demonstrations
+        )
 
         for episode in range(episodes):
             if episode > 0:
