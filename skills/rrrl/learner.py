@@ -5,6 +5,9 @@ behaviour-tree leaf that learns on a robot (:mod:`tendtree.behaviours.rrrl_learn
 from inside its ticks. Both then follow the same rules: ε-greedy actions on the step counter's
 schedule, only α = 1 transitions stored (π_H's motion is not one of the actions), C1 gradient
 updates per step once ``learning_starts`` transitions are stored, a target sync every C2 steps.
+With ``n_step`` > 1 the transitions go through an :class:`NStepAccumulator` first; a driver
+calls :meth:`Learner.end_episode` when an episode is cut (k_max, a stop), so that no chain spans
+two episodes.
 
 The seed is split into three independent streams (network initialisation, ε-greedy choices,
 replay sampling), so a seeded run repeats exactly.
@@ -12,13 +15,15 @@ replay sampling), so a seeded run repeats exactly.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 import torch
 
 from tendtree.skills.errors import ConfigError
+from tendtree.skills.rrrl.demonstrations import DemoStep
 from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig
+from tendtree.skills.rrrl.nstep import NStepAccumulator, NStepTransition
 from tendtree.skills.rrrl.replay import PrioritizedReplayBuffer
 
 
@@ -68,6 +73,7 @@ class Learner:
             beta_steps=beta_steps,
             eps=config.per_eps,
             seed=replay_seed,
+            demo_bonus=config.demo_priority_bonus,
         )
         if init_network is not None:
             try:
@@ -78,6 +84,7 @@ class Learner:
                     f"{config.hidden_sizes} hidden, {n_actions}-action Q-network: {e}"
                 ) from e
             self.agent.sync_target()
+        self.nstep = NStepAccumulator(config.n_step, config.gamma)
         self.step = int(start_step)  # env steps so far: drives ε, β, C1 updates and C2 syncs
         self.epsilon = config.epsilon_at(self.step)
 
@@ -98,11 +105,14 @@ class Learner:
         """Count one env step: store it if the RL policy acted (α = 1), learn, sync the target.
 
         ``terminated`` (the search ended for good) stops bootstrapping; a truncation at k_max
-        is not terminal. Returns whether the transition was stored.
+        is not terminal. Returns whether the step was kept (with n-step returns it reaches the
+        buffer once its chain of n steps, or a shorter one at its end, is complete).
         """
         stored = int(alpha) == 1
         if stored:
-            self.buffer.add(obs, action, float(reward), next_obs, bool(terminated))
+            self._store(self.nstep.push(obs, action, float(reward), next_obs, bool(terminated)))
+        else:  # π_H moved: the chain of RL steps ends here, bootstrapping from this state
+            self._store(self.nstep.flush())
         self.step += 1
         config = self.config
         if len(self.buffer) >= config.learning_starts:
@@ -114,3 +124,50 @@ class Learner:
         if self.step % config.target_sync_steps == 0:
             self.agent.sync_target()
         return stored
+
+    def add_demonstrations(self, steps: Iterable[DemoStep]) -> int:
+        """Put demonstrations (normalised states) into the replay buffer for good, then run
+        ``demo_pretrain_updates`` updates on them alone (a target sync every C2 of them and at
+        the end). Call before the first own step; the env-step counter is not advanced.
+
+        Returns the number of transitions stored.
+
+        Raises:
+            ConfigError: own steps already stored, or more demonstrations than the buffer holds.
+        """
+        chain = NStepAccumulator(self.config.n_step, self.config.gamma)
+        stored = 0
+        for st in steps:
+            if int(st.alpha) == 1:
+                out = chain.push(st.obs, st.action, float(st.reward), st.next_obs, st.terminated)
+            else:
+                out = chain.flush()
+            if st.last:
+                out += chain.flush()
+            stored += self._store(out, demo=True)
+        stored += self._store(chain.flush(), demo=True)
+        if stored:
+            self.pretrain(self.config.demo_pretrain_updates)
+        return stored
+
+    def pretrain(self, updates: int) -> None:
+        """``updates`` gradient updates on the buffer as it is (β at its start value)."""
+        config = self.config
+        for i in range(updates):
+            batch = self.buffer.sample(config.batch_size, self.buffer.beta_start)
+            self.buffer.update_priorities(batch.indices, self.agent.update(batch))
+            if (i + 1) % config.target_sync_steps == 0:
+                self.agent.sync_target()
+        if updates:
+            self.agent.sync_target()
+
+    def end_episode(self) -> None:
+        """The episode was cut (k_max, a stop): store its pending n-step transitions, each
+        bootstrapping from the last state reached. Nothing to do with one-step returns or after
+        a terminal step."""
+        self._store(self.nstep.flush())
+
+    def _store(self, transitions: list[NStepTransition], demo: bool = False) -> int:
+        for t in transitions:
+            self.buffer.add(t.obs, t.action, t.reward, t.next_obs, t.done, t.steps, demo)
+        return len(transitions)
