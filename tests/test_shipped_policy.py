@@ -35,7 +35,9 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     assert ckpt.radius_d_m == pytest.approx((args.radius_d_mm or 1e3 * default.radius_d_m) * 1e-3)
     # the rest of the search is the default one: the command has no flag for it
     assert RRRLConfig.from_checkpoint(ckpt) == default.with_policy_of(ckpt)
-    recorded = training["rrrl"]  # a record written before layouts has no state_layout
+    # a record written before a field existed lacks it: state layouts, the force ceiling (its
+    # default, 50 N, is never reached by the 10 N actions: the law the policy was trained with)
+    recorded = training["rrrl"]
     expected = to_dict(default.with_policy_of(ckpt))
-    assert set(expected) - set(recorded) <= {"state_layout"}
+    assert set(expected) - set(recorded) <= {"state_layout", "force_limit_n"}
     assert recorded == {k: v for k, v in expected.items() if k in recorded}
