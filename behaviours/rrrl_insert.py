@@ -4,7 +4,7 @@ An :class:`~tendtree.behaviours.insertion.InsertionLeaf`: it keeps the insertion
 :mod:`tendtree.behaviours.insertion` (start tolerance, F/T tare, seal check, the INSERTION record,
 force mode left on every end) and adds one STEP_LOG record per decision (state, action, α,
 wrench, time) and the search's figures to INSERTION (``decisions``, ``rl_decisions``,
-``lateral_error_m``, ``policy``).
+``capped_decisions`` (those in which the force ceiling acted), ``lateral_error_m``, ``policy``).
 
 Each tick is one control period of :class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`: every
 100 ms of robot time the greedy policy picks an action for the sampled wrench and the α guard
