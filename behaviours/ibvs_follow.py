@@ -57,6 +57,9 @@ from tendtree.skills.transforms import inv_T, log6
 
 __all__ = ["LAWS", "IbvsFollow", "IbvsFollowConfig"]
 
+#: A reported frame age beyond this is clipped [s] (the prediction's bound: ``latency_s``'s).
+MAX_FRAME_AGE_S = 0.5
+
 
 class IbvsFollow(RobotLeaf):
     def __init__(
@@ -85,6 +88,10 @@ class IbvsFollow(RobotLeaf):
         self._rate.reset()
         self._track: tuple[float, np.ndarray, np.ndarray] | None = None  # t, base_T_cam, L
         self._cam_poses: deque[tuple[float, np.ndarray]] = deque()  # (t, base_T_cam), latency
+        age = getattr(self.robot, "camera_frame_age", None)
+        self._frame_age = age if self.cfg.latency_from_camera and callable(age) else None
+        self._keep_poses = self.cfg.latency_s > 0.0 or self._frame_age is not None
+        self._exposed: float | None = None  # exposure time of the last frame processed [s]
         self._acquired_at = self.robot.time
         self._q_cmd = self.robot.joint_positions()
         self._qd = np.zeros(6)
@@ -177,8 +184,13 @@ class IbvsFollow(RobotLeaf):
     def _frame(self) -> str | None:
         """Process one camera frame; returns a failure reason or None."""
         r = self.robot
-        det = detect_marker(r.camera_image(), self.marker_id)
+        image = r.camera_image()
         t = r.time
+        tau = self._latency()
+        if self._exposed is not None and t - tau < self._exposed + 0.5 / self.cfg.camera_rate_hz:
+            return None  # the frame seen last time (a stamped stream that has not moved on)
+        self._exposed = t - tau
+        det = detect_marker(image, self.marker_id)
         if det is None:
             return self._lost(t)
         if self._lost_since is not None:
@@ -188,10 +200,9 @@ class IbvsFollow(RobotLeaf):
                 self._tell(t, op.RESUMED)
         K = r.camera_intrinsics().K
         Z = point_depths(marker_pose(det.corners, self.side, K), self._obj_pts)
-        # the frame shows the scene latency_s ago: the camera's motion is taken between the
+        # the frame shows the scene tau ago: the camera's motion is taken between the
         # exposures, and the error is predicted over the camera's motion since this one
         cam_now = r.tcp_pose() @ r.tcp_T_cam()
-        tau = self.cfg.latency_s
         t_img, cam_img = (t, cam_now) if tau <= 0.0 else (t - tau, self._cam_pose_at(t - tau))
         since = None if tau <= 0.0 else log6(inv_T(cam_img) @ cam_now)
         e = feature_error(det.corners, self._s_star, K)
@@ -229,6 +240,15 @@ class IbvsFollow(RobotLeaf):
         mean = sum(e for _, e in w) / len(w)
         self._settled = span_ok and mean < self.cfg.settle_error_px
         return None
+
+    def _latency(self) -> float:
+        """The age of the frame just read [s]: reported by the robot (a stamped stream) when it
+        can, else the configured ``latency_s``."""
+        if self._frame_age is not None:
+            age = self._frame_age()
+            if age is not None:
+                return min(float(age), MAX_FRAME_AGE_S)
+        return self.cfg.latency_s
 
     def _cam_pose_at(self, t: float) -> np.ndarray:
         """The camera pose measured at the last control period at or before ``t`` (the oldest
@@ -302,7 +322,7 @@ class IbvsFollow(RobotLeaf):
 
     def step(self) -> Status:
         r = self.robot
-        if self.cfg.latency_s > 0.0:
+        if self._keep_poses:
             self._cam_poses.append((r.time, r.tcp_pose() @ r.tcp_T_cam()))
         if r.time + 1e-9 >= self._next_frame:
             self._next_frame += 1.0 / self.cfg.camera_rate_hz

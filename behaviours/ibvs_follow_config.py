@@ -69,6 +69,12 @@ class IbvsFollowConfig(Config):
         unit="s",
         bounds=(0.0, 0.5),
     )
+    latency_from_camera: bool = field(
+        True,
+        "when the robot reports each frame's age (``camera_frame_age()``: a camera stream "
+        "stamped with the controller's clock) the law predicts over that age instead of "
+        "latency_s (a robot that does not report it: latency_s)",
+    )
     camera_rate_hz: float = field(
         30.0, "rate at which frames are processed [Hz]", unit="Hz", bounds=(1.0, 120.0)
     )

@@ -145,6 +145,7 @@ def ur_config_for_cell(
             source=info.get("camera_url") or "0",
             calibration=info.get("calibration") or "none",
             enabled=camera,
+            stamped=bool(info.get("camera_url")),  # the controller stamps its frames
         ),
     )
 

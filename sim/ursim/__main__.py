@@ -22,6 +22,8 @@ from tendtree.sim.ursim.controller import ControllerOptions, URController
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 SWITCH_INTERVAL_S = 0.0005
+#: Cycles between two state snapshots offered to the camera process.
+OFFER_EVERY = 2
 
 
 def _port(allow_zero: bool = False) -> Callable[[str], int]:
@@ -134,7 +136,6 @@ def main(argv: list[str] | None = None) -> int:
 
             m = robot.cell.model
             stream = CameraProcess(cfg.to_dict(), m.nq, m.nmocap, args.host, args.camera_port)
-            stream_rate = cfg.camera.rate_hz
     calibration = args.calibration_out
     temporary = calibration is None and stream is not None
     if temporary:
@@ -153,13 +154,17 @@ def main(argv: list[str] | None = None) -> int:
     on_cycle = None
     if stream is not None:
         data = robot.cell.data
-        every = max(1, int(round(1.0 / (robot.period * stream_rate))))
+        # a fresh snapshot every OFFER_EVERY cycles, whatever the frame rate: the renderer takes
+        # the newest one when it starts a frame, so a frame shows a state at most that old
+        # (offering once per frame period made frames up to a period staler; each frame's age
+        # is known to the client from its stamp either way)
+        every = OFFER_EVERY
         counter = [0]
 
         def on_cycle(_: URController) -> None:
             counter[0] += 1
             if counter[0] % every == 0:
-                stream.offer(data.qpos, data.mocap_pos, data.mocap_quat)
+                stream.offer(data.qpos, data.mocap_pos, data.mocap_quat, robot.time)
 
     opt = ControllerOptions(
         host=args.host,

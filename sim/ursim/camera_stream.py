@@ -4,7 +4,10 @@
 IP cameras serve; OpenCV's FFmpeg backend reads it as a video); ``GET /frame.jpg`` answers the
 latest frame alone. Frames are rendered from snapshots of the cell's state (``qpos`` and the
 mocap bodies) in a process of its own (:class:`CameraProcess`), with its own copy of the model,
-so neither offscreen rendering nor JPEG encoding takes the GIL from the 500 Hz loop.
+so neither offscreen rendering nor JPEG encoding takes the GIL from the 500 Hz loop. Each part
+carries ``X-Cell-Time``: the controller's ``timestamp`` of the state the frame shows (its
+exposure on the controller's clock), so a client can use each frame's true age
+(:class:`tendtree.skills.ur.mjpeg.StampedMjpegReader`); ``cv2.VideoCapture`` ignores it.
 """
 
 from __future__ import annotations
@@ -103,19 +106,28 @@ class CameraStream(TcpServer):
         self.rate_hz = rate_hz
         self.quality = jpeg_quality
         self._snap: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._snap_time = float("nan")
         self._snap_lock = threading.Lock()
         self._frame = threading.Condition()
         self._jpeg: bytes | None = None
+        self._jpeg_time = float("nan")  # the cell time of the state the JPEG shows [s]
         self._seq = 0
         self.frames_rendered = 0
 
     def url(self) -> str:
         return f"http://{self.host}:{self.port}/stream.mjpg"
 
-    def offer(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> None:
-        """Give the renderer the newest state (cheap copy; called from the control loop)."""
+    def offer(
+        self,
+        qpos: np.ndarray,
+        mocap_pos: np.ndarray,
+        mocap_quat: np.ndarray,
+        cell_time: float = float("nan"),
+    ) -> None:
+        """Give the renderer the newest state and its cell time [s] (cheap copy)."""
         with self._snap_lock:
             self._snap = (qpos.copy(), mocap_pos.copy(), mocap_quat.copy())
+            self._snap_time = float(cell_time)
 
     def start(self) -> None:
         super().start()
@@ -128,7 +140,7 @@ class CameraStream(TcpServer):
         try:
             while self._running.is_set():
                 with self._snap_lock:
-                    snap = self._snap
+                    snap, snap_time = self._snap, self._snap_time
                 with self._frame:
                     watched = bool(self._clients) or self._jpeg is None
                 if snap is not None and watched:  # render only while someone watches
@@ -139,6 +151,7 @@ class CameraStream(TcpServer):
                     if ok:
                         with self._frame:
                             self._jpeg = buf.tobytes()
+                            self._jpeg_time = snap_time
                             self._seq += 1
                             self.frames_rendered += 1
                             self._frame.notify_all()
@@ -151,11 +164,14 @@ class CameraStream(TcpServer):
         finally:
             renderer.close()
 
-    def _wait_frame(self, last: int, timeout: float = 1.0) -> tuple[int, bytes | None]:
+    def _wait_frame(self, last: int, timeout: float = 1.0) -> tuple[int, bytes | None, bytes]:
+        """(sequence number, JPEG, its stamp header line) of the newest frame."""
         with self._frame:
             if self._seq <= last:
                 self._frame.wait(timeout)
-            return self._seq, self._jpeg
+            t = self._jpeg_time
+            stamp = f"X-Cell-Time: {t:.6f}\r\n".encode() if np.isfinite(t) else b""
+            return self._seq, self._jpeg, stamp
 
     def _serve(self, c: socket.socket) -> None:
         c.settimeout(5.0)
@@ -170,12 +186,14 @@ class CameraStream(TcpServer):
                 return
         path = req.split(b" ", 2)[1] if req.count(b" ") >= 2 else b"/"
         if path.startswith(b"/frame.jpg"):
-            _, jpeg = self._wait_frame(0)
+            _, jpeg, stamp = self._wait_frame(0)
             if jpeg is None:
                 c.sendall(b"HTTP/1.0 503 Service Unavailable\r\n\r\n")
                 return
             c.sendall(
-                b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                b"HTTP/1.0 200 OK\r\nContent-Type: image/jpeg\r\n"
+                + stamp
+                + b"Content-Length: "
                 + str(len(jpeg)).encode()
                 + b"\r\n\r\n"
                 + jpeg
@@ -188,15 +206,18 @@ class CameraStream(TcpServer):
             b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
             b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n"
         )
-        last = 0
+        with self._frame:  # start with the next frame: the last one may be from long ago
+            last = self._seq if self._jpeg is not None else 0
         while self._running.is_set():
-            last, jpeg = self._wait_frame(last)
+            last, jpeg, stamp = self._wait_frame(last)
             if jpeg is None:
                 continue
             c.sendall(
                 b"--"
                 + BOUNDARY
-                + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                + b"\r\nContent-Type: image/jpeg\r\n"
+                + stamp
+                + b"Content-Length: "
                 + str(len(jpeg)).encode()
                 + b"\r\n\r\n"
                 + jpeg
@@ -252,7 +273,7 @@ def _camera_main(
 
     cfg = CellConfig.from_dict(cfg_dict)
     model, _ = build(cfg)
-    seq, qpos, mpos, mquat = shared
+    seq, qpos, mpos, mquat, cell_time = shared
     cam = cfg.camera
 
     def make() -> SnapshotRenderer:
@@ -280,7 +301,8 @@ def _camera_main(
                         np.frombuffer(mpos.get_obj()).copy(),
                         np.frombuffer(mquat.get_obj()).copy(),
                     )
-                stream.offer(snap[0], snap[1].reshape(-1, 3), snap[2].reshape(-1, 4))
+                    t = float(cell_time.value)
+                stream.offer(snap[0], snap[1].reshape(-1, 3), snap[2].reshape(-1, 4), t)
     finally:
         stream.stop()
 
@@ -303,6 +325,7 @@ class CameraProcess:
         self._qpos = ctx.Array("d", max(nq, 1))
         self._mpos = ctx.Array("d", max(3 * nmocap, 1))
         self._mquat = ctx.Array("d", max(4 * nmocap, 1))
+        self._cell_time = ctx.RawValue("d", float("nan"))  # written under the seq lock
         self._ready = ctx.Event()
         self._stop = ctx.RawValue("b", 0)  # lock-free: set by the parent, read by the child
         self._proc = ctx.Process(
@@ -313,7 +336,7 @@ class CameraProcess:
                 cfg_dict,
                 host,
                 port,
-                (self._seq, self._qpos, self._mpos, self._mquat),
+                (self._seq, self._qpos, self._mpos, self._mquat, self._cell_time),
                 self._ready,
                 self._stop,
             ),
@@ -329,9 +352,13 @@ class CameraProcess:
             self.stop()
             raise OSError(f"camera stream did not start on {self.host}:{self.port}")
 
-    def offer(self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray) -> None:
-        """Publish the newest state (a few hundred doubles; called from the control loop)."""
+    def offer(
+        self, qpos: np.ndarray, mocap_pos: np.ndarray, mocap_quat: np.ndarray, cell_time: float
+    ) -> None:
+        """Publish the newest state and its cell time [s] (a few hundred doubles; called from
+        the control loop)."""
         with self._seq.get_lock():
+            self._cell_time.value = float(cell_time)
             self._qpos[:] = qpos.ravel().tolist()
             if mocap_pos.size:
                 self._mpos[:] = mocap_pos.ravel().tolist()

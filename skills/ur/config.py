@@ -200,9 +200,17 @@ class CameraConfig(Config):
         bounds=(0.1, 30.0),
     )
     enabled: bool = field(True, "open the camera at connect")
+    stamped: bool = field(
+        False,
+        "the source is an MJPEG-over-HTTP stream whose parts carry each frame's exposure time "
+        "on the controller's clock (header X-Cell-Time, as the simulated controller serves): "
+        "the backend then reports each frame's age (camera_frame_age) for latency compensation",
+    )
 
     def check(self) -> None:
         _named(self, "source", "a device index or a URL")
+        if self.stamped and not self.source.startswith("http://"):
+            raise self.error("stamped", f"needs an http:// source, got {self.source!r}")
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import math
 import threading
 import time
 from pathlib import Path
@@ -51,6 +52,7 @@ from tendtree.skills.ur.driver import (
     DriverProcess,
     DriverTimeout,
 )
+from tendtree.skills.ur.mjpeg import StampedMjpegReader
 
 log = logging.getLogger(__name__)
 
@@ -89,17 +91,30 @@ def _require_ur_rtde() -> None:
 
 
 class _FrameGrabber:
-    """Reads a VideoCapture continuously in a thread and keeps the latest RGB frame."""
+    """Reads a camera continuously in a thread and keeps the latest RGB frame and its exposure
+    time on the controller's clock (NaN when the source does not stamp its frames).
 
-    def __init__(self, source: str) -> None:
+    Args:
+        source: a device index or a URL (``cv2.VideoCapture``).
+        stamped: the source is an MJPEG-over-HTTP stream whose parts carry the exposure time
+            (:class:`~tendtree.skills.ur.mjpeg.StampedMjpegReader`).
+    """
+
+    def __init__(self, source: str, stamped: bool = False) -> None:
         import cv2
 
         self._cv2 = cv2
-        src: int | str = int(source) if source.strip().isdigit() else source
-        self.cap = cv2.VideoCapture(src)
-        if not self.cap.isOpened():
-            raise SensorError(f"cannot open camera source {source!r} (device index or URL)")
+        self.cap: Any = None
+        self.reader: StampedMjpegReader | None = None
+        if stamped:
+            self.reader = StampedMjpegReader(source)
+        else:
+            src: int | str = int(source) if source.strip().isdigit() else source
+            self.cap = cv2.VideoCapture(src)
+            if not self.cap.isOpened():
+                raise SensorError(f"cannot open camera source {source!r} (device index or URL)")
         self._frame: np.ndarray | None = None
+        self._stamp = math.nan
         self._count = 0
         self._lock = threading.Lock()
         self._new = threading.Condition(self._lock)
@@ -108,9 +123,15 @@ class _FrameGrabber:
         self._thread = threading.Thread(target=self._run, name="ur-camera", daemon=True)
         self._thread.start()
 
+    def _read(self) -> tuple[bool, Any, float]:
+        if self.reader is not None:
+            return self.reader.read()
+        ok, frame = self.cap.read()
+        return ok, frame, math.nan
+
     def _run(self) -> None:
         while self._running:
-            ok, frame = self.cap.read()
+            ok, frame, stamp = self._read()
             if not ok:
                 self.error = "camera stream ended"
                 time.sleep(0.01)
@@ -118,6 +139,7 @@ class _FrameGrabber:
             rgb = self._cv2.cvtColor(frame, self._cv2.COLOR_BGR2RGB)
             with self._new:
                 self._frame = rgb
+                self._stamp = stamp
                 self._count += 1
                 self._new.notify_all()
 
@@ -127,14 +149,18 @@ class _FrameGrabber:
                 self._new.wait(timeout)
             return self._frame is not None
 
-    def latest(self) -> np.ndarray | None:
+    def latest(self) -> tuple[np.ndarray | None, float]:
+        """A copy of the newest frame and its exposure time [s] (NaN: unknown)."""
         with self._lock:
-            return None if self._frame is None else self._frame.copy()
+            return (None if self._frame is None else self._frame.copy()), self._stamp
 
     def close(self) -> None:
         self._running = False
+        if self.reader is not None:
+            self.reader.close()  # unblocks a read in progress
         self._thread.join(2.0)
-        self.cap.release()
+        if self.cap is not None:
+            self.cap.release()
 
 
 class URRobot:
@@ -181,6 +207,7 @@ class URRobot:
         self._do_bits = 0
         self._di_bits = 0
         self._last_ts = -1.0
+        self._frame_stamp = math.nan  # exposure time of the last frame given [s], controller clock
         self._last_ts_change = 0.0
         self._fault = Fault.NONE
         self._reason = ""
@@ -277,7 +304,7 @@ class URRobot:
             if cfg.camera.enabled:
                 if self._calibration is None:
                     self._calibration = CameraCalibration.load(cfg.resolve(cfg.camera.calibration))
-                self._camera = _FrameGrabber(cfg.camera.source)
+                self._camera = _FrameGrabber(cfg.camera.source, cfg.camera.stamped)
                 if not self._camera.wait_first(cfg.camera.first_frame_timeout_s):
                     raise SensorError(
                         f"no image from camera {cfg.camera.source!r} within "
@@ -737,7 +764,7 @@ class URRobot:
         """Latest RGB frame (H, W, 3) uint8; its size must match the calibration."""
         if self._camera is None:
             raise SensorError("camera_image: no camera open (camera.enabled and connect())")
-        img = self._camera.latest()
+        img, self._frame_stamp = self._camera.latest()
         if img is None:
             raise SensorError(f"camera_image: no frame yet ({self._camera.error or 'waiting'})")
         k = self._calib().intrinsics
@@ -747,6 +774,14 @@ class URRobot:
                 f"calibration {k.width}x{k.height}"
             )
         return img
+
+    def camera_frame_age(self) -> float | None:
+        """How old the frame :meth:`camera_image` last gave is, on the controller's clock [s]:
+        the newest state's timestamp minus the frame's exposure time. None when the camera does
+        not stamp its frames (``camera.stamped``)."""
+        if not math.isfinite(self._frame_stamp):
+            return None
+        return max(0.0, self._last_ts - self._frame_stamp)
 
     def camera_intrinsics(self) -> CameraIntrinsics:
         return self._calib().intrinsics
