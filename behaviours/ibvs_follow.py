@@ -29,7 +29,9 @@ Yield on contact (``yield_on_contact``): the wrist F/T, tared when following sta
 every control period; a push beyond ``yield_admittance.breakaway_n`` (the person carries the
 part into the cup, a hand pushes the tool) adds the freedrive admittance velocity along the push
 (:func:`~tendtree.skills.operator_models.freedrive_velocity`) to the IBVS motion, through the
-constrained step, instead of holding stiff; the person is told ``YIELDING``.
+constrained step, instead of holding stiff; the person is told ``YIELDING``. The tool's own
+inertia is taken out of the reading first (``yield_inertia``, :mod:`tendtree.skills.tool_inertia`):
+accelerating the tool reads as a push.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from tendtree.skills.ibvs import (
 )
 from tendtree.skills.markers import detect_marker, marker_object_points, marker_pose
 from tendtree.skills.operator_models import freedrive_velocity, reach_of
+from tendtree.skills.tool_inertia import ToolInertia
 from tendtree.skills.transforms import inv_T, log6
 
 __all__ = ["LAWS", "IbvsFollow", "IbvsFollowConfig"]
@@ -111,6 +114,7 @@ class IbvsFollow(RobotLeaf):
         self.yielding = False
         self.max_push_n = 0.0
         self._f_prev: tuple[float, np.ndarray] | None = None  # (t, push) of the last period
+        self._inertia = self._tool_inertia()
         if self.cfg.yield_on_contact:
             self.robot.zero_ft()  # the tool's own weight is no push
 
@@ -281,6 +285,16 @@ class IbvsFollow(RobotLeaf):
             weight *= min(1.0, max(0.0, float(np.linalg.norm(rate)) / r0 - 1.0))
         return weight * rate
 
+    def _tool_inertia(self) -> ToolInertia | None:
+        """The estimator of the tool's inertial load, when wanted and the payload is known."""
+        payload = getattr(self.robot, "payload", None)
+        if not (self.cfg.yield_on_contact and self.cfg.yield_inertia and callable(payload)):
+            return None
+        mass, com_flange = payload()
+        r = self.robot
+        com_tcp = inv_T(r.kinematics.flange_T_tcp) @ np.r_[np.asarray(com_flange, float), 1.0]
+        return ToolInertia(mass, com_tcp[:3], r.period)
+
     def _give_way(self, qd: np.ndarray) -> np.ndarray:
         """One control period's joint velocity with the arm giving way to a push on the tool:
         the IBVS motion plus the admittance velocity along the external force, through the
@@ -288,6 +302,9 @@ class IbvsFollow(RobotLeaf):
         r = self.robot
         T = r.tcp_pose()
         f_ext = -T[:3, :3] @ r.wrench()[:3]  # the push on the tool, base axes
+        if self._inertia is not None:  # the tool's own inertia reads as -m a: no push
+            q = r.joint_positions()
+            f_ext = f_ext + self._inertia.update(r.kinematics, q, r.joint_velocities(), r.time)
         cfg = self.cfg.yield_admittance
         prev, self._f_prev = self._f_prev, (r.time, f_ext)
         lead = self.cfg.yield_lead_s

@@ -159,6 +159,12 @@ class IbvsFollowConfig(Config):
         "force (below it the tool's own inertia, up to 1.4 N at 0.4 m/s, would read as pushes)",
         bounds=(0.0, 1.0),
     )
+    yield_inertia: bool = field(
+        True,
+        "the tool's inertial load (its mass times the acceleration of its centre of mass, from "
+        "the reported joint motion: skills.tool_inertia) is taken out of the reading before "
+        "it is compared with the breakaway force, when the robot reports its payload",
+    )
     timeout_s: float = field(180.0, "longest demonstration accepted [s]", unit="s", positive=True)
     wait_for_operator: bool = field(
         True, "also require the operator to report the demonstration done"

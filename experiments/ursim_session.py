@@ -25,6 +25,7 @@ import numpy as np
 
 from tendtree.sim.config import CellConfig
 from tendtree.sim.scene import CellGeometry, build
+from tendtree.sim.sim_robot import tool_payload
 from tendtree.sim.ursim.process import UR_PORTS, UrsimProcess, port_free
 from tendtree.sim.ursim.remote_operator import DashboardClient, RemoteOperator
 from tendtree.skills.config_io import Config, field
@@ -135,12 +136,16 @@ def ur_config_for_cell(
 ) -> URConfig:
     """Backend configuration for the simulated controller: loopback, the cell's TCP and camera
     (``rt_priority``: the driver's, :attr:`ConnectionConfig.rt_priority`)."""
-    tcp = tuple(float(v) for v in T_to_pose(build(cell_cfg)[1].flange_T_tcp))
+    model, geometry = build(cell_cfg)
+    tcp = tuple(float(v) for v in T_to_pose(geometry.flange_T_tcp))
+    mass, cog = tool_payload(model)
     return URConfig(
         connection=ConnectionConfig(
             host="127.0.0.1", stall_timeout_s=stall_timeout_s, rt_priority=rt_priority
         ),
-        tool=ToolConfig(tcp_offset=tcp),
+        tool=ToolConfig(
+            tcp_offset=tcp, payload_kg=round(mass, 4), payload_cog_m=tuple(np.round(cog, 4))
+        ),
         camera=URCameraConfig(
             source=info.get("camera_url") or "0",
             calibration=info.get("calibration") or "none",

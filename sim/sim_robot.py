@@ -53,6 +53,16 @@ def wrist_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Ren
         quality.offsamples = samples
 
 
+def tool_payload(model: mujoco.MjModel) -> tuple[float, np.ndarray]:
+    """The tool's mass [kg] and its centre of mass in the flange frame at rest (cup undeflected)
+    (3,) [m]: what UR's payload setting holds."""
+    tool = model.body("tool").id
+    d0 = mujoco.MjData(model)
+    mujoco.mj_forward(model, d0)
+    R_f = d0.xmat[tool].reshape(3, 3)
+    return float(model.body_subtreemass[tool]), R_f.T @ (d0.subtree_com[tool] - d0.xpos[tool])
+
+
 #: Control periods of F/T noise drawn at once.
 _NOISE_BLOCK = 512
 
@@ -107,14 +117,8 @@ class SimRobot:
         self._ft_offset = self._bias - self._tare  # what the reading adds to the true wrench
         self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
         self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
-        tool = m.body("tool").id
-        self._payload_mass = float(m.body_subtreemass[tool])
+        self._payload_mass, self._payload_com = tool_payload(m)
         self._payload_weight = m.opt.gravity * self._payload_mass  # base frame [N]
-        # payload centre of mass in the flange frame at rest (cup undeflected): UR's CoG setting
-        d0 = mujoco.MjData(m)
-        mujoco.mj_forward(m, d0)
-        R_f = d0.xmat[tool].reshape(3, 3)
-        self._payload_com = R_f.T @ (d0.subtree_com[tool] - d0.xpos[tool])
         self._flange_site = m.site("flange").id
         # The sensor (at the flange origin) reads the flange on the tool; the tool on the world
         # is that plus the payload's weight g_f (flange frame) acting at its centre of mass, and
@@ -386,6 +390,11 @@ class SimRobot:
 
     def tcp_T_cam(self) -> np.ndarray:
         return self.cell.geometry.tcp_T_cam.copy()
+
+    def payload(self) -> tuple[float, np.ndarray]:
+        """The tool's mass [kg] and centre of mass in the flange frame (3,) [m] (the payload
+        the wrist reading is compensated for, as UR's payload setting)."""
+        return self._payload_mass, self._payload_com.copy()
 
     def camera_image(self) -> np.ndarray:
         cfg = self.cell.cfg.camera

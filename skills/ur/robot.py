@@ -786,6 +786,12 @@ class URRobot:
     def camera_intrinsics(self) -> CameraIntrinsics:
         return self._calib().intrinsics
 
+    def payload(self) -> tuple[float, np.ndarray]:
+        """The tool's mass [kg] and centre of mass in the flange frame (3,) [m], as configured
+        (``tool.payload_kg`` / ``tool.payload_cog_m``, set on the controller at connect)."""
+        t = self.config.tool
+        return float(t.payload_kg), np.array(t.payload_cog_m, dtype=float)
+
     def tcp_T_cam(self) -> np.ndarray:
         return np.array(self._calib().tcp_T_cam, dtype=float)
 
