@@ -29,6 +29,7 @@ Usage::
     python benchmarks/train_efficiency.py [--seeds 0,1,2,3,4] [--episodes 100] [--eval 50]
         [--sb3] [--dqn epsilon_decay_steps=600] [--state wrench+lateral] [--radius-d-mm 7]
         [--offset-mm 2 5] [--demo-episodes 10] [--workers 2] [--out DIR]
+    python benchmarks/train_efficiency.py --compare [LABEL=]DIR ... --out DIR
 """
 
 from __future__ import annotations
@@ -150,6 +151,13 @@ def run_sb3(seed: int, steps: int, args: argparse.Namespace, cell: CellConfig) -
         def observation(self, obs: np.ndarray) -> np.ndarray:
             return np.asarray(norm(obs), np.float32)
 
+        def step(self, action: Any) -> Any:  # records each episode's success for the curve
+            obs, r, term, trunc, info = super().step(action)
+            if term or trunc:
+                flags.append(bool(info["success"]))
+            return obs, r, term, trunc, info
+
+    flags: list[bool] = []
     env = gym.wrappers.TimeLimit(Normalised(InsertionEnv(cell, rrrl, env_config(args))), rrrl.k_max)
     model = DQN(
         "MlpPolicy",
@@ -184,6 +192,7 @@ def run_sb3(seed: int, steps: int, args: argparse.Namespace, cell: CellConfig) -
         "seed": seed,
         "env_steps": steps,
         "train_wall_s": wall,
+        "curve": running(flags),
         "greedy_uncertainty": evaluate(act, rrrl, cell, UNCERTAINTY_MM, args.eval),
     }
     if args.wide:
@@ -191,24 +200,55 @@ def run_sb3(seed: int, steps: int, args: argparse.Namespace, cell: CellConfig) -
     return row
 
 
-def plot(rows: list[dict[str, Any]], path: Path) -> None:
+def plot(runs: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """Learning curves (mean and min-max band over seeds) of each learner of each run.
+
+    ``runs`` maps a label to a run's rows. SB3 runs a fixed step budget, so its seeds end after
+    different numbers of episodes: a curve stops at the shortest seed.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    curves = np.array([r["curve"] for r in rows if r["learner"] == "tendtree"])
-    x = np.arange(1, curves.shape[1] + 1)
-    fig, ax = plt.subplots(figsize=(6, 3.4), dpi=100)
-    ax.fill_between(x, curves.min(0), curves.max(0), alpha=0.25, label="min-max over seeds")
-    ax.plot(x, curves.mean(0), label=f"mean over {len(curves)} seeds")
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
+    for label, rows in runs.items():
+        for learner in ("tendtree", "sb3-dqn"):
+            curves = [r["curve"] for r in rows if r["learner"] == learner and r.get("curve")]
+            if not curves:
+                continue
+            n = min(len(c) for c in curves)
+            c = np.array([c[:n] for c in curves])
+            x = np.arange(1, n + 1)
+            name = label if learner == "tendtree" else f"{label}: SB3 DQN"
+            line = ax.plot(x, c.mean(0), label=f"{name} (mean of {len(c)})")[0]
+            ax.fill_between(x, c.min(0), c.max(0), alpha=0.15, color=line.get_color())
     ax.set_xlabel("training episode")
     ax.set_ylabel(f"training success (last {CURVE_WINDOW})")
     ax.set_ylim(-0.05, 1.05)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="lower right", fontsize=7)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def compare(dirs: list[str], out: Path) -> None:
+    """Table and curves of finished runs (``LABEL=DIR`` or ``DIR``), without training."""
+    runs: dict[str, list[dict[str, Any]]] = {}
+    for item in dirs:
+        label, _, d = item.rpartition("=")
+        doc = json.loads((Path(d) / "train_efficiency.json").read_text())
+        runs[label or Path(d).name] = doc["rows"]
+    for label, rows in runs.items():
+        for learner in ("tendtree", "sb3-dqn"):
+            g = {r["seed"]: r["greedy_uncertainty"] for r in rows if r["learner"] == learner}
+            if g:
+                per_seed = " ".join(f"{g[k]:.2f}" for k in sorted(g))
+                mean = np.mean(list(g.values()))
+                print(f"{label} [{learner}]: greedy 2-4 mm per seed {per_seed}, mean {mean:.3f}")
+    out.mkdir(parents=True, exist_ok=True)
+    plot(runs, out / "train_efficiency_compare.png")
+    print(f"curves in {out}/train_efficiency_compare.png")
 
 
 def main() -> None:
@@ -226,7 +266,13 @@ def main() -> None:
     p.add_argument("--demo-episodes", type=int, default=0, help="demonstrations first (DQfD)")
     p.add_argument("--workers", type=int, default=1, choices=(1, 2), help="seeds at a time")
     p.add_argument("--out", default="train_efficiency_out")
+    p.add_argument(
+        "--compare", nargs="+", metavar="[LABEL=]DIR", help="no training: table and curves of runs"
+    )
     args = p.parse_args()
+    if args.compare:
+        compare(args.compare, Path(args.out))
+        return
     cell = CellConfig.load(args.cell) if args.cell else CellConfig()
     changes = {}
     for kv in args.dqn:
@@ -276,7 +322,7 @@ def main() -> None:
         "rows": rows,
     }
     (out / "train_efficiency.json").write_text(json.dumps(doc, indent=1))
-    plot(rows, out / "train_efficiency.png")
+    plot({"ours": rows}, out / "train_efficiency.png")
     print(f"outputs in {out}/ (train_efficiency.json, train_efficiency.png)")
 
 
