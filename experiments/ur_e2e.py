@@ -110,8 +110,8 @@ def teach_via_ursim(
     """Teach the cell's task through ur_rtde and the simulated controller.
 
     Metrics: :func:`~tendtree.experiments.teaching_metrics.teaching_metrics`, as for
-    :func:`tendtree.experiments.teach_sim.teach_in_sim` (the robot's contact force is not
-    measured here: NaN; the contact force is the holder's), plus the wall time, the
+    :func:`tendtree.experiments.teach_sim.teach_in_sim` (the robot's contact force is the
+    controller cell's ground truth, as the holder's), plus the wall time, the
     controller's own clock (``cell_time_s``), loop overruns on both sides and the operator's
     dashboard round trips.
 
@@ -167,7 +167,7 @@ def teach_via_ursim(
             part_after=truth1["part_pose"],
             seated_part=truth1["seated_part_pose"],
             max_wrist_reading_n=wrist_max[0],
-            max_robot_contact_force_n=math.nan,  # the controller reports the holder side only
+            max_robot_contact_force_n=float(truth1["max_robot_contact_force_n"]),
             max_holder_force_n=float(truth1["max_holder_force_n"]),
         )
         metrics |= {"method": "ibvs", "seed": int(cell_cfg.seed)}

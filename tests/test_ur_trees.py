@@ -116,6 +116,7 @@ def test_teaching_through_ur_rtde_matches_sim_robot(sim_taught, tmp_path) -> Non
                 "ibvs_p95_error_px",
                 "ibvs_max_error_px",
                 "max_wrist_reading_n",
+                "max_robot_contact_force_n",
             )
         }
     )
@@ -123,6 +124,7 @@ def test_teaching_through_ur_rtde_matches_sim_robot(sim_taught, tmp_path) -> Non
     assert m["dfp_error_mm"] <= 1.0 and m["dfp_error_deg"] <= 0.5
     assert abs(m["dfp_error_mm"] - ref["dfp_error_mm"]) <= 1.0
     assert m["max_holder_force_n"] < 1.0  # teaching touches nothing
+    assert m["max_robot_contact_force_n"] < 1.0  # (the controller cell's ground truth)
     assert m["wall_time_s"] >= m["cell_time_s"] >= 0.8 * ref["run_time_s"]  # real time
     # tracking as on SimRobot (6.6 px p95 at 0.2 m/s), the camera's latency compensated from
     # the frames' stamps (without: 25-30 px p95, up to 117 px)

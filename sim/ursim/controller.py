@@ -212,6 +212,8 @@ class URController:
         self.payload = (0.0, (0.0, 0.0, 0.0))
         self._do_bits = 0
         self._stall_until = 0.0
+        self._cell = getattr(robot, "cell", None)  # the MuJoCo cell (ground truth), if any
+        self.max_robot_contact_n = 0.0  # largest contact force on the robot's links and tool
         self._drop_pending = False
         self.messages: list[str] = []
         self.control_script = ControlScript(self)
@@ -290,6 +292,10 @@ class URController:
                 self.control_script.step(self.board.inputs())
             self.control_script.motion_step()
         self.robot.sync()
+        if self._cell is not None:  # ground truth for the side channel (cheap without contacts)
+            f = self._cell.robot_contact_force()
+            if f > self.max_robot_contact_n:
+                self.max_robot_contact_n = f
         self._safety_monitor()
         self._publish()
         if self.on_cycle is not None:
@@ -581,7 +587,8 @@ class URController:
             return "released"
         if what == "reset_max_force":
             cell.max_holder_force = 0.0
-            return "max holder force reset"
+            self.max_robot_contact_n = 0.0
+            return "max holder and robot contact forces reset"
         # truth
         return json.dumps(
             {
@@ -592,6 +599,7 @@ class URController:
                 "offset_from_bore_m": float(cell.part_offset_from_bore()),
                 "holder_force_n": float(cell.holder_force()),
                 "max_holder_force_n": float(cell.max_holder_force),
+                "max_robot_contact_force_n": float(self.max_robot_contact_n),
                 "suction_on": bool(cell.suction_cmd),
                 "sealed": bool(cell.sealed),
                 "demonstrating": cell.demonstrator is not None,
