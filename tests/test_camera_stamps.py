@@ -5,6 +5,7 @@ part headers) and ``URRobot.camera_frame_age`` turns it into each frame's true a
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -89,6 +90,11 @@ def test_a_stream_that_is_not_multipart_is_a_clear_error() -> None:
 def test_the_backend_reports_each_frames_age_on_the_controllers_clock(tmp_path) -> None:
     cell, path = small_cell(tmp_path)
     with UrsimProcess(["--cell", str(path), "--camera-port", str(free_port())]) as sim:
+        assert sim.proc is not None
+        try:  # as the episodes' session does: the controller (its camera 10 levels below) ahead
+            os.setpriority(os.PRIO_PGRP, os.getpgid(sim.proc.pid), -10)
+        except PermissionError:
+            pass
         base = ur_config(cell, sim.info)
         stamped = base.replace(camera=base.camera.replace(stamped=True))
         with URRobot(stamped) as robot:
@@ -97,8 +103,9 @@ def test_the_backend_reports_each_frames_age_on_the_controllers_clock(tmp_path) 
             for i in range(600):  # 1.2 s: the last 1 s, about 30 frames at 30 Hz
                 robot.servo_joints(q)
                 robot.sync()
-                # (the first frames may show the state of the controller's start: the stream's
-                # first frame takes the renderer's start-up, seconds on a busy host)
+                # (the first frames may show the state of the controller's start: a stream
+                # begins with the newest frame, and the renderer's start-up takes seconds on a
+                # busy host)
                 if i % 10 == 0 and i >= 100:
                     img = robot.camera_image()
                     assert img.shape == (120, 160, 3)

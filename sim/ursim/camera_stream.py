@@ -206,8 +206,7 @@ class CameraStream(TcpServer):
             b"HTTP/1.0 200 OK\r\nCache-Control: no-cache\r\nConnection: close\r\n"
             b"Content-Type: multipart/x-mixed-replace; boundary=" + BOUNDARY + b"\r\n\r\n"
         )
-        with self._frame:  # start with the next frame: the last one may be from long ago
-            last = self._seq if self._jpeg is not None else 0
+        last = 0  # the newest frame at once (its stamp tells how old it is), then each new one
         while self._running.is_set():
             last, jpeg, stamp = self._wait_frame(last)
             if jpeg is None:
