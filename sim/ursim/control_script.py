@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 Cmd = ScriptCommand
 #: Handler of one command: (double registers 0-17, int registers 0-7) -> None.
 Handler = Callable[[list[float], list[int]], None]
+#: Cycles servoJ extrapolates a target stream that missed a cycle before it holds (4 ms).
+LOOKAHEAD_CYCLES = 2
 #: Accepted and answered, not modelled (watchdog set-up, teach mode, stopScript's own handler).
 ACCEPTED_ONLY = frozenset({Cmd.SET_WATCHDOG, Cmd.END_TEACH_MODE, Cmd.TEACH_MODE, Cmd.STOP_SCRIPT})
 
@@ -40,6 +42,12 @@ class ControlScript:
         self.dt = controller.dt
         self.mode = "idle"  # idle | servo | speed | force
         self.servo_target = self.robot.joint_positions()
+        # servoJ's lookahead (see _servo_to): the last target received, the input package count
+        # then, the step per package, and the cycles extrapolated since
+        self._received: np.ndarray | None = None
+        self._received_seq = 0
+        self._step = np.zeros(6)
+        self._extrapolated = 0
         self.speed = np.zeros(6)
         self.speed_joint = True
         self.force_cmd: ForceModeCommand | None = None
@@ -196,7 +204,21 @@ class ControlScript:
             self.robot.servo_joints(q)
             return
         self._enter_mode("servo")
-        self.servo_target = q
+        seq = self.ctl.board.input_seq
+        if seq != self._received_seq or self._received is None:  # a new servoJ this cycle
+            if self._received is not None and seq > self._received_seq:
+                self._step = (q - self._received) / (seq - self._received_seq)
+            else:
+                self._step = np.zeros(6)
+            self._received, self._received_seq, self._extrapolated = q, seq, 0
+            self.servo_target = q
+        elif self._extrapolated < LOOKAHEAD_CYCLES:
+            # no new target this cycle (the client's period and ours drift apart): go on at the
+            # rate of the last targets for at most LOOKAHEAD_CYCLES, as servoJ's lookahead smooths
+            # an uneven stream; holding would brake the servo to zero and the next target,
+            # two steps on, would double its speed, shaking the tool
+            self._extrapolated += 1
+            self.servo_target = self.servo_target + self._step
 
     def _servo_stop(self, d: list[float], n: list[int]) -> None:
         if self.mode == "force":  # the servo thread ends; force mode goes on
@@ -270,6 +292,7 @@ class ControlScript:
                 self.force_servo = False
             if mode == "servo":
                 self.servo_target = self.robot.joint_positions()
+                self._received, self._step = None, np.zeros(6)  # a new stream
             self.mode = mode
 
     # --- frames ---------------------------------------------------------------------------------
