@@ -10,14 +10,18 @@ import pytest
 
 from tendtree.cli.main import main
 from tendtree.experiments import doctor
+from tendtree.sim.config import CellConfig
 
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
-    """One full doctor run on the default cell: (exit code, stdout, JSON summary)."""
+    """One full doctor run on the default cell: (exit code, stdout, JSON summary). The speed
+    check's threshold is a property of the host, not of the code: it is lowered to 0 here, and
+    its own logic is tested below with an unreachable threshold."""
     out = tmp_path_factory.mktemp("doctor") / "doctor.json"
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(buf):
+        mp.setattr(doctor, "RTF_MIN", 0.0)
         rc = main(["doctor", "--json", str(out)])
     return rc, buf.getvalue(), json.loads(out.read_text())
 
@@ -52,7 +56,7 @@ def test_doctor_figures_on_the_default_cell(default_run):
     assert f["force_mode"]["holder_mean"] == pytest.approx(10.0, abs=1.0)
     assert f["force_mode"]["seated_depth"] == pytest.approx(0.020, abs=3e-4)
     assert f["suction"]["sealed"] == 1 and f["suction"]["drift_mm"] < 0.1
-    assert f["sim_speed"]["rtf"] > doctor.RTF_MIN
+    assert f["sim_speed"]["rtf"] > 0.0 and f["sim_speed"]["periods_per_s"] > 0.0
     assert default_run[2]["cell"]["hole"]["clearance_mm"] == 0.5
 
 
@@ -90,3 +94,10 @@ def test_doctor_reads_the_cell_file(tmp_path, capsys):
     fig = json.loads(out.read_text())["checks"]["rendering"]["figures"]
     assert (fig["width"], fig["height"]) == (320, 240)
     assert "320x240 frame" in capsys.readouterr().out
+
+
+def test_the_speed_check_fails_below_its_threshold(monkeypatch):
+    monkeypatch.setattr(doctor, "RTF_MIN", 1e9)  # no host runs the cell this fast
+    res = doctor.CHECKS["sim_speed"](CellConfig())
+    assert res.passed is False
+    assert res.figures["rtf"] > 0.0 and "x real time" in res.measured
