@@ -7,21 +7,21 @@
     ├── Approach DGP                              MoveToPose, ``standoff_m`` above the DGP
     ├── Pick                                      descend, seal (robot-clock timeout), lift
     ├── Replay trajectory                         writes PRE_INSERT
-    ├── Insert or back off (Selector, memory)
-    │   ├── Insert and release (Sequence, memory)
+    ├── Insert and release (Sequence, memory)
+    │   ├── Insert or back off (Selector, memory) building_blocks.guarded_insertion
     │   │   ├── Force guard (reactive, 50 N)
     │   │   │   └── <insertion leaf>              ← swappable: "rrrl", "spiral", "none", a leaf
-    │   │   └── Release
-    │   └── Back off (Sequence, memory)           after a failed or guarded insertion
-    │       ├── Back off with the part            Retreat, holding the part
-    │       └── Insertion failed                  Failure: the episode fails
+    │   │   └── Back off (Sequence, memory)       after a failed or guarded insertion
+    │   │       ├── Back off with the part        Retreat, holding the part
+    │   │       └── Insertion failed              Failure: the episode fails
+    │   └── Release
     └── Retreat                                   the cup leaves the part
 
 With an insertion chain (``"rrrl+spiral"``, see
-:func:`~tendtree.behaviours.insertion_leaves.insertion_chain`) the insertion part is ``Insert and
-release`` = [:func:`~tendtree.trees.building_blocks.insertion_attempts` over the chain's leaves,
-Release]: each leaf under the force guard, a failed search backs off and
-the next starts again from the pre-insertion pose; when all fail the tree fails holding the part.
+:func:`~tendtree.behaviours.insertion_leaves.insertion_chain`) ``Insert or back off`` is
+:func:`~tendtree.trees.building_blocks.insertion_attempts` over the chain's leaves: each under the
+force guard, a failed search backs off and the next starts again from the pre-insertion pose;
+when all fail the tree fails holding the part.
 
 The subtrees are the public building blocks of :mod:`tendtree.trees.building_blocks` (a
 multi-step task composes them: :mod:`tendtree.trees.machine_tending`). The insertion leaves
@@ -56,9 +56,8 @@ import py_trees
 
 from tendtree.behaviours import keys
 from tendtree.behaviours.base import DEFAULT_NAMESPACE
-from tendtree.behaviours.force_guard import ForceGuard
 from tendtree.behaviours.insertion import InsertionConfig
-from tendtree.behaviours.insertion_leaves import CHAIN_SEP, insertion_chain, make_insertion_leaf
+from tendtree.behaviours.insertion_leaves import insertion_chain, make_insertion_leaf
 from tendtree.behaviours.move_to_pose import MoveToPose
 from tendtree.behaviours.namespace import tag_namespace
 from tendtree.behaviours.pick import Pick, PickConfig
@@ -183,11 +182,7 @@ def tending_tree(
     cfg = config if config is not None else TendingConfig.from_kwargs(**cfgs)
     ns = namespace
     skill_to_bb = load_skill(skill, namespace=ns)
-    chain = insertion_chain(insertion) if isinstance(insertion, str) else ()
-    if len(chain) > 1:
-        insert = _chain_insertion(chain, ns, cfg)
-    else:
-        insert = _single_insertion(insertion, ns, cfg)
+    insert = _insertion(insertion, ns, cfg)
     root = py_trees.composites.Sequence(
         name="Tend",
         memory=True,
@@ -209,49 +204,32 @@ def tending_tree(
     return tag_namespace(root, ns)
 
 
-def _single_insertion(
+def _insertion(
     insertion: str | py_trees.behaviour.Behaviour, ns: str, cfg: TendingConfig
 ) -> py_trees.behaviour.Behaviour:
-    """Insert or back off: [guarded leaf, Release], or back off holding the part and fail."""
-    leaf = mark_slot(
-        insertion_leaf(insertion, namespace=ns, config=cfg.insert, **cfg.leaf), "insertion"
-    )
-    insert_and_release = py_trees.composites.Sequence(
-        name="Insert and release",
-        memory=True,
-        children=[ForceGuard(leaf, limit_n=cfg.guard_limit_n, namespace=ns), Release(namespace=ns)],
-    )
-    back_off = py_trees.composites.Sequence(
-        name="Back off",
-        memory=True,
-        children=[
-            Retreat(distance_m=cfg.retreat_m, name="Back off with the part", namespace=ns),
-            py_trees.behaviours.Failure(name="Insertion failed"),
-        ],
-    )
-    return py_trees.composites.Selector(
-        name="Insert or back off", memory=True, children=[insert_and_release, back_off]
-    )
-
-
-def _chain_insertion(
-    chain: tuple[str, ...], ns: str, cfg: TendingConfig
-) -> py_trees.behaviour.Behaviour:
-    """Insert and release: the chain's leaves tried in turn (each guarded, backing off after a
-    failure), then Release. ``cfg.leaf`` maps leaf names to their options."""
-    unknown = sorted(set(cfg.leaf) - set(chain))
-    if unknown:
-        raise ConfigError(
-            f"with the insertion chain {CHAIN_SEP.join(chain)!r}, leaf= maps leaf names to their "
-            f"options; {', '.join(map(repr, unknown))} is not a leaf of the chain"
-        )
-    leaves = []
-    for i, name in enumerate(chain):
-        options = dict(cfg.leaf.get(name) or {})
-        leaf = make_insertion_leaf(name, cfg.insert, namespace=ns, **options)
-        if i:
-            leaf.name = f"{leaf.name}, attempt {i + 1}"
-        leaves.append(mark_slot(leaf, "insertion") if i == 0 else leaf)
+    """Insert and release: the leaf, or the chain's leaves in turn
+    (:func:`~tendtree.trees.building_blocks.insertion_attempts`: each guarded, backing off
+    holding the part after a failure), then Release. With a chain ``cfg.leaf`` maps leaf names
+    to their options."""
+    if isinstance(insertion, py_trees.behaviour.Behaviour):
+        leaves = [insertion]
+    else:
+        chain = insertion_chain(insertion)
+        if len(chain) > 1:
+            unknown = sorted(set(cfg.leaf) - set(chain))
+            if unknown:
+                raise ConfigError(
+                    f"with the insertion chain {insertion!r}, leaf= maps leaf names to their "
+                    f"options; {', '.join(map(repr, unknown))} is not a leaf of the chain"
+                )
+        leaves = []
+        for i, name in enumerate(chain):
+            options = dict(cfg.leaf.get(name) or {}) if len(chain) > 1 else cfg.leaf
+            leaf = make_insertion_leaf(name, cfg.insert, namespace=ns, **options)
+            if i:
+                leaf.name = f"{leaf.name}, attempt {i + 1}"
+            leaves.append(leaf)
+    mark_slot(leaves[0], "insertion")
     attempts = insertion_attempts(
         leaves,
         namespace=ns,
