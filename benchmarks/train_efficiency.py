@@ -14,7 +14,9 @@ two seeds at a time (separate processes; each run is seeded, so the figures do n
 ``bench`` extra: ``pip install -e ".[bench]"``) on the same environment with the same state
 normaliser, hyper-parameters (replay 20 000, batch 64, γ 0.5, lr, target sync, learning start,
 ε schedule) and the same env-step budget as the mean of our runs, and evaluates it the same
-way. ``--dqn KEY=VALUE`` changes a field of our learner's :class:`DQNConfig` (a lever to try:
+way. Our learner starts from the paper's (``paper_dqn_config``: prioritized replay, one update
+per step), not from ``tendtree train``'s default; ``--dqn KEY=VALUE`` changes a field of its
+:class:`DQNConfig` (a lever to try:
 ``per_alpha=0`` uniform replay, ``double_q=false``, ``n_step=3``, ``updates_per_step=2``).
 ``--demo-episodes K`` first records K searches of the bore-aware demonstrator
 (:mod:`tendtree.sim.oracle_demos`) into the replay buffer (DQfD); their env steps count in the
@@ -50,7 +52,7 @@ import numpy as np  # noqa: E402
 from tendtree.experiments.train import (  # noqa: E402
     CURVE_WINDOW,
     UNCERTAINTY_MM,
-    default_dqn_config,
+    paper_dqn_config,
     train_policy,
 )
 from tendtree.sim.config import CellConfig  # noqa: E402
@@ -141,7 +143,7 @@ def run_sb3(seed: int, steps: int, args: argparse.Namespace, cell: CellConfig) -
 
     rrrl = search_config(args, cell)
     norm = rrrl.normaliser
-    dqn = default_dqn_config()
+    dqn = paper_dqn_config()
 
     class Normalised(gym.ObservationWrapper):  # the same state scaling as our learner
         def __init__(self, env: gym.Env) -> None:
@@ -278,7 +280,7 @@ def main() -> None:
     for kv in args.dqn:
         k, v = kv.split("=", 1)
         changes[k] = json.loads(v)
-    dqn = from_dict(DQNConfig, to_dict(default_dqn_config()) | changes)
+    dqn = from_dict(DQNConfig, to_dict(paper_dqn_config()) | changes)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = [int(s) for s in args.seeds.split(",")]

@@ -10,17 +10,20 @@ from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, write_json
 from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
 from tendtree.experiments.train import (
+    DEFAULT_DEMO_EPISODES,
     DEFAULT_EPISODES,
     DEFAULT_SEED,
     PERFECT_MM,
     UNCERTAINTY_MM,
+    default_dqn_config,
     evaluate_policy,
+    fine_tune_dqn_config,
     train_policy,
 )
 from tendtree.sim.config import CellConfig
 from tendtree.sim.insertion_env import InsertionEnvConfig
 from tendtree.skills.errors import TendtreeError
-from tendtree.skills.rrrl import EpisodeStats
+from tendtree.skills.rrrl import DQNConfig, EpisodeStats, Policy
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.state import STATE_LAYOUTS
 
@@ -29,9 +32,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
         help="train an RRRL insertion policy in the simulated cell",
-        description="Train the RRRL policy (double DQN, prioritized replay) on insertions from "
-        "2-4 mm off the bore, save a checkpoint with its metadata and a learning-curve PNG "
-        "beside it. The shipped policy is reproduced by the command in "
+        description="Train the RRRL policy (double DQN; by default uniform replay, 2 updates "
+        f"per env step and {DEFAULT_DEMO_EPISODES} demonstration searches first) on insertions "
+        "from 2-4 mm off the bore, save a checkpoint with its metadata and a learning-curve PNG "
+        "beside it. The paper's learner: --per-alpha 0.6 --updates-per-step 1 "
+        "--demo-episodes 0. The shipped policy is reproduced by the command in "
         "tendtree.skills.rrrl.shipped.SHIPPED_COMMAND.",
     )
     p.add_argument(
@@ -92,6 +97,38 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="range of the training base error |δP| [mm] (default 2 4, the paper's group)",
     )
     p.add_argument(
+        "--per-alpha",
+        type=options.number(0.0, 1.0),
+        default=None,
+        metavar="A",
+        help="replay prioritisation exponent α: 0 uniform replay (default), 0.6 the paper's "
+        "proportional prioritized replay",
+    )
+    p.add_argument(
+        "--updates-per-step",
+        type=options.integer(1, 16),
+        default=None,
+        metavar="C1",
+        help="gradient updates per env step (default 2; the paper's learner 1)",
+    )
+    p.add_argument(
+        "--demo-episodes",
+        type=options.integer(0, 1000),
+        default=None,
+        metavar="K",
+        help=f"searches of a demonstrator that knows the bore's true pose, put into the replay "
+        f"buffer before training (default {DEFAULT_DEMO_EPISODES}, 0 with --init; simulation "
+        "only: a robot has no such truth)",
+    )
+    p.add_argument(
+        "--force-limit-n",
+        type=options.number(1.0, 100.0),
+        default=None,
+        metavar="F",
+        help="the search's contact-force ceiling during training [N] (default 50, never reached "
+        "by the 10 N actions; the RRRL leaf executes with 12); recorded in the checkpoint",
+    )
+    p.add_argument(
         "--init",
         metavar="CHECKPOINT",
         help="fine-tune this policy instead of starting from random weights (low "
@@ -147,10 +184,20 @@ SWEEP_EVAL = 20
 
 def run(args: argparse.Namespace) -> int:
     search = [o for o, v in (("--state", args.state), ("--radius-d-mm", args.radius_d_mm),
-                             ("--offset-mm", args.offset_mm)) if v is not None]  # fmt: skip
+                             ("--offset-mm", args.offset_mm), ("--per-alpha", args.per_alpha),
+                             ("--updates-per-step", args.updates_per_step),
+                             ("--force-limit-n", args.force_limit_n)) if v is not None]  # fmt: skip
+    if args.demo_episodes is not None and args.robot:
+        raise TendtreeError(
+            "--demo-episodes needs the simulator's truth (the bore's true pose), which a robot "
+            "run does not have; it applies to training in the simulated environment"
+        )
+    if args.demo_episodes is not None:
+        search.append("--demo-episodes")
     if search and (args.seeds or args.grid or args.resume or args.robot):
         raise TendtreeError(
             f"{', '.join(search)} apply to one training run in the simulated environment"
+            + (" (a sweep sets learner values with --grid NAME=V1,V2)" if args.grid else "")
         )
     if args.seeds or args.grid or args.resume:
         given = [o for o, v in (("--robot", args.robot), ("--init", args.init),
@@ -248,11 +295,18 @@ def run_one(args: argparse.Namespace) -> int:
     if args.offset_mm is not None:
         env_config = env_config.replace(offset_mm=tuple(args.offset_mm))
     rrrl = None
-    if args.state is not None or args.radius_d_mm is not None:
-        rrrl = RRRLConfig(
+    default = RRRLConfig()
+    if args.init and args.force_limit_n is not None:  # the policy fields are the checkpoint's
+        rrrl = RRRLConfig.from_checkpoint(
+            Policy.from_file(args.init).checkpoint,
             bore_depth_m=cell.hole.depth_mm * 1e-3,
-            state_layout=args.state or RRRLConfig().state_layout,
-            radius_d_m=(args.radius_d_mm or 1e3 * RRRLConfig().radius_d_m) * 1e-3,
+            force_limit_n=args.force_limit_n,
+        )
+    if args.state is not None or args.radius_d_mm is not None or args.force_limit_n is not None:
+        rrrl = (rrrl or RRRLConfig(bore_depth_m=cell.hole.depth_mm * 1e-3)).replace(
+            state_layout=args.state or (rrrl or default).state_layout,
+            radius_d_m=(args.radius_d_mm or 1e3 * (rrrl or default).radius_d_m) * 1e-3,
+            force_limit_n=args.force_limit_n or default.force_limit_n,
         )
     report = train_policy(
         episodes=args.episodes,
@@ -263,6 +317,13 @@ def run_one(args: argparse.Namespace) -> int:
         out=Path(args.out),
         on_episode=on_episode,
         init=args.init,
+        dqn=_learner(args),
+        demo_episodes=(
+            args.demo_episodes
+            if args.demo_episodes is not None
+            else (0 if args.init else DEFAULT_DEMO_EPISODES)
+        ),
+        command=_command_line(),
     )
     progress.close(
         f"{report.episodes} episodes in {report.wall_s:.0f} s, success(last 20) "
@@ -280,6 +341,27 @@ def run_one(args: argparse.Namespace) -> int:
             )
     write_json(args.json, summary)
     return 0
+
+
+def _learner(args: argparse.Namespace) -> DQNConfig | None:
+    """The learner with --per-alpha/--updates-per-step applied, or None for train_policy's."""
+    given = {"per_alpha": args.per_alpha, "updates_per_step": args.updates_per_step}
+    changes = {k: v for k, v in given.items() if v is not None}
+    if not changes:
+        return None
+    if args.init:
+        base = fine_tune_dqn_config(Policy.from_file(args.init).checkpoint.hidden_sizes)
+    else:
+        base = default_dqn_config()
+    return base.replace(**changes)
+
+
+def _command_line() -> str:
+    """The command as typed (``tendtree train ...``), recorded in the checkpoint."""
+    import shlex
+    import sys
+
+    return "tendtree " + shlex.join(sys.argv[1:])
 
 
 def run_exploration(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@
 to act with it, plus a learning-curve PNG beside it. :func:`evaluate_policy` runs a greedy
 policy for a number of trials in one δP group and reports success and holder-side forces.
 The shipped policy (:mod:`tendtree.skills.rrrl.shipped`, ``skills/rrrl/data/rrrl_default.pt``)
-is ``train_policy()`` with the defaults.
+is what its ``SHIPPED_COMMAND`` trains.
 """
 
 from __future__ import annotations
@@ -38,15 +38,31 @@ CURVE_WINDOW = 20
 DEMO_SEED_OFFSET = 10_000
 
 
-def default_dqn_config() -> DQNConfig:
-    """The learner's hyper-parameters: the paper's where it gives them, tuned otherwise.
+def paper_dqn_config() -> DQNConfig:
+    """The paper's learner: double DQN with proportional prioritized replay, one update per step.
 
     Paper: replay 20 000, batch 64, γ 0.5 (and M 200, k_max 50 in the env). Not in the paper,
     chosen here: Adam lr 1e-3, two hidden layers of 64, ε from 1 to 0.05 over the first 1 500 env
     steps (about a third of a 200-episode run; the rest exploits), C1 = 1 update per step,
-    C2 = 100 steps between target syncs, learning after 128 transitions.
+    C2 = 100 steps between target syncs, learning after 128 transitions. The shipped policy
+    (``SHIPPED_COMMAND``) was trained with it.
     """
     return DQNConfig(lr=1e-3, epsilon_decay_steps=1_500)
+
+
+#: The default learner's changes to :func:`paper_dqn_config` (uniform replay, C1 = 2): with
+#: :data:`DEFAULT_DEMO_EPISODES` demonstrations, 0.97 mean greedy success after 100 searches over
+#: 5 seeds, against 0.46 for the paper's learner (``benchmarks/train_efficiency.py``).
+DEFAULT_DQN_CHANGES: dict[str, Any] = {"per_alpha": 0.0, "updates_per_step": 2}
+#: Demonstration searches of a new ``tendtree train`` run in simulation (sim truth: not on a
+#: robot). ``train_policy`` itself records none unless asked.
+DEFAULT_DEMO_EPISODES = 10
+
+
+def default_dqn_config() -> DQNConfig:
+    """The learner of new trainings: :func:`paper_dqn_config` with uniform replay (PER α = 0)
+    and two updates per env step (:data:`DEFAULT_DQN_CHANGES`)."""
+    return paper_dqn_config().replace(**DEFAULT_DQN_CHANGES)
 
 
 def fine_tune_dqn_config(hidden_sizes: tuple[int, ...] = (64, 64)) -> DQNConfig:
@@ -124,6 +140,7 @@ def train_policy(
     on_episode: Callable[[int, EpisodeStats], None] | None = None,
     init: str | os.PathLike[str] | None = None,
     demo_episodes: int = 0,
+    command: str | None = None,
 ) -> TrainReport:
     """Train an RRRL policy in the simulated cell; write it to ``out`` if given.
 
@@ -146,6 +163,7 @@ def train_policy(
             (:mod:`tendtree.sim.oracle_demos`, env seed ``seed + DEMO_SEED_OFFSET``) put into
             the replay buffer before training (DQfD); their env steps are in the summary
             (``demo_env_steps``), not in ``env_steps``. 0: none.
+        command: the command line that started the run, recorded in the checkpoint.
 
     Raises:
         ConfigError: ``rrrl`` that does not match the ``init`` checkpoint.
@@ -208,6 +226,8 @@ def train_policy(
         }
         if init is not None:
             training["init"] = str(init)
+        if command is not None:
+            training["command"] = command
         report.checkpoint = save_checkpoint(
             path,
             result.agent,
@@ -356,7 +376,10 @@ __all__ = [
     "UNCERTAINTY_MM",
     "EvalReport",
     "TrainReport",
+    "DEFAULT_DEMO_EPISODES",
+    "DEFAULT_DQN_CHANGES",
     "default_dqn_config",
+    "paper_dqn_config",
     "fine_tune_dqn_config",
     "evaluate_policy",
     "plot_learning_curve",

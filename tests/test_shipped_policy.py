@@ -8,7 +8,11 @@ import shlex
 import pytest
 
 from tendtree.cli import train as train_cmd
-from tendtree.experiments.train import UNCERTAINTY_MM
+from tendtree.experiments.train import (
+    DEFAULT_DEMO_EPISODES,
+    UNCERTAINTY_MM,
+    default_dqn_config,
+)
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.shipped import SHIPPED_COMMAND, load_default_policy
@@ -30,6 +34,19 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     assert training["seed"] == args.seed and training["episodes"] == args.episodes
     assert "init" not in training and not args.init and not args.randomise
     assert training["env"]["offset_mm"] == list(args.offset_mm or UNCERTAINTY_MM)
+    assert training["env"]["randomise"] == bool(args.randomise)
+    # the learner: the command's flags, else tendtree train's defaults
+    dqn, default_dqn = training["dqn_config"], default_dqn_config()
+    assert dqn["per_alpha"] == (default_dqn.per_alpha if args.per_alpha is None else args.per_alpha)
+    ups = default_dqn.updates_per_step if args.updates_per_step is None else args.updates_per_step
+    assert dqn["updates_per_step"] == ups
+    demos = DEFAULT_DEMO_EPISODES if args.demo_episodes is None else args.demo_episodes
+    assert training.get("demo_episodes", 0) == demos
+    assert {k: v for k, v in dqn.items() if k not in ("per_alpha", "updates_per_step")} == {
+        k: v
+        for k, v in to_dict(default_dqn).items()
+        if k in dqn and k not in ("per_alpha", "updates_per_step")
+    }
     default = RRRLConfig()
     assert ckpt.state_layout == (args.state or default.state_layout)
     assert ckpt.radius_d_m == pytest.approx((args.radius_d_mm or 1e3 * default.radius_d_m) * 1e-3)
@@ -38,6 +55,7 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     # a record written before a field existed lacks it: state layouts, the force ceiling (its
     # default, 50 N, is never reached by the 10 N actions: the law the policy was trained with)
     recorded = training["rrrl"]
-    expected = to_dict(default.with_policy_of(ckpt))
+    ceiling = args.force_limit_n or default.force_limit_n
+    expected = to_dict(default.with_policy_of(ckpt).replace(force_limit_n=ceiling))
     assert set(expected) - set(recorded) <= {"state_layout", "force_limit_n"}
     assert recorded == {k: v for k, v in expected.items() if k in recorded}

@@ -71,11 +71,76 @@ def test_tendtree_train_records_the_state_layout_d_and_offsets(tmp_path):
     from tendtree.cli.main import main
 
     out = tmp_path / "lat.pt"
-    argv = ["train", "--episodes", "1", "--seed", "5", "--out", str(out), "--state"]
-    assert main([*argv, "wrench+lateral", "--radius-d-mm", "7", "--offset-mm", "3", "5"]) == 0
+    argv = ["train", "--episodes", "1", "--seed", "5", "--out", str(out), "--demo-episodes", "0"]
+    argv += ["--state", "wrench+lateral", "--radius-d-mm", "7", "--offset-mm", "3", "5"]
+    assert main(argv) == 0
     ckpt = load_checkpoint(out)
     assert ckpt.state_layout == "wrench+lateral" and ckpt.state_size == 8
     assert ckpt.radius_d_m == pytest.approx(0.007)
     assert ckpt.cell["offset_mm"] == [3.0, 5.0]
     assert ckpt.training["rrrl"]["state_layout"] == "wrench+lateral"
     assert RRRLConfig.from_checkpoint(ckpt).normaliser == ckpt.normaliser
+
+
+def test_tendtree_train_defaults_to_the_sample_efficient_learner_and_records_the_command(
+    tmp_path, monkeypatch
+):
+    from tendtree.cli import train as train_cmd
+    from tendtree.cli.main import main
+    from tendtree.experiments.train import DEFAULT_DEMO_EPISODES, paper_dqn_config
+
+    seen = {}
+    real = train_cmd.train_policy
+
+    def spy(**kw):
+        seen.update(kw)
+        return real(**kw)
+
+    monkeypatch.setattr(train_cmd, "train_policy", spy)
+    out = tmp_path / "d.pt"
+    argv = ["train", "--episodes", "1", "--seed", "2", "--out", str(out), "--force-limit-n", "12"]
+    monkeypatch.setattr("sys.argv", ["tendtree", *argv, "--demo-episodes", "1"])
+    assert main([*argv, "--demo-episodes", "1"]) == 0
+    ckpt = load_checkpoint(out)
+    assert ckpt.training["command"] == "tendtree " + " ".join([*argv, "--demo-episodes", "1"])
+    assert ckpt.training["demo_episodes"] == 1 and ckpt.training["demo_transitions"] > 0
+    dqn = ckpt.training["dqn_config"]
+    assert dqn["per_alpha"] == 0.0 and dqn["updates_per_step"] == 2  # uniform replay, C1 = 2
+    assert ckpt.training["rrrl"]["force_limit_n"] == 12.0
+
+    # without the flag a new training records DEFAULT_DEMO_EPISODES searches first
+    class Stop(Exception):
+        pass
+
+    def record_only(**kw):
+        seen.update(kw)
+        raise Stop
+
+    seen.clear()
+    monkeypatch.setattr(train_cmd, "train_policy", record_only)
+    with pytest.raises(Stop):
+        main(["train", "--episodes", "1", "--out", str(tmp_path / "e.pt")])
+    assert seen["demo_episodes"] == DEFAULT_DEMO_EPISODES and seen["dqn"] is None
+    # the paper's learner, explicitly
+    seen.clear()
+    with pytest.raises(Stop):
+        paper = ["--per-alpha", "0.6", "--updates-per-step", "1", "--demo-episodes", "0"]
+        main(["train", "--episodes", "1", "--out", str(tmp_path / "p.pt"), *paper])
+    assert seen["dqn"] == paper_dqn_config() and seen["demo_episodes"] == 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "why"),
+    [
+        (["--robot", "sim", "--demo-episodes", "3"], "needs the simulator's truth"),
+        (["--seeds", "0,1", "--per-alpha", "0"], "--per-alpha apply to one training run"),
+        (["--grid", "lr=1e-3", "--updates-per-step", "2"], "--grid NAME=V1,V2"),
+        (["--seeds", "0,1", "--demo-episodes", "2"], "--demo-episodes apply to one training"),
+    ],
+)
+def test_tendtree_train_refuses_learner_flags_where_they_do_not_apply(tmp_path, capsys, extra, why):
+    from tendtree.cli.main import main
+
+    assert main(["train", "--episodes", "1", "--out", str(tmp_path / "x.pt"), *extra]) == 2
+    assert why in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing trained, nothing written

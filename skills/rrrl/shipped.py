@@ -16,8 +16,12 @@ from tendtree.skills.rrrl.checkpoint import Policy
 
 #: File name of the shipped policy in the package data.
 DEFAULT_POLICY_NAME = "rrrl_default.pt"
-#: The training run that wrote the shipped policy (deterministic for its seed).
-SHIPPED_COMMAND = "tendtree train --seed 0 --episodes 200 --radius-d-mm 7 --offset-mm 2 5"
+#: The training run that wrote the shipped policy (deterministic for its seed); the paper's
+#: learner (prioritized replay, one update per step, no demonstrations) pinned explicitly.
+SHIPPED_COMMAND = (
+    "tendtree train --seed 0 --episodes 200 --radius-d-mm 7 --offset-mm 2 5 "
+    "--per-alpha 0.6 --updates-per-step 1 --demo-episodes 0"
+)
 
 
 def default_policy_file() -> Traversable:
