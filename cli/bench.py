@@ -81,6 +81,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LIST",
         help="comma-separated groups (perfect,uncertainty)",
     )
+    p.add_argument(
+        "--offset-mm",
+        nargs=2,
+        type=options.number(0.0, 10.0),
+        metavar=("LO", "HI"),
+        help="the uncertainty group's holder displacement range (2 4: the paper's δP; 4 5: "
+        "the ±5 mm base error of a mobile manipulator) [mm]",
+    )
     add_engine_args(p)
     where = p.add_mutually_exclusive_group()
     where.add_argument(
@@ -150,7 +158,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _offset_range(args: argparse.Namespace) -> tuple[float, float]:
+    """``--offset-mm LO HI`` checked (ConfigError names the range), or the paper's δP."""
+    from tendtree.experiments.bench import OFFSET_RANGE_MM, check_offset_range
+
+    return check_offset_range(args.offset_mm or OFFSET_RANGE_MM)
+
+
+def _offset_record(rng: tuple[float, float]) -> dict[str, Any]:
+    """The range as a run option and a bench.json entry; the default is not written, so a run
+    started before the option existed still resumes."""
+    from tendtree.experiments.bench import OFFSET_RANGE_MM
+
+    return {} if rng == tuple(OFFSET_RANGE_MM) else {"offset_range_mm": list(rng)}
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.offset_mm and (args.task == "machine-tending" or args.actions):
+        from tendtree.skills.errors import TendtreeError
+
+        raise TendtreeError(
+            "--offset-mm sets the displacement of the tending bench's uncertainty group: it "
+            "does not apply to --task machine-tending (each holder 2-4 mm) or --actions"
+        )
     if args.task == "machine-tending":
         return run_machine_tending(args)
     if args.actions:
@@ -290,6 +320,7 @@ def run_population(args: argparse.Namespace) -> int:
     if n_trials > options.MAX_TRIALS:
         raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
     cells = draw_cells(args.population, args.population_seed, base)
+    offsets = _offset_range(args)
     policy = _policy(args)
     out = Path(args.resume or args.out)
     store = TrialStore(
@@ -304,7 +335,8 @@ def run_population(args: argparse.Namespace) -> int:
             "groups": list(args.groups),
             "cell": json_native(to_dict(base)),
             "policy": policy,
-        },
+        }
+        | _offset_record(offsets),
         resume=args.resume is not None,
     )
     engine = engine_of(args)
@@ -325,6 +357,7 @@ def run_population(args: argparse.Namespace) -> int:
         policy=policy,
         engine=engine,
         store=store,
+        offset_range_mm=offsets,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -349,7 +382,8 @@ def run_population(args: argparse.Namespace) -> int:
             "finished_before": bar.before,
             "wall_time_s": wall,
             "cells": report,
-        },
+        }
+        | _offset_record(offsets),
     )
     print(
         f"{'insertion':<10} {'group':<12} {'success':>9} {'95 % Wilson':>15} "
@@ -455,6 +489,7 @@ def run_execution(args: argparse.Namespace) -> int:
 
     trials = TRIALS if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
+    offsets = _offset_range(args)  # before teaching: a bad range is said at once
     cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
     out = Path(args.resume or args.out)
     engine = engine_of(args)  # before teaching: a bad --address is said at once
@@ -510,7 +545,8 @@ def run_execution(args: argparse.Namespace) -> int:
             "teaching": None if args.skill else list(skills),
             "cell": json_native(to_dict(cfg)),
             "policy": policy,
-        },
+        }
+        | _offset_record(offsets),
         resume=args.resume is not None,
     )
     bar = TrialProgress("bench")
@@ -527,6 +563,7 @@ def run_execution(args: argparse.Namespace) -> int:
         policy=policy,
         engine=engine,
         store=store,
+        offset_range_mm=offsets,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -543,6 +580,7 @@ def run_execution(args: argparse.Namespace) -> int:
             "wall_time_s": wall,
             **extra,
         }
+        | _offset_record(offsets)
         | ({"episode_logs": str(args.log)} if args.log else {}),
     )
     if table1_rows is not None:

@@ -65,20 +65,44 @@ SkillSource: TypeAlias = TaughtSkill | str | Path
 
 #: Displacement range of the uncertainty group [mm] (the paper's δP).
 OFFSET_RANGE_MM = (2.0, 4.0)
+#: Largest displacement a bench draws [mm] (the holder's cup must still catch the part).
+MAX_OFFSET_MM = 10.0
 
 
-def trial_cell(cell_cfg: CellConfig, group: str, seed: int, index: int) -> CellConfig:
-    """The cell of trial ``index``: its own seed and, in the uncertainty group, the holder
-    displaced by δP ∈ [2, 4] mm in a random horizontal direction.
+def check_offset_range(offset_range_mm: Sequence[float]) -> tuple[float, float]:
+    """The uncertainty group's displacement range (lo, hi) [mm], checked.
 
     Raises:
-        ConfigError: an unknown group.
+        ConfigError: not two finite numbers with 0 <= lo <= hi <= MAX_OFFSET_MM.
+    """
+    rng = tuple(float(v) for v in offset_range_mm)
+    if len(rng) != 2 or not all(np.isfinite(rng)) or not 0.0 <= rng[0] <= rng[1] <= MAX_OFFSET_MM:
+        raise ConfigError(
+            f"offset range must be two numbers 0 <= lo <= hi <= {MAX_OFFSET_MM:g} mm, "
+            f"got {list(offset_range_mm)}"
+        )
+    return rng[0], rng[1]
+
+
+def trial_cell(
+    cell_cfg: CellConfig,
+    group: str,
+    seed: int,
+    index: int,
+    offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
+) -> CellConfig:
+    """The cell of trial ``index``: its own seed and, in the uncertainty group, the holder
+    displaced by δP ∈ ``offset_range_mm`` (default [2, 4] mm) in a random horizontal direction.
+
+    Raises:
+        ConfigError: an unknown group, a bad offset range.
     """
     if group not in GROUPS:
         raise ConfigError(f"unknown group {group!r}; choose from {', '.join(GROUPS)}")
+    lo, hi = check_offset_range(offset_range_mm)
     rng = np.random.default_rng([seed, index])
     cell_seed = int(rng.integers(0, 2**31 - 1))
-    mag = rng.uniform(*OFFSET_RANGE_MM)
+    mag = rng.uniform(lo, hi)
     ang = rng.uniform(0.0, 2.0 * np.pi)
     off = (0.0, 0.0) if group == "perfect" else (float(mag * np.cos(ang)), float(mag * np.sin(ang)))
     return cell_cfg.replace(seed=cell_seed, base_error=BaseErrorConfig(offset_mm=off))
@@ -126,6 +150,7 @@ def run_bench(
     engine: Engine | None = None,
     store: TrialStore | None = None,
     policy: str = "",
+    offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (teaching, insertion, group, trial) and return the results in task order.
 
@@ -147,10 +172,11 @@ def run_bench(
             (:class:`~tendtree.experiments.trial_store.TrialStore`); finished trials found
             there are not run again.
         policy: the RRRL leaf's policy checkpoint ("" for the shipped one).
+        offset_range_mm: the uncertainty group's displacement range [mm].
 
     Raises:
         ConfigError: bad counts, unknown group or insertion name, a skill given as is with
-            ``observe``.
+            ``observe``, a bad offset range.
     """
     if trials < 1 or workers < 1:
         raise ConfigError(f"trials and workers must be >= 1, got {trials}, {workers}")
@@ -175,7 +201,7 @@ def run_bench(
             ins,
             grp,
             i,
-            trial_cell(cell_cfg, grp, seed, i),
+            trial_cell(cell_cfg, grp, seed, i, offset_range_mm),
             timeout_s,
             teaching,
             label(teaching, ins, grp, i),

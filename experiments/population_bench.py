@@ -17,7 +17,13 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from tendtree.behaviours.insertion_leaves import check_insertions
-from tendtree.experiments.bench import ObserverFactory, Task, run_tasks, trial_cell
+from tendtree.experiments.bench import (
+    OFFSET_RANGE_MM,
+    ObserverFactory,
+    Task,
+    run_tasks,
+    trial_cell,
+)
 from tendtree.experiments.table2 import GROUPS
 from tendtree.experiments.tend_sim import TrialResult
 from tendtree.sim.config import CellConfig
@@ -41,11 +47,13 @@ def population_tasks(
     seed: int = 0,
     timeout_s: float = 120.0,
     policy: str = "",
+    offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
 ) -> list[Task]:
     """The tasks of a population bench, ordered by leaf, group, cell and trial.
 
     Raises:
-        ConfigError: no cells, bad counts, an unknown insertion or group.
+        ConfigError: no cells, bad counts, an unknown insertion or group, a bad offset range
+            (``offset_range_mm``: the uncertainty group's displacement range [mm]).
     """
     if not cells:
         raise ConfigError("a population bench needs at least one cell")
@@ -57,7 +65,7 @@ def population_tasks(
             ins,
             grp,
             c * trials + i,
-            trial_cell(cell, grp, seed, c * trials + i),
+            trial_cell(cell, grp, seed, c * trials + i, offset_range_mm),
             timeout_s,
             ORACLE,
             f"{ins}-{grp}-cell{c:03d}-{i:03d}",
@@ -86,10 +94,12 @@ def run_population_bench(
     policy: str = "",
     engine: Engine | None = None,
     store: TrialStore | None = None,
+    offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (leaf, group, cell, trial) of the population; results in task order
     (``policy``: the RRRL leaf's checkpoint, "" for the shipped one; ``engine`` and ``store``
-    as for :func:`~tendtree.experiments.bench.run_tasks`)."""
+    as for :func:`~tendtree.experiments.bench.run_tasks`; ``offset_range_mm`` as for
+    :func:`population_tasks`)."""
     tasks = population_tasks(
         cells,
         insertions=insertions,
@@ -98,6 +108,7 @@ def run_population_bench(
         seed=seed,
         timeout_s=timeout_s,
         policy=policy,
+        offset_range_mm=offset_range_mm,
     )
     return run_tasks(
         tasks,

@@ -14,6 +14,7 @@ from tendtree.experiments.bench_report import summarize
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.oracle import oracle_skill
+from tendtree.skills.errors import ConfigError
 from tendtree.skills.taught_skill import save
 
 
@@ -36,6 +37,45 @@ def test_uncertainty_cells_are_displaced_2_to_4_mm_and_paired_across_leaves():
     assert 2.0 <= min(offs) and max(offs) <= 4.0
     assert trial_cell(base, "perfect", 5, 3).base_error.offset_mm == (0.0, 0.0)
     assert trial_cell(base, "perfect", 5, 3).seed == trial_cell(base, "uncertainty", 5, 3).seed
+
+
+def test_the_uncertainty_range_is_an_option_with_the_same_directions_and_seeds():
+    base = CellConfig()
+    for i in range(30):
+        default = trial_cell(base, "uncertainty", 5, i)
+        assert trial_cell(base, "uncertainty", 5, i, (2.0, 4.0)) == default
+        wide = trial_cell(base, "uncertainty", 5, i, (4.0, 5.0))
+        assert 4.0 <= np.hypot(*wide.base_error.offset_mm) <= 5.0
+        assert wide.seed == default.seed
+        # the same direction: only the magnitude's range changed
+        u, v = np.asarray(default.base_error.offset_mm), np.asarray(wide.base_error.offset_mm)
+        assert np.dot(u, v) / (np.linalg.norm(u) * np.linalg.norm(v)) == pytest.approx(1.0)
+    assert trial_cell(base, "perfect", 5, 3, (4.0, 5.0)).base_error.offset_mm == (0.0, 0.0)
+    for bad in [(5.0, 4.0), (-1.0, 2.0), (float("nan"), 1.0), (0.0, 11.0), (1.0,)]:
+        with pytest.raises(ConfigError, match="offset range"):
+            trial_cell(base, "uncertainty", 5, 0, bad)
+
+
+def test_bench_cli_offset_range_reaches_the_trials_and_is_recorded(skill_dir, tmp_path, capsys):
+    out = tmp_path / "wide"
+    js = tmp_path / "wide.json"
+    args = ["bench", "--trials", "2", "--insertion", "none", "--groups", "uncertainty"]
+    rc = main([*args, "--skill", str(skill_dir), "--offset-mm", "4", "5", "--out", str(out)])
+    assert rc == 0
+    with open(out / "trials.csv") as f:
+        rows = list(csv.DictReader(f))
+    mags = [np.hypot(float(r["offset_x_mm"]), float(r["offset_y_mm"])) for r in rows]
+    assert len(mags) == 2 and all(4.0 <= m <= 5.0 for m in mags)
+    assert json.loads((out / "bench.json").read_text())["offset_range_mm"] == [4.0, 5.0]
+    # resuming with another range is refused, naming the option
+    again = [*args, "--skill", str(skill_dir), "--resume", str(out), "--json", str(js)]
+    assert main(again) == 2
+    assert "offset_range_mm" in capsys.readouterr().err
+    assert main([*again, "--offset-mm", "4", "5"]) == 0
+    assert main([*args, "--skill", str(skill_dir), "--offset-mm", "5", "4"]) == 2
+    assert "offset range must be" in capsys.readouterr().err
+    assert main(["bench", "--task", "machine-tending", "--offset-mm", "4", "5"]) == 2
+    assert "does not apply" in capsys.readouterr().err
 
 
 def test_short_bench_cli_outputs_and_same_results_with_one_and_two_workers(

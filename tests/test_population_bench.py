@@ -31,6 +31,12 @@ def test_tasks_are_paired_across_leaves_and_carry_their_cell():
     assert len({t.cell.seed for t in by_leaf["rrrl"]}) == 6
     with pytest.raises(ConfigError, match="unknown insertion"):
         population_tasks(cells, insertions=["nope"])
+    wide = population_tasks(
+        cells, insertions=["rrrl"], groups=["uncertainty"], trials=2, seed=4, offset_range_mm=(4, 5)
+    )
+    for t, w in zip(by_leaf["rrrl"], wide, strict=True):
+        assert w.cell.seed == t.cell.seed and w.skill_cell == t.skill_cell
+        assert 4.0 <= sum(x * x for x in w.cell.base_error.offset_mm) ** 0.5 <= 5.0
 
 
 def test_population_bench_cli_writes_rows_with_intervals_and_cells(tmp_path, capsys):
