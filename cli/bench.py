@@ -142,6 +142,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="seed of the drawn cells (0)",
     )
     p.add_argument(
+        "--cells",
+        type=options.seed_list,
+        metavar="LIST",
+        help="--population: bench only these cells of the drawn population, e.g. 3,17 or 0-9 "
+        "(each keeps its index, seeds and displacements: the same trials as in the whole "
+        "population's bench)",
+    )
+    p.add_argument(
         "--actions",
         action="store_true",
         help="compare the action sets instead: random policy, 20 steps, 10 N",
@@ -181,6 +189,10 @@ def run(args: argparse.Namespace) -> int:
             "--offset-mm sets the displacement of the tending bench's uncertainty group: it "
             "does not apply to --task machine-tending (each holder 2-4 mm) or --actions"
         )
+    if args.cells and args.population is None:
+        from tendtree.skills.errors import TendtreeError
+
+        raise TendtreeError("--cells selects cells of a --population")
     if args.task == "machine-tending":
         return run_machine_tending(args)
     if args.actions:
@@ -308,6 +320,10 @@ def run_population(args: argparse.Namespace) -> int:
     from tendtree.skills.errors import TendtreeError
     from tendtree.skills.jsonio import json_native
 
+    if args.cells and max(args.cells) >= args.population:
+        raise TendtreeError(
+            f"--cells: the population has cells 0-{args.population - 1}, got {args.cells}"
+        )
     if args.skill or args.teaching or args.log or args.view_trial:
         raise TendtreeError(
             "--population uses the oracle skill of each drawn cell: --skill, --teaching, "
@@ -316,7 +332,8 @@ def run_population(args: argparse.Namespace) -> int:
     trials = 1 if args.trials is None else args.trials
     seed = 0 if args.seed is None else args.seed
     base = load_cell(argparse.Namespace(cell=args.cell, seed=None))
-    n_trials = args.population * trials * len(args.insertion) * len(args.groups)
+    n_cells = len(args.cells) if args.cells else args.population
+    n_trials = n_cells * trials * len(args.insertion) * len(args.groups)
     if n_trials > options.MAX_TRIALS:
         raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
     cells = draw_cells(args.population, args.population_seed, base)
@@ -336,12 +353,15 @@ def run_population(args: argparse.Namespace) -> int:
             "cell": json_native(to_dict(base)),
             "policy": policy,
         }
-        | _offset_record(offsets),
+        | _offset_record(offsets)
+        | ({"cells": args.cells} if args.cells else {}),
         resume=args.resume is not None,
     )
     engine = engine_of(args)
     print(
-        f"population of {len(cells)} cells (population seed {args.population_seed}), "
+        f"population of {len(cells)} cells (population seed {args.population_seed}"
+        + (f"; benching cells {args.cells}" if args.cells else "")
+        + "), "
         f"teaching: {ORACLE} skill per cell (no teaching run), {trials} trial(s) per cell "
         f"and group, bench seed {seed}"
     )
@@ -358,6 +378,7 @@ def run_population(args: argparse.Namespace) -> int:
         engine=engine,
         store=store,
         offset_range_mm=offsets,
+        only=args.cells,
     )
     wall = time.perf_counter() - t0
     bar.close(f"{len(results)} trials in {wall:.0f} s")
@@ -374,7 +395,8 @@ def run_population(args: argparse.Namespace) -> int:
                 "population_seed": args.population_seed,
                 "ranges": ranges_summary(),
                 "teaching": ORACLE,
-            },
+            }
+            | ({"cells_benched": args.cells} if args.cells else {}),
             "trials_per_cell": trials,
             "seed": seed,
             "engine": args.engine,

@@ -48,18 +48,30 @@ def population_tasks(
     timeout_s: float = 120.0,
     policy: str = "",
     offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
+    only: Sequence[int] | None = None,
 ) -> list[Task]:
     """The tasks of a population bench, ordered by leaf, group, cell and trial.
 
+    ``only``: the indices of the cells to bench (default all); a selected cell keeps its index,
+    so its trials are the same (seeds, displacements) as in a bench of the whole population.
+
     Raises:
         ConfigError: no cells, bad counts, an unknown insertion or group, a bad offset range
-            (``offset_range_mm``: the uncertainty group's displacement range [mm]).
+            (``offset_range_mm``: the uncertainty group's displacement range [mm]), a selected
+            index outside the population.
     """
     if not cells:
         raise ConfigError("a population bench needs at least one cell")
     if trials < 1:
         raise ConfigError(f"trials per cell must be >= 1, got {trials}")
     check_insertions(insertions)
+    selected = range(len(cells)) if only is None else list(dict.fromkeys(only))
+    outside = [c for c in selected if not 0 <= c < len(cells)]
+    if outside or not selected:
+        raise ConfigError(
+            f"cell indices {outside or 'none'} not in the population of {len(cells)} cells "
+            f"(0-{len(cells) - 1})"
+        )
     return [
         Task(
             ins,
@@ -75,7 +87,7 @@ def population_tasks(
         )
         for ins in insertions
         for grp in groups
-        for c, cell in enumerate(cells)
+        for c, cell in ((c, cells[c]) for c in selected)
         for i in range(trials)
     ]
 
@@ -95,11 +107,12 @@ def run_population_bench(
     engine: Engine | None = None,
     store: TrialStore | None = None,
     offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
+    only: Sequence[int] | None = None,
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (leaf, group, cell, trial) of the population; results in task order
     (``policy``: the RRRL leaf's checkpoint, "" for the shipped one; ``engine`` and ``store``
-    as for :func:`~tendtree.experiments.bench.run_tasks`; ``offset_range_mm`` as for
-    :func:`population_tasks`)."""
+    as for :func:`~tendtree.experiments.bench.run_tasks`; ``offset_range_mm`` and ``only`` as
+    for :func:`population_tasks`)."""
     tasks = population_tasks(
         cells,
         insertions=insertions,
@@ -109,6 +122,7 @@ def run_population_bench(
         timeout_s=timeout_s,
         policy=policy,
         offset_range_mm=offset_range_mm,
+        only=only,
     )
     return run_tasks(
         tasks,
@@ -124,7 +138,8 @@ def run_population_bench(
 def cells_report(
     cells: Sequence[CellConfig], rows: Sequence[dict[str, Any]]
 ) -> list[dict[str, Any]]:
-    """Each cell's parameters and its totals per ``insertion/group`` (from the summary rows)."""
+    """Each cell's parameters and its totals per ``insertion/group`` (from the summary rows;
+    a cell not benched has none)."""
     out = [
         {"cell": c, "params": cell_parameters(cfg), "results": {}} for c, cfg in enumerate(cells)
     ]

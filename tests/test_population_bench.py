@@ -141,3 +141,35 @@ def test_the_policy_reaches_the_rrrl_trials_only(monkeypatch):
         with pytest.raises(StopIteration):
             bench_trials.BenchTrials()(bench_trials.Prepared({}, {}), bench_trials.task_spec(t))
     assert seen == [("rrrl", {"policy_path": "/x/p.pt"}), ("spiral", None)]
+
+
+def test_selected_cells_keep_their_index_and_trials():
+    cells = draw_cells(5, 11)
+    whole = population_tasks(cells, insertions=["spiral"], groups=["uncertainty"], trials=2)
+    some = population_tasks(
+        cells, insertions=["spiral"], groups=["uncertainty"], trials=2, only=[3, 1, 3]
+    )
+    assert [t.cell_index for t in some] == [3, 3, 1, 1]
+    for t in some:  # the same trial as in the bench of all five cells
+        same = [w for w in whole if w.label == t.label]
+        assert len(same) == 1 and same[0].cell == t.cell and same[0].skill_cell == t.skill_cell
+    for bad in ([5], [], [-1]):
+        with pytest.raises(ConfigError, match="not in the population of 5 cells"):
+            population_tasks(cells, insertions=["spiral"], only=bad)
+
+
+def test_bench_cells_option_benches_only_those_cells(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["bench", "--population", "3", "--population-seed", "3", "--insertion", "none"]
+    argv += ["--groups", "perfect", "--cells", "2", "--out", str(out)]
+    assert main(argv) == 0
+    data = json.loads((out / "bench.json").read_text())
+    (row,) = data["rows"]
+    assert row["trials"] == 1 and [c["cell"] for c in row["cells"]] == [2]
+    assert data["population"]["cells_benched"] == [2]
+    assert [c["results"] != {} for c in data["cells"]] == [False, False, True]
+    capsys.readouterr()
+    assert main([*argv[:-4], "--cells", "3", "--out", str(tmp_path / "o2")]) == 2
+    assert "the population has cells 0-2" in capsys.readouterr().err
+    assert main(["bench", "--cells", "1", "--out", str(tmp_path / "o3")]) == 2
+    assert "--cells selects cells of a --population" in capsys.readouterr().err
