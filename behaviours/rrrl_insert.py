@@ -38,10 +38,11 @@ from tendtree.skills.rrrl.checkpoint import Policy
 from tendtree.skills.rrrl.insertion import RRRLConfig, RRRLInsertion
 from tendtree.skills.rrrl.shipped import default_policy_file, load_default_policy
 
-#: The leaf's contact-force ceiling (``RRRLConfig.force_limit_n``) [N]: with the shipped policy
-#: 50/50 greedy searches at 4-5 mm succeeded with 11, 12 and 13 N, 49/50 with 10 N (the holder's
-#: maximum 0.5-0.9 N above the ceiling).
-FORCE_LIMIT_N = 12.0
+#: The leaf's contact-force ceiling (``RRRLConfig.force_limit_n``) [N]. With the shipped policy,
+#: greedy, env level, 120 searches at 2-4 mm on 40 drawn cells (population seed 3003): 12 N
+#: 115/120 seated, holder force p95 13.0 N; 11 N 116/120, p95 12.1 N; 10.5 N 113/120, p95
+#: 11.7 N (the holder's force overshoots the ceiling by about 1 N before the scaling acts).
+FORCE_LIMIT_N = 11.0
 
 
 class RRRLInsert(InsertionLeaf):

@@ -13,6 +13,7 @@ from tendtree.experiments.train import (
     UNCERTAINTY_MM,
     default_dqn_config,
 )
+from tendtree.sim.population import ranges_summary
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.shipped import SHIPPED_COMMAND, load_default_policy
@@ -32,9 +33,11 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     training = ckpt.training
     assert training["command"] == SHIPPED_COMMAND
     assert training["seed"] == args.seed and training["episodes"] == args.episodes
-    assert "init" not in training and not args.init and not args.randomise
+    assert "init" not in training and not args.init
     assert training["env"]["offset_mm"] == list(args.offset_mm or UNCERTAINTY_MM)
     assert training["env"]["randomise"] == bool(args.randomise)
+    if args.randomise:  # the checkpoint records the ranges it was trained over
+        assert ckpt.cell["randomised"]["ranges"] == ranges_summary()
     # the learner: the command's flags, else tendtree train's defaults
     dqn, default_dqn = training["dqn_config"], default_dqn_config()
     assert dqn["per_alpha"] == (default_dqn.per_alpha if args.per_alpha is None else args.per_alpha)

@@ -16,11 +16,13 @@ from tendtree.skills.rrrl.checkpoint import Policy
 
 #: File name of the shipped policy in the package data.
 DEFAULT_POLICY_NAME = "rrrl_default.pt"
-#: The training run that wrote the shipped policy (deterministic for its seed); the paper's
-#: learner (prioritized replay, one update per step, no demonstrations) pinned explicitly.
+#: The training run that wrote the shipped policy (deterministic for its seed): domain
+#: randomised over the population ranges, D 7 mm, base errors 2-5.5 mm, the search's force
+#: ceiling 12 N, ``tendtree train``'s default learner (uniform replay, 2 updates per step, 10
+#: demonstration searches first).
 SHIPPED_COMMAND = (
-    "tendtree train --seed 0 --episodes 200 --radius-d-mm 7 --offset-mm 2 5 "
-    "--per-alpha 0.6 --updates-per-step 1 --demo-episodes 0"
+    "tendtree train --seed 1 --episodes 200 --radius-d-mm 7 --offset-mm 2 5.5 --randomise "
+    "--force-limit-n 12"
 )
 
 
