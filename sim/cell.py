@@ -96,10 +96,10 @@ class SimCell:
         self.demonstrator: Demonstrator | None = None
         self._marker_hidden_by_hand = False
         self._holder_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6)
-        self._holder_bias = np.zeros(6)
+        self._holder_bias = [0.0] * 6  # the holder's own weight, tared at the reset
         self._holder_noise = self.cfg.ft.holder_noise_n * np.array([1, 1, 1, 0.01, 0.01, 0.01])
         self._holder_noisy = self.cfg.ft.holder_noise_n > 0
-        self.holder_wrench_filtered = np.zeros(6)
+        self._holder_filtered = [0.0] * 6
         self.max_holder_force = 0.0
         k = len(self._extra)
         self._extra_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6 * k) if k else None
@@ -160,9 +160,9 @@ class SimCell:
         for _ in range(50):
             mujoco.mj_step(m, d)
         self.time = 0.0
-        self._holder_bias = self._holder_raw()  # tare: the holder's own weight
+        self._holder_bias = self._holder_raw().tolist()  # tare: the holder's own weight
         self._holder_lp.reset(np.zeros(6))
-        self.holder_wrench_filtered = np.zeros(6)
+        self._holder_filtered = [0.0] * 6
         self.max_holder_force = 0.0
         if self._extra_lp is not None:
             self._extra_bias = self._extra_raw()
@@ -190,18 +190,26 @@ class SimCell:
         mujoco.mj_step(m, d)
         self.time += self.dt
         self._update_seal()
-        w = self.data.sensordata[self._s_holder] - self._holder_bias
+        # on Python floats: the same IEEE operations as the array expressions, without a numpy
+        # dispatch per 6-vector (this runs every period)
+        raw = self.data.sensordata[self._s_holder].tolist()
+        w = [r - b for r, b in zip(raw, self._holder_bias, strict=True)]
         if self._holder_noisy:
-            w = w + self.rng.standard_normal(6) * self._holder_noise
-        self.holder_wrench_filtered = self._holder_lp(w)
-        fw = self.holder_wrench_filtered[:3]
-        f = float(np.sqrt(fw.dot(fw)))  # np.linalg.norm's own arithmetic, without its checks
+            noise = (self.rng.standard_normal(6) * self._holder_noise).tolist()
+            w = [x + n for x, n in zip(w, noise, strict=True)]
+        self._holder_filtered = fw = self._holder_lp.step(w)
+        f = math.sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2])  # what np.linalg.norm gives
         if f > self.max_holder_force:
             self.max_holder_force = f
         if f > self._max_primary:
             self._max_primary = f
         if self._extra_lp is not None:
             self._step_extra_holders()
+
+    @property
+    def holder_wrench_filtered(self) -> np.ndarray:
+        """The holder-side sensor's wrench, tared and low-passed (6,) [N, N·m] (a new array)."""
+        return np.array(self._holder_filtered)
 
     @property
     def max_station_force(self) -> dict[str, float]:
@@ -465,7 +473,7 @@ class SimCell:
         """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80) of
         ``station`` (default: the first)."""
         if station is None or station == PRIMARY_STATION:
-            return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+            return float(np.linalg.norm(self._holder_filtered[:3]))
         self.station(station)  # a clear error for an unknown name
         i = [st.name for st, _, _ in self._extra].index(station)
         return float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))

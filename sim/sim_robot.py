@@ -99,22 +99,26 @@ class SimRobot:
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
         # the drift's direction from its own generator: the noise stream stays as it was
         self._drift_step = np.zeros(6)
-        if cfg.ft.drift_n_per_s > 0:
+        self._drifting = cfg.ft.drift_n_per_s > 0
+        if self._drifting:
             u = np.random.default_rng(cfg.seed + 3).standard_normal(6)
             u[:3] /= np.linalg.norm(u[:3])
             u[3:] /= np.linalg.norm(u[3:]) * 100.0
             self._drift_step = u * cfg.ft.drift_n_per_s * self._dt  # per period
         self._drift = np.zeros(6)  # the bias's drift so far
         self._ft_delay = latency_periods(cfg.ft.latency_ms, self._dt)
-        self._ft_fifo: deque[np.ndarray] = deque()  # readings not yet seen by the controller
+        self._ft_fifo: deque[list[float]] = deque()  # readings not yet seen by the controller
         self._ctrl_delay = latency_periods(cfg.control.latency_ms, self._dt)
         self._ctrl_fifo: deque[np.ndarray] = deque()  # joint commands not yet at the servo
         # the reading's noise drawn a block of periods at a time: the generator gives the same
         # numbers in one draw as in many, and nothing else draws from it after the bias
-        self._noise_block = np.zeros((0, 6))
+        self._noise_block: list[list[float]] = []
         self._noise_row = 0
         self._tare = np.zeros(6)
-        self._ft_offset = self._bias - self._tare  # what the reading adds to the true wrench
+        # what the reading adds to the true wrench; the period's arithmetic after the sensor's
+        # matrix products runs on Python floats (a numpy call on a 6-vector costs more than its
+        # six IEEE operations, which are the same either way)
+        self._ft_offset = (self._bias - self._tare).tolist()
         self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
         self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
         self._payload_mass, self._payload_com = tool_payload(m)
@@ -133,26 +137,27 @@ class SimRobot:
         self._fm_program = np.eye(4)
         self._fm_steps = 0
         self._fm_gain = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)]
-        self._tare_avg = np.zeros(6)  # 0.1 s running mean of the reading, what zero_ft tares
+        self._tare_avg = [0.0] * 6  # 0.1 s running mean of the reading, what zero_ft tares
         self._tare_rate = self._dt / 0.1
         self._step_max = self._kin.qd_max * self._dt  # joint speed limit per period [rad]
         self._ff_gain = self._kv_over_kp / self._dt
         self._fault = Fault.NONE
         self._fault_reason = ""
-        self._raw_tcp = np.zeros(6)
-        self._wrench = np.zeros(6)
-        self._wrench_ctrl = np.zeros(6)
+        self._raw_tcp = [0.0] * 6  # the compensated reading at the TCP, before noise
+        self._wrench = [0.0] * 6  # filtered (9.37 Hz), what wrench() gives
+        self._wrench_ctrl = [0.0] * 6  # filtered (60 Hz), what force mode acts on
         self._renderer: mujoco.Renderer | None = None
         self._render_buffer = np.empty((0, 0, 3), np.uint8)
         self._frame_index = -1
         self._frame: np.ndarray | None = None
         self._delayed: deque[tuple[int, np.ndarray]] = deque()  # (frame index, frame) rendered
         self._update_wrench()
-        self._lp.reset(self._raw_tcp.copy())
-        self._tare_avg = self._raw_tcp.copy()
-        self._lp_ctrl.reset(self._raw_tcp.copy())
-        self._wrench = self._raw_tcp.copy()
-        self._wrench_ctrl = self._raw_tcp.copy()
+        raw = np.array(self._raw_tcp)
+        self._lp.reset(raw)
+        self._tare_avg = list(self._raw_tcp)
+        self._lp_ctrl.reset(raw)
+        self._wrench = list(self._raw_tcp)
+        self._wrench_ctrl = list(self._raw_tcp)
         w, h = cfg.camera.width, cfg.camera.height
         fy = (h / 2.0) / np.tan(np.radians(cfg.camera.fovy_deg) / 2.0)
         self._intr = CameraIntrinsics(w, h, fy, fy, w / 2.0 - 0.5, h / 2.0 - 0.5)
@@ -200,12 +205,13 @@ class SimRobot:
         return self.cell.site_pose(self.cell._site_tcp)
 
     def wrench(self) -> np.ndarray:
-        return self._wrench.copy()
+        return np.array(self._wrench)
 
     def raw_tcp_wrench_base(self) -> np.ndarray:
         """Unfiltered compensated wrench at the TCP (6,), base-frame orientation, protocol sign."""
         R = self.tcp_pose()[:3, :3]
-        return np.concatenate([R @ self._raw_tcp[:3], R @ self._raw_tcp[3:]])
+        raw = np.array(self._raw_tcp)
+        return np.concatenate([R @ raw[:3], R @ raw[3:]])
 
     def fault(self) -> Fault:
         return self._fault
@@ -228,39 +234,44 @@ class SimRobot:
     def _update_wrench(self) -> None:
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
         g_f = self._payload_weight @ R_f  # R_fᵀ g: the payload's weight in the flange frame
-        w_tcp = self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f
-        if not math.isfinite(w_tcp.sum()):  # a NaN or an infinity anywhere
+        w_tcp = (self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f).tolist()
+        if not math.isfinite(sum(w_tcp)):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
-        if self._drift_step.any():
+        if self._drifting:
             self._drift += self._drift_step
-            self._ft_offset = self._bias + self._drift - self._tare
-        self._raw_tcp = w_tcp + self._ft_offset
+            self._ft_offset = (self._bias + self._drift - self._tare).tolist()
+        raw = [w + o for w, o in zip(w_tcp, self._ft_offset, strict=True)]
+        self._raw_tcp = raw
         if self._noise_row == len(self._noise_block):
-            self._noise_block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
+            block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
+            self._noise_block = block.tolist()
             self._noise_row = 0
-        noisy = self._raw_tcp + self._noise_block[self._noise_row]
+        noise = self._noise_block[self._noise_row]
+        noisy = [r + n for r, n in zip(raw, noise, strict=True)]
         self._noise_row += 1
         if self._ft_delay:
             self._ft_fifo.append(noisy)
             # until the line is full the controller sees the first reading
             fifo = self._ft_fifo
             noisy = fifo.popleft() if len(fifo) > self._ft_delay else fifo[0]
-        self._wrench = self._lp(noisy)
-        self._wrench_ctrl = self._lp_ctrl(noisy)
-        self._tare_avg += self._tare_rate * (noisy - self._tare_avg)
+        self._wrench = self._lp.step(noisy)
+        self._wrench_ctrl = self._lp_ctrl.step(noisy)
+        rate = self._tare_rate
+        self._tare_avg = [t + rate * (x - t) for t, x in zip(self._tare_avg, noisy, strict=True)]
 
     def zero_ft(self) -> None:
         """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
-        offset = self._tare_avg.copy()
+        offset = np.array(self._tare_avg)
         self._tare = self._tare + offset
-        self._ft_offset = self._bias + self._drift - self._tare
-        for reading in self._ft_fifo:  # the tare acts on the sensor's output, late or not
-            reading -= offset
-        self._tare_avg -= offset
-        self._wrench = self._wrench - offset
-        self._wrench_ctrl = self._wrench_ctrl - offset
-        self._lp.reset(self._wrench)
-        self._lp_ctrl.reset(self._wrench_ctrl)
+        self._ft_offset = (self._bias + self._drift - self._tare).tolist()
+        # the tare acts on the sensor's output, late or not
+        self._ft_fifo = deque((np.array(r) - offset).tolist() for r in self._ft_fifo)
+        self._tare_avg = (np.array(self._tare_avg) - offset).tolist()
+        wrench = np.array(self._wrench) - offset
+        wrench_ctrl = np.array(self._wrench_ctrl) - offset
+        self._wrench, self._wrench_ctrl = wrench.tolist(), wrench_ctrl.tolist()
+        self._lp.reset(wrench)
+        self._lp_ctrl.reset(wrench_ctrl)
 
     # --- motion ---------------------------------------------------------------------------
     def _clip_step(self, q: np.ndarray) -> np.ndarray:
@@ -331,7 +342,7 @@ class SimRobot:
         T_tcp = self._kin.fk(self._q_cmd)
         # measured wrench (tool on environment) expressed in the task frame at the TCP
         R = R_task_t @ T_tcp[:3, :3]
-        w_task = (self._wrench_ctrl.reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
+        w_task = (np.array(self._wrench_ctrl).reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
         v = self._fm_k * (fm.wrench - w_task)
         v_cmd = np.minimum(np.maximum(v, self._fm_neg_limits), fm.limits) * fm.selection
         self._fm_v += self._fm_lag * (v_cmd - self._fm_v)

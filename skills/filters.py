@@ -55,13 +55,18 @@ class LowPass:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Filter one sample (channels,) and return the filtered sample (a new array)."""
-        if not self._primed:
-            self.reset(x)
-        b0, b1, b2 = self.b
-        a1, a2 = self._a1, self._a2
-        xs = np.asarray(x, float).tolist()
+        return np.array(self.step(np.asarray(x, float).tolist()))
+
+    def step(self, xs: list[float]) -> list[float]:
+        """Filter one sample given as Python floats and return it as Python floats: what
+        :meth:`__call__` does without the array conversions, for callers whose sample is a list
+        already (the simulated wrist runs two filters on one reading every period)."""
         if len(xs) != self._channels:
             raise ValueError(f"LowPass expects {self._channels} channels, got {len(xs)}")
+        if not self._primed:
+            self.reset(np.array(xs))
+        b0, b1, b2 = self.b
+        a1, a2 = self._a1, self._a2
         y, s1, s2 = [], [], []
         for xi, s1i, s2i in zip(xs, self._s1, self._s2, strict=False):  # length checked
             yi = b0 * xi + s1i
@@ -69,4 +74,4 @@ class LowPass:
             s1.append(b1 * xi - a1 * yi + s2i)
             s2.append(b2 * xi - a2 * yi)
         self._s1, self._s2 = s1, s2
-        return np.array(y)
+        return y

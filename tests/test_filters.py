@@ -65,3 +65,23 @@ def test_cutoff_out_of_range_is_refused():
         LowPass(300.0, DT, 6)
     with pytest.raises(ConfigError, match="cutoff"):
         LowPass(0.0, DT, 6)
+
+
+def test_step_on_floats_is_bit_identical_to_the_array_call():
+    rng = np.random.default_rng(5)
+    xs = rng.normal(0.0, 3.0, (500, 6))
+    a, b = LowPass(FT_CUTOFF_HZ, DT, 6), LowPass(FT_CUTOFF_HZ, DT, 6)
+    for x in xs:
+        ya = a(x)
+        yb = b.step(x.tolist())
+        assert type(yb) is list and np.array_equal(ya, yb)
+
+
+def test_a_sample_of_the_wrong_length_is_refused_and_leaves_the_state():
+    lp = LowPass(FT_CUTOFF_HZ, DT, 3)
+    lp.reset(np.ones(3))
+    with pytest.raises(ValueError, match="3 channels, got 2"):
+        lp.step([1.0, 2.0])
+    with pytest.raises(ValueError, match="3 channels, got 4"):
+        lp(np.zeros(4))
+    np.testing.assert_allclose(lp(np.ones(3)), np.ones(3), atol=1e-12)  # still at rest on 1
