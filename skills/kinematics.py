@@ -24,10 +24,14 @@ from dataclasses import dataclass
 import coal
 import numpy as np
 import pinocchio as pin
+from numpy.linalg import _umath_linalg
 
 from tendtree.skills import ur5e
 from tendtree.skills.errors import KinematicsError
 from tendtree.skills.transforms import R_to_rotvec, make_T
+
+#: The LAPACK gesv gufunc behind ``np.linalg.solve`` for one right-hand side.
+_solve1 = _umath_linalg.solve1
 
 #: Room [m] kept beyond the safety margin before a coal distance proves later configurations
 #: clear: more than coal's GJK tolerance (warm-started, its distances of the same pair differ by
@@ -199,7 +203,13 @@ class Kinematics:
         """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares."""
         J = self.jacobian(q)
         JJt = J @ J.T + self._damping_eye(damping)
-        return J.T @ np.linalg.solve(JJt, np.asarray(twist, float))
+        b = np.asarray(twist, float)
+        if damping > 0.0:
+            # J Jᵀ + λ²I is positive definite: numpy's LAPACK solve without the wrapper's
+            # checks and error-state context, which cost three times the solve (same call,
+            # same bits)
+            return J.T @ _solve1(JJt, b, signature="dd->d")
+        return J.T @ np.linalg.solve(JJt, b)
 
     def _damping_eye(self, damping: float) -> np.ndarray:
         """damping² · I (6, 6), made once per damping value (streaming asks every period)."""

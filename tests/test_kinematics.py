@@ -116,3 +116,19 @@ def test_collision_set_against_obstacles():
     q_bad = ur5e.HOME_Q.copy()
     q_bad[2] = 3.5  # elbow beyond ±pi
     assert not kin.within_limits(q_bad)
+
+
+def test_dls_equals_the_damped_least_squares_formula_bit_for_bit(kin):
+    """dls solves (J Jᵀ + λ²I) x = twist with numpy's LAPACK call directly: the same bits as
+    ``np.linalg.solve``, and for λ = 0 the checked solve itself (a singular J raises)."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        q = ur5e.HOME_Q + rng.uniform(-1.0, 1.0, 6)
+        twist = rng.normal(0.0, 0.05, 6)
+        for damping in (1e-3, 1e-4, 0.0):
+            J = kin.jacobian(q)
+            expected = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), twist)
+            assert np.array_equal(kin.dls(q, twist, damping), expected)
+    singular = np.zeros(6)  # q = 0: shoulder, elbow and wrist in line (a singular Jacobian)
+    with pytest.raises(np.linalg.LinAlgError):
+        kin.dls(singular, np.ones(6), 0.0)
