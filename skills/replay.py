@@ -393,6 +393,8 @@ class JointReplay:
         self._out = OutputParameter(_DOF)
         self._lo = np.asarray(self.limits.q_min)
         self._hi = np.asarray(self.limits.q_max)
+        # (lo, hi) per joint as floats: the period's limit check without two numpy reductions
+        self._bounds = tuple(zip(self._lo.tolist(), self._hi.tolist(), strict=True))
         self._points = self.waypoints
         self._durations = np.array(
             [
@@ -582,9 +584,10 @@ class JointReplay:
         out = self._out
         if out.new_calculation:
             self._check_plan(out.trajectory)
-        q_new = np.array(out.new_position)
+        q_list = out.new_position
+        q_new = np.array(q_list)
         t_cmd = (self._steps + 1) * self.dt
-        if np.any(q_new < self._lo) or np.any(q_new > self._hi):
+        if any(x < lo or x > hi for x, (lo, hi) in zip(q_list, self._bounds, strict=True)):
             self._faulted = True
             self.limits.check_position(q_new, f"replay command at t = {t_cmd:.3f} s")
         if self.kin is not None and self.kin.in_collision(q_new):
@@ -630,7 +633,8 @@ class JointReplay:
         a, b = self._points[k - 1], self._points[k]
         d = b - a
         dd = float(d @ d)
-        frac = float(np.clip((self._q - a) @ d / dd, 0.0, 1.0)) if dd > 0.0 else 1.0
+        # min/max on the float: np.clip's value without its dispatch
+        frac = min(max(float((self._q - a) @ d) / dd, 0.0), 1.0) if dd > 0.0 else 1.0
         n = max(len(self._points) - 1, 1)
         self._progress = max(self._progress, min(1.0, (k - 1 + frac) / n))
 
