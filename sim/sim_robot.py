@@ -132,14 +132,26 @@ class SimRobot:
         self._q_cmd = self.cell.joint_positions()
         self._q_cmd_prev = self._q_cmd.copy()
         self._fm: ForceModeCommand | None = None
-        self._fm_offset = np.zeros(6)
-        self._fm_v = np.zeros(6)
+        # force mode's state per task-frame axis as floats (see _force_mode_step)
+        self._fm_offset = [0.0] * 6  # compliant displacement [m, rad]
+        self._fm_v = [0.0] * 6  # lagged admittance velocity [m/s, rad/s]
+        self._fm_axes: tuple[tuple[float, float, float, float, float], ...] = ()
         self._fm_program = np.eye(4)
         self._fm_steps = 0
         self._fm_gain = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)]
         self._tare_avg = [0.0] * 6  # 0.1 s running mean of the reading, what zero_ft tares
         self._tare_rate = self._dt / 0.1
         self._step_max = self._kin.qd_max * self._dt  # joint speed limit per period [rad]
+        # per joint: limits and step limits (−, +) [rad], for _clip_step
+        self._clip_bounds = tuple(
+            zip(
+                self._kin.q_min.tolist(),
+                self._kin.q_max.tolist(),
+                (-self._step_max).tolist(),
+                self._step_max.tolist(),
+                strict=True,
+            )
+        )
         self._ff_gain = self._kv_over_kp / self._dt
         self._fault = Fault.NONE
         self._fault_reason = ""
@@ -275,10 +287,23 @@ class SimRobot:
 
     # --- motion ---------------------------------------------------------------------------
     def _clip_step(self, q: np.ndarray) -> np.ndarray:
-        # np.minimum(np.maximum()) is np.clip without its dispatch overhead
-        q = np.minimum(np.maximum(q, self._kin.q_min), self._kin.q_max)
-        step = np.minimum(np.maximum(q - self._q_cmd, -self._step_max), self._step_max)
-        return self._q_cmd + step
+        """q clipped to the joint limits, then to one period's speed limit from the command
+        (per joint on floats, with comparisons: np.clip's values at half the cost of its four
+        numpy calls, and a third of builtin min/max's)."""
+        out = []
+        bounds = self._clip_bounds
+        for x, c, (lo, hi, neg, pos) in zip(q.tolist(), self._q_cmd.tolist(), bounds, strict=True):
+            if x < lo:
+                x = lo
+            elif x > hi:
+                x = hi
+            step = x - c
+            if step < neg:
+                step = neg
+            elif step > pos:
+                step = pos
+            out.append(c + step)
+        return np.array(out)
 
     def servo_joints(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, float)
@@ -309,10 +334,11 @@ class SimRobot:
         sel = np.asarray(command.selection, float)
         if self._fm is None:
             self._fm_program = self._kin.fk(self._q_cmd)
-            self._fm_offset = np.zeros(6)
-            self._fm_v = np.zeros(6)
+            self._fm_offset = [0.0] * 6
+            self._fm_v = [0.0] * 6
         elif not np.array_equal(sel, self._fm.selection):
-            self._fm_offset *= sel  # axes that stop being compliant drop their offset
+            # axes that stop being compliant drop their offset
+            self._fm_offset = [o * s for o, s in zip(self._fm_offset, sel.tolist(), strict=True)]
         self._fm = fm = ForceModeCommand(
             np.array(command.task_frame, float),
             sel,
@@ -324,11 +350,20 @@ class SimRobot:
         # what the controller derives from the command once, not every period
         self._fm_R = fm.task_frame[:3, :3].copy()
         self._fm_Rt = self._fm_R.T.copy()
-        self._fm_k = self._fm_gain * fm.gain_scaling
         tau = 0.002 + 0.2 * fm.damping
         self._fm_lag = self._dt / (tau + self._dt)
-        self._fm_neg_limits = -fm.limits
         self._fm_held = fm.selection < 0.5
+        # per axis: gain, wrench target, speed limits (−, +) and selection
+        self._fm_axes = tuple(
+            zip(
+                (self._fm_gain * fm.gain_scaling).tolist(),
+                fm.wrench.tolist(),
+                (-fm.limits).tolist(),
+                fm.limits.tolist(),
+                fm.selection.tolist(),
+                strict=True,
+            )
+        )
 
     def force_mode_stop(self) -> None:
         if self._fm is not None:
@@ -343,15 +378,28 @@ class SimRobot:
         # measured wrench (tool on environment) expressed in the task frame at the TCP
         R = R_task_t @ T_tcp[:3, :3]
         w_task = (np.array(self._wrench_ctrl).reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
-        v = self._fm_k * (fm.wrench - w_task)
-        v_cmd = np.minimum(np.maximum(v, self._fm_neg_limits), fm.limits) * fm.selection
-        self._fm_v += self._fm_lag * (v_cmd - self._fm_v)
-        self._fm_offset += self._fm_v * self._dt
+        # the admittance per axis on floats: v = k (F* − F) clipped to the limits and selected,
+        # through the first-order lag, integrated into the offset (the array form's IEEE
+        # operations in its order, without a numpy call per 6-vector)
+        lag, dt = self._fm_lag, self._dt
+        v_lagged, offset = [], []
+        for (k, target, lo, hi, sel), w, v_i, o_i in zip(
+            self._fm_axes, w_task.tolist(), self._fm_v, self._fm_offset, strict=True
+        ):
+            v = k * (target - w)
+            if v < lo:
+                v = lo
+            elif v > hi:
+                v = hi
+            v_i = v_i + lag * (v * sel - v_i)
+            v_lagged.append(v_i)
+            offset.append(o_i + v_i * dt)
+        self._fm_v, self._fm_offset = v_lagged, offset
         # reference = program pose displaced by the compliant offset (task-frame axes)
-        p_ref = self._fm_program[:3, 3] + R_task @ self._fm_offset[:3]
+        p_ref = self._fm_program[:3, 3] + R_task @ np.array(offset[:3])
         R_ref = self._fm_program[:3, :3]
-        if self._fm_offset[3:].any():
-            R_ref = rotvec_to_R(R_task @ self._fm_offset[3:]) @ R_ref
+        if any(offset[3:]):
+            R_ref = rotvec_to_R(R_task @ np.array(offset[3:])) @ R_ref
         self._fm_steps += 1
         if self._fm_steps % 10 == 0:
             # held axes: protective stop beyond the deviation limits (checked every 20 ms)
