@@ -17,7 +17,13 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from tendtree.behaviours.insertion_leaves import check_insertions
-from tendtree.experiments.bench import ObserverFactory, Task, run_tasks, trial_cell
+from tendtree.experiments.bench import (
+    OFFSET_RANGE_MM,
+    ObserverFactory,
+    Task,
+    run_tasks,
+    trial_cell,
+)
 from tendtree.experiments.table2 import GROUPS
 from tendtree.experiments.tend_sim import TrialResult
 from tendtree.sim.config import CellConfig
@@ -41,23 +47,37 @@ def population_tasks(
     seed: int = 0,
     timeout_s: float = 120.0,
     policy: str = "",
+    offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
+    only: Sequence[int] | None = None,
 ) -> list[Task]:
     """The tasks of a population bench, ordered by leaf, group, cell and trial.
 
+    ``only``: the indices of the cells to bench (default all); a selected cell keeps its index,
+    so its trials are the same (seeds, displacements) as in a bench of the whole population.
+
     Raises:
-        ConfigError: no cells, bad counts, an unknown insertion or group.
+        ConfigError: no cells, bad counts, an unknown insertion or group, a bad offset range
+            (``offset_range_mm``: the uncertainty group's displacement range [mm]), a selected
+            index outside the population.
     """
     if not cells:
         raise ConfigError("a population bench needs at least one cell")
     if trials < 1:
         raise ConfigError(f"trials per cell must be >= 1, got {trials}")
     check_insertions(insertions)
+    selected = range(len(cells)) if only is None else list(dict.fromkeys(only))
+    outside = [c for c in selected if not 0 <= c < len(cells)]
+    if outside or not selected:
+        raise ConfigError(
+            f"cell indices {outside or 'none'} not in the population of {len(cells)} cells "
+            f"(0-{len(cells) - 1})"
+        )
     return [
         Task(
             ins,
             grp,
             c * trials + i,
-            trial_cell(cell, grp, seed, c * trials + i),
+            trial_cell(cell, grp, seed, c * trials + i, offset_range_mm),
             timeout_s,
             ORACLE,
             f"{ins}-{grp}-cell{c:03d}-{i:03d}",
@@ -67,7 +87,7 @@ def population_tasks(
         )
         for ins in insertions
         for grp in groups
-        for c, cell in enumerate(cells)
+        for c, cell in ((c, cells[c]) for c in selected)
         for i in range(trials)
     ]
 
@@ -86,10 +106,13 @@ def run_population_bench(
     policy: str = "",
     engine: Engine | None = None,
     store: TrialStore | None = None,
+    offset_range_mm: Sequence[float] = OFFSET_RANGE_MM,
+    only: Sequence[int] | None = None,
 ) -> list[tuple[Task, TrialResult]]:
     """Run every (leaf, group, cell, trial) of the population; results in task order
     (``policy``: the RRRL leaf's checkpoint, "" for the shipped one; ``engine`` and ``store``
-    as for :func:`~tendtree.experiments.bench.run_tasks`)."""
+    as for :func:`~tendtree.experiments.bench.run_tasks`; ``offset_range_mm`` and ``only`` as
+    for :func:`population_tasks`)."""
     tasks = population_tasks(
         cells,
         insertions=insertions,
@@ -98,6 +121,8 @@ def run_population_bench(
         seed=seed,
         timeout_s=timeout_s,
         policy=policy,
+        offset_range_mm=offset_range_mm,
+        only=only,
     )
     return run_tasks(
         tasks,
@@ -113,7 +138,8 @@ def run_population_bench(
 def cells_report(
     cells: Sequence[CellConfig], rows: Sequence[dict[str, Any]]
 ) -> list[dict[str, Any]]:
-    """Each cell's parameters and its totals per ``insertion/group`` (from the summary rows)."""
+    """Each cell's parameters and its totals per ``insertion/group`` (from the summary rows;
+    a cell not benched has none)."""
     out = [
         {"cell": c, "params": cell_parameters(cfg), "results": {}} for c, cfg in enumerate(cells)
     ]
