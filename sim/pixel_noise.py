@@ -43,7 +43,11 @@ class PixelNoise:
 
     def __init__(self, sigma: float, rng: np.random.Generator) -> None:
         self.sigma = float(sigma)
-        self._table = offset_table(self.sigma)
+        table = offset_table(self.sigma)
+        # the offsets as int8 when they fit (σ up to ~20): the lookup writes a quarter of the
+        # bytes, and it was half the cost of the noise
+        small = table.size == 0 or (table.min() >= -128 and table.max() <= 127)
+        self._table = table.astype(np.int8) if small else table
         self._rng = rng
 
     def __call__(self, image: np.ndarray) -> np.ndarray:

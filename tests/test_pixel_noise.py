@@ -52,3 +52,16 @@ def test_no_noise_returns_a_copy_and_the_generator_is_the_cameras_own():
     a = PixelNoise(1.0, np.random.default_rng(5))(image)
     b = PixelNoise(1.0, np.random.default_rng(5))(image)
     assert np.array_equal(a, b) and a.dtype == np.uint8
+
+
+@pytest.mark.parametrize("sigma", [0.5, 2.0, 20.0, 40.0])
+def test_noisy_image_is_the_int16_formula_on_the_same_draws(sigma):
+    """clip(img + table[u], 0, 255) with the table in int16, on the generator's same uint16 draws
+    (the camera keeps its offsets in int8 when they fit)."""
+    img = np.random.default_rng(1).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    img[0, :, :] = (0, 255, 128)  # both clip edges
+    got = PixelNoise(sigma, np.random.default_rng(9))(img)
+    u = np.random.default_rng(9).integers(0, 1 << 16, img.shape, dtype=np.uint16)
+    expected = np.clip(img.astype(np.int16) + offset_table(sigma)[u], 0, 255).astype(np.uint8)
+    assert got.dtype == np.uint8 and np.array_equal(got, expected)
+    assert np.mean(got != img) > 0.3
