@@ -277,7 +277,13 @@ class Kinematics:
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
         """Whether q lies within the joint position limits shrunk by ``margin`` [rad]."""
         q = np.asarray(q)
-        return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))
+        if q.shape != self.q_min.shape:
+            return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))
+        # one configuration (every streamed period asks): the comparisons on floats
+        for x, lo, hi in zip(q.tolist(), self.q_min.tolist(), self.q_max.tolist(), strict=True):
+            if not (x >= lo + margin and x <= hi - margin):
+                return False
+        return True
 
     def clip_velocity(self, qd: np.ndarray, scale: float = 1.0) -> np.ndarray:
         """Scale qd uniformly (keeping its direction) so every joint is within scale·qd_max."""

@@ -26,6 +26,7 @@ import numpy as np
 from tendtree.skills.config_io import check_value
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.kinematics import Kinematics
+from tendtree.skills.transforms import cross3
 
 
 class ToolInertia:
@@ -63,7 +64,7 @@ class ToolInertia:
         T = kin.fk(q)
         tw = kin.jacobian(q) @ np.asarray(qd, float)  # TCP twist [v; w], base axes
         r = T[:3, :3] @ self.com_tcp
-        v = tw[:3] + np.cross(tw[3:], r)
+        v = tw[:3] + cross3(tw[3:], r)
         prev, self._prev = self._prev, (t, v)
         if prev is None or t <= prev[0]:
             if prev is not None and t <= prev[0]:

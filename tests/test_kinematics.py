@@ -132,3 +132,17 @@ def test_dls_equals_the_damped_least_squares_formula_bit_for_bit(kin):
     singular = np.zeros(6)  # q = 0: shoulder, elbow and wrist in line (a singular Jacobian)
     with pytest.raises(np.linalg.LinAlgError):
         kin.dls(singular, np.ones(6), 0.0)
+
+
+def test_within_limits_decides_as_the_array_comparison(kin):
+    rng = np.random.default_rng(4)
+    span = np.r_[kin.q_min, kin.q_max]
+    for _ in range(3000):
+        q = rng.uniform(1.1 * kin.q_min, 1.1 * kin.q_max)
+        q[rng.random(6) < 0.2] = rng.choice(span)  # exactly on a limit
+        margin = float(rng.choice([0.0, 0.05, 1.0]))
+        expected = bool(np.all(q >= kin.q_min + margin) and np.all(q <= kin.q_max - margin))
+        assert kin.within_limits(q, margin) is expected
+    assert not kin.within_limits(np.full(6, np.nan))
+    many = rng.uniform(kin.q_min, kin.q_max, (4, 6))  # a batch keeps the array form
+    assert kin.within_limits(many) and not kin.within_limits(many * 2.0)
