@@ -146,9 +146,10 @@ class Kinematics:
             for p in self._geom.collisionPairs
         ]
         self._lever = self._lever_arms()
+        self._lever_list = self._lever.tolist()
         self._damping_eyes: dict[float, np.ndarray] = {}
         # the last configuration in_collision asked coal about, and coal's distance there [m]
-        self._checked_q: np.ndarray | None = None
+        self._checked_q: list[float] | None = None
         self._checked_d = 0.0
 
     def _lever_arms(self) -> np.ndarray:
@@ -311,11 +312,14 @@ class Kinematics:
         q = np.asarray(q, float)
         clear = max(self.safety_margin, 0.0) + _COAL_SLACK
         if self._checked_q is not None and self._checked_d > clear:
-            moved = float(self._lever @ np.abs(q - self._checked_q))  # no robot point moved more
+            # Σ ρ_j |q_j − q0_j| on floats (every streamed period asks): no robot point moved more
+            moved = 0.0
+            for x, x0, rho in zip(q.tolist(), self._checked_q, self._lever_list, strict=True):
+                moved += rho * abs(x - x0)
             if moved < self._checked_d - clear:
                 return False
         d = self.min_distance(q)[0]
-        self._checked_q, self._checked_d = q.copy(), d
+        self._checked_q, self._checked_d = q.tolist(), d
         return d < self.safety_margin
 
     def admissible(self, q: np.ndarray) -> bool:

@@ -473,6 +473,11 @@ class JointReplay:
                 for k in range(len(self._points) - 1)
             ]
         )
+        # per segment k-1 → k: its start, direction and squared length (for the progress)
+        self._segments = [(None, None, 0.0)] + [
+            (a, b - a, float((b - a) @ (b - a)))
+            for a, b in zip(self._points[:-1], self._points[1:], strict=True)
+        ]
         self._targets = self._plan_targets()
         self._otg.reset()
         inp = self._inp
@@ -630,9 +635,7 @@ class JointReplay:
             return
         assert self._q is not None
         k = self._targets[self._i].waypoint
-        a, b = self._points[k - 1], self._points[k]
-        d = b - a
-        dd = float(d @ d)
+        a, d, dd = self._segments[k]
         # min/max on the float: np.clip's value without its dispatch
         frac = min(max(float((self._q - a) @ d) / dd, 0.0), 1.0) if dd > 0.0 else 1.0
         n = max(len(self._points) - 1, 1)
