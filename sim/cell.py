@@ -271,22 +271,30 @@ class SimCell:
         """(axial gap [m], lateral offset [m], tilt [rad]) of the cup lip against the part's top."""
         # on floats: a dozen numpy calls on 3-vectors cost more than the arithmetic (every period)
         d = self.data
-        zl = d.site_xmat[self._site_lip, 2::3].tolist()  # z axes: column 2 of the row-major 3x3
-        n = d.site_xmat[self._site_top, 2::3].tolist()
+        n = d.site_xmat[self._site_top, 2::3].tolist()  # z axes: column 2 of the row-major 3x3
         dp = (d.site_xpos[self._site_lip] - d.site_xpos[self._site_top]).tolist()
         gap = dp[0] * n[0] + dp[1] * n[1] + dp[2] * n[2]
         lateral = math.hypot(dp[0] - gap * n[0], dp[1] - gap * n[1], dp[2] - gap * n[2])
+        return gap, lateral, self._cup_tilt(n)
+
+    def _cup_tilt(self, n: list[float] | None = None) -> float:
+        """Angle between the cup's axis and the part top's normal ``n`` (read when None) [rad]."""
+        d = self.data
+        zl = d.site_xmat[self._site_lip, 2::3].tolist()
+        if n is None:
+            n = d.site_xmat[self._site_top, 2::3].tolist()
         cos_tilt = -(zl[0] * n[0] + zl[1] * n[1] + zl[2] * n[2])
-        return gap, lateral, math.acos(min(max(cos_tilt, -1.0), 1.0))
+        return math.acos(min(max(cos_tilt, -1.0), 1.0))
 
     def _update_seal(self) -> None:
         if not self.suction_cmd:
             return
-        gap, lateral, tilt = self._lip_vs_top()
         if not self.sealed:
+            gap, lateral, tilt = self._lip_vs_top()
             if abs(gap) < _SEAL_GAP and lateral < _SEAL_LATERAL and tilt < self._seal_tilt:
                 self._engage(gap)
             return
+        tilt = self._cup_tilt()  # sealed, only the tilt can break the seal every period
         if tilt > self._seal_tilt:
             self._release(f"seal broke: cup tilted {np.degrees(tilt):.1f} deg on the part")
             return

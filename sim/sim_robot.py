@@ -109,7 +109,7 @@ class SimRobot:
         self._ft_delay = latency_periods(cfg.ft.latency_ms, self._dt)
         self._ft_fifo: deque[list[float]] = deque()  # readings not yet seen by the controller
         self._ctrl_delay = latency_periods(cfg.control.latency_ms, self._dt)
-        self._ctrl_fifo: deque[np.ndarray] = deque()  # joint commands not yet at the servo
+        self._ctrl_fifo: deque[list[float]] = deque()  # joint commands not yet at the servo
         # the reading's noise drawn a block of periods at a time: the generator gives the same
         # numbers in one draw as in many, and nothing else draws from it after the bias
         self._noise_block: list[list[float]] = []
@@ -152,7 +152,7 @@ class SimRobot:
                 strict=True,
             )
         )
-        self._ff_gain = self._kv_over_kp / self._dt
+        self._ff_gain_list = (self._kv_over_kp / self._dt).tolist()
         self._fault = Fault.NONE
         self._fault_reason = ""
         self._raw_tcp = [0.0] * 6  # the compensated reading at the TCP, before noise
@@ -188,10 +188,16 @@ class SimRobot:
             self._force_mode_step()
         # ctrl = q* + (kv/kp)·qd* makes the affine servo kp(q* − q) + kv(qd* − qd), with the
         # feed-forward qd* = (q* − q*_prev)/dt
-        ctrl = self._q_cmd + self._ff_gain * (self._q_cmd - self._q_cmd_prev)
+        # (on floats: the array expression's operations, joint by joint)
+        ctrl = [
+            q + k * (q - p)
+            for q, p, k in zip(
+                self._q_cmd.tolist(), self._q_cmd_prev.tolist(), self._ff_gain_list, strict=True
+            )
+        ]
         if self._ctrl_delay:
             if not self._ctrl_fifo:  # the servo held the start pose before the first command
-                self._ctrl_fifo.extend([self.cell.data.ctrl.copy()] * self._ctrl_delay)
+                self._ctrl_fifo.extend([self.cell.data.ctrl.tolist()] * self._ctrl_delay)
             self._ctrl_fifo.append(ctrl)
             ctrl = self._ctrl_fifo.popleft()
         self.cell.data.ctrl[:] = ctrl

@@ -96,3 +96,15 @@ def test_wrist_reading_equals_the_array_form(robot):
         assert np.array_equal(lp_ctrl._s1, expected[1][1])
         assert np.array_equal(robot._tare_avg, tare0 + robot._tare_rate * (seen - tare0))
     assert robot._ft_delay == 2 and robot._drifting
+
+
+def test_servo_command_equals_the_array_form():
+    """ctrl = q* + (kv/kp)/dt · (q* − q*_prev), joint by joint, as the array expression."""
+    with SimRobot(SimCell(CellConfig(seed=12))) as r:
+        rng = np.random.default_rng(6)
+        gain = r._kv_over_kp / r.period
+        for _ in range(100):
+            r.servo_joints(r.joint_positions() + rng.normal(0.0, 0.002, 6))
+            expected = r._q_cmd + gain * (r._q_cmd - r._q_cmd_prev)
+            r.sync()
+            assert np.array_equal(r.cell.data.ctrl, expected)
