@@ -292,13 +292,14 @@ class SimRobot:
         self._lp_ctrl.reset(wrench_ctrl)
 
     # --- motion ---------------------------------------------------------------------------
-    def _clip_step(self, q: np.ndarray) -> np.ndarray:
+    def _clip_step(self, q: np.ndarray | list[float]) -> np.ndarray:
         """q clipped to the joint limits, then to one period's speed limit from the command
         (per joint on floats, with comparisons: np.clip's values at half the cost of its four
         numpy calls, and a third of builtin min/max's)."""
         out = []
         bounds = self._clip_bounds
-        for x, c, (lo, hi, neg, pos) in zip(q.tolist(), self._q_cmd.tolist(), bounds, strict=True):
+        xs = q.tolist() if isinstance(q, np.ndarray) else q
+        for x, c, (lo, hi, neg, pos) in zip(xs, self._q_cmd.tolist(), bounds, strict=True):
             if x < lo:
                 x = lo
             elif x > hi:
@@ -313,14 +314,15 @@ class SimRobot:
 
     def servo_joints(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, float)
-        if q.shape != (6,) or not np.isfinite(q).all():
+        qs = q.tolist() if q.shape == (6,) else []
+        if not qs or not all(map(math.isfinite, qs)):
             raise ValueError(f"servo_joints needs 6 finite joint positions, got {q!r}")
         if self._fault is not Fault.NONE:
             return self._q_cmd.copy()
         if self._fm is not None:
             self._fm_program = self._kin.fk(q)
             return self._q_cmd.copy()
-        self._q_cmd = self._clip_step(q)
+        self._q_cmd = self._clip_step(qs)
         return self._q_cmd.copy()
 
     def servo_tcp(self, base_T_tcp: np.ndarray) -> np.ndarray:

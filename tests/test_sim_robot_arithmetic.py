@@ -108,3 +108,14 @@ def test_servo_command_equals_the_array_form():
             expected = r._q_cmd + gain * (r._q_cmd - r._q_cmd_prev)
             r.sync()
             assert np.array_equal(r.cell.data.ctrl, expected)
+
+
+@pytest.mark.parametrize(
+    "bad", [[0.0] * 5, [0.0, 0.0, np.nan, 0.0, 0.0, 0.0], [0.0] * 5 + [np.inf], np.zeros((2, 6))]
+)
+def test_a_bad_joint_target_is_refused_and_leaves_the_command(bad):
+    with SimRobot(SimCell(CellConfig(seed=13))) as r:
+        before = r._q_cmd.copy()
+        with pytest.raises(ValueError, match="6 finite joint positions"):
+            r.servo_joints(np.array(bad, float))
+        assert np.array_equal(r._q_cmd, before)
