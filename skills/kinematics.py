@@ -28,7 +28,7 @@ from numpy.linalg import _umath_linalg
 
 from tendtree.skills import ur5e
 from tendtree.skills.errors import KinematicsError
-from tendtree.skills.transforms import R_to_rotvec, make_T
+from tendtree.skills.transforms import make_T
 
 #: The LAPACK gesv gufunc behind ``np.linalg.solve`` for one right-hand side.
 _solve1 = _umath_linalg.solve1
@@ -270,9 +270,10 @@ class Kinematics:
     @staticmethod
     def _pose_error_world(T: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Twist [v; w] (base frame) that moves T to target in unit time (first order)."""
-        dp = target[:3, 3] - T[:3, 3]
-        w = R_to_rotvec(target[:3, :3] @ T[:3, :3].T)  # rotation T -> target, base frame
-        return np.concatenate([dp, w])
+        err = np.empty(6)  # filled in place: no concatenation of two fresh 3-vectors
+        np.subtract(target[:3, 3], T[:3, 3], out=err[:3])
+        err[3:] = pin.log3(target[:3, :3] @ T[:3, :3].T)  # rotation T -> target, base frame
+        return err
 
     # --- constraints ---------------------------------------------------------------------------
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
