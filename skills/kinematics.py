@@ -18,20 +18,30 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import coal
 import numpy as np
 import pinocchio as pin
-from numpy.linalg import _umath_linalg
 
 from tendtree.skills import ur5e
 from tendtree.skills.errors import KinematicsError
 from tendtree.skills.transforms import R_to_rotvec, make_T
 
+
+def _checked_solve1(a: np.ndarray, b: np.ndarray, signature: str = "dd->d") -> np.ndarray:
+    return np.linalg.solve(a, b)
+
+
 #: The LAPACK gesv gufunc behind ``np.linalg.solve`` for one right-hand side.
-_solve1 = _umath_linalg.solve1
+_solve1: Callable[..., np.ndarray]
+try:  # numpy's private module: fall back to the public solve if a numpy release moves it
+    from numpy.linalg import _umath_linalg
+
+    _solve1 = _umath_linalg.solve1
+except (ImportError, AttributeError):  # depends on the numpy release
+    _solve1 = _checked_solve1
 
 #: Room [m] kept beyond the safety margin before a coal distance proves later configurations
 #: clear: more than coal's GJK tolerance (warm-started, its distances of the same pair differ by
