@@ -96,10 +96,10 @@ class SimCell:
         self.demonstrator: Demonstrator | None = None
         self._marker_hidden_by_hand = False
         self._holder_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6)
-        self._holder_bias = np.zeros(6)
+        self._holder_bias = [0.0] * 6  # the holder's own weight, tared at the reset
         self._holder_noise = self.cfg.ft.holder_noise_n * np.array([1, 1, 1, 0.01, 0.01, 0.01])
         self._holder_noisy = self.cfg.ft.holder_noise_n > 0
-        self.holder_wrench_filtered = np.zeros(6)
+        self._holder_filtered = [0.0] * 6
         self.max_holder_force = 0.0
         k = len(self._extra)
         self._extra_lp = LowPass(FT_CUTOFF_HZ, self.dt, 6 * k) if k else None
@@ -160,9 +160,9 @@ class SimCell:
         for _ in range(50):
             mujoco.mj_step(m, d)
         self.time = 0.0
-        self._holder_bias = self._holder_raw()  # tare: the holder's own weight
+        self._holder_bias = self._holder_raw().tolist()  # tare: the holder's own weight
         self._holder_lp.reset(np.zeros(6))
-        self.holder_wrench_filtered = np.zeros(6)
+        self._holder_filtered = [0.0] * 6
         self.max_holder_force = 0.0
         if self._extra_lp is not None:
             self._extra_bias = self._extra_raw()
@@ -190,18 +190,26 @@ class SimCell:
         mujoco.mj_step(m, d)
         self.time += self.dt
         self._update_seal()
-        w = self.data.sensordata[self._s_holder] - self._holder_bias
+        # on Python floats: the same IEEE operations as the array expressions, without a numpy
+        # dispatch per 6-vector (this runs every period)
+        raw = self.data.sensordata[self._s_holder].tolist()
+        w = [r - b for r, b in zip(raw, self._holder_bias, strict=True)]
         if self._holder_noisy:
-            w = w + self.rng.standard_normal(6) * self._holder_noise
-        self.holder_wrench_filtered = self._holder_lp(w)
-        fw = self.holder_wrench_filtered[:3]
-        f = float(np.sqrt(fw.dot(fw)))  # np.linalg.norm's own arithmetic, without its checks
+            noise = (self.rng.standard_normal(6) * self._holder_noise).tolist()
+            w = [x + n for x, n in zip(w, noise, strict=True)]
+        self._holder_filtered = fw = self._holder_lp.step(w)
+        f = math.sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2])  # what np.linalg.norm gives
         if f > self.max_holder_force:
             self.max_holder_force = f
         if f > self._max_primary:
             self._max_primary = f
         if self._extra_lp is not None:
             self._step_extra_holders()
+
+    @property
+    def holder_wrench_filtered(self) -> np.ndarray:
+        """The holder-side sensor's wrench, tared and low-passed (6,) [N, N·m] (a new array)."""
+        return np.array(self._holder_filtered)
 
     @property
     def max_station_force(self) -> dict[str, float]:
@@ -263,22 +271,30 @@ class SimCell:
         """(axial gap [m], lateral offset [m], tilt [rad]) of the cup lip against the part's top."""
         # on floats: a dozen numpy calls on 3-vectors cost more than the arithmetic (every period)
         d = self.data
-        zl = d.site_xmat[self._site_lip, 2::3].tolist()  # z axes: column 2 of the row-major 3x3
-        n = d.site_xmat[self._site_top, 2::3].tolist()
+        n = d.site_xmat[self._site_top, 2::3].tolist()  # z axes: column 2 of the row-major 3x3
         dp = (d.site_xpos[self._site_lip] - d.site_xpos[self._site_top]).tolist()
         gap = dp[0] * n[0] + dp[1] * n[1] + dp[2] * n[2]
         lateral = math.hypot(dp[0] - gap * n[0], dp[1] - gap * n[1], dp[2] - gap * n[2])
+        return gap, lateral, self._cup_tilt(n)
+
+    def _cup_tilt(self, n: list[float] | None = None) -> float:
+        """Angle between the cup's axis and the part top's normal ``n`` (read when None) [rad]."""
+        d = self.data
+        zl = d.site_xmat[self._site_lip, 2::3].tolist()
+        if n is None:
+            n = d.site_xmat[self._site_top, 2::3].tolist()
         cos_tilt = -(zl[0] * n[0] + zl[1] * n[1] + zl[2] * n[2])
-        return gap, lateral, math.acos(min(max(cos_tilt, -1.0), 1.0))
+        return math.acos(min(max(cos_tilt, -1.0), 1.0))
 
     def _update_seal(self) -> None:
         if not self.suction_cmd:
             return
-        gap, lateral, tilt = self._lip_vs_top()
         if not self.sealed:
+            gap, lateral, tilt = self._lip_vs_top()
             if abs(gap) < _SEAL_GAP and lateral < _SEAL_LATERAL and tilt < self._seal_tilt:
                 self._engage(gap)
             return
+        tilt = self._cup_tilt()  # sealed, only the tilt can break the seal every period
         if tilt > self._seal_tilt:
             self._release(f"seal broke: cup tilted {np.degrees(tilt):.1f} deg on the part")
             return
@@ -465,7 +481,7 @@ class SimCell:
         """Magnitude of the filtered holder-side contact force [N] (the paper's ATI Axia80) of
         ``station`` (default: the first)."""
         if station is None or station == PRIMARY_STATION:
-            return float(np.linalg.norm(self.holder_wrench_filtered[:3]))
+            return float(np.linalg.norm(self._holder_filtered[:3]))
         self.station(station)  # a clear error for an unknown name
         i = [st.name for st, _, _ in self._extra].index(station)
         return float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))

@@ -99,22 +99,26 @@ class SimRobot:
         self._noise = np.r_[np.full(3, cfg.ft.noise_n), np.full(3, cfg.ft.noise_n * 0.01)]
         # the drift's direction from its own generator: the noise stream stays as it was
         self._drift_step = np.zeros(6)
-        if cfg.ft.drift_n_per_s > 0:
+        self._drifting = cfg.ft.drift_n_per_s > 0
+        if self._drifting:
             u = np.random.default_rng(cfg.seed + 3).standard_normal(6)
             u[:3] /= np.linalg.norm(u[:3])
             u[3:] /= np.linalg.norm(u[3:]) * 100.0
             self._drift_step = u * cfg.ft.drift_n_per_s * self._dt  # per period
         self._drift = np.zeros(6)  # the bias's drift so far
         self._ft_delay = latency_periods(cfg.ft.latency_ms, self._dt)
-        self._ft_fifo: deque[np.ndarray] = deque()  # readings not yet seen by the controller
+        self._ft_fifo: deque[list[float]] = deque()  # readings not yet seen by the controller
         self._ctrl_delay = latency_periods(cfg.control.latency_ms, self._dt)
-        self._ctrl_fifo: deque[np.ndarray] = deque()  # joint commands not yet at the servo
+        self._ctrl_fifo: deque[list[float]] = deque()  # joint commands not yet at the servo
         # the reading's noise drawn a block of periods at a time: the generator gives the same
         # numbers in one draw as in many, and nothing else draws from it after the bias
-        self._noise_block = np.zeros((0, 6))
+        self._noise_block: list[list[float]] = []
         self._noise_row = 0
         self._tare = np.zeros(6)
-        self._ft_offset = self._bias - self._tare  # what the reading adds to the true wrench
+        # what the reading adds to the true wrench; the period's arithmetic after the sensor's
+        # matrix products runs on Python floats (a numpy call on a 6-vector costs more than its
+        # six IEEE operations, which are the same either way)
+        self._ft_offset = (self._bias - self._tare).tolist()
         self._lp = LowPass(FT_CUTOFF_HZ, self._dt, 6)
         self._lp_ctrl = LowPass(60.0, self._dt, 6)  # the controller's own, faster F/T filter
         self._payload_mass, self._payload_com = tool_payload(m)
@@ -128,31 +132,44 @@ class SimRobot:
         self._q_cmd = self.cell.joint_positions()
         self._q_cmd_prev = self._q_cmd.copy()
         self._fm: ForceModeCommand | None = None
-        self._fm_offset = np.zeros(6)
-        self._fm_v = np.zeros(6)
+        # force mode's state per task-frame axis as floats (see _force_mode_step)
+        self._fm_offset = [0.0] * 6  # compliant displacement [m, rad]
+        self._fm_v = [0.0] * 6  # lagged admittance velocity [m/s, rad/s]
+        self._fm_axes: tuple[tuple[float, float, float, float, float], ...] = ()
         self._fm_program = np.eye(4)
         self._fm_steps = 0
         self._fm_gain = np.r_[np.full(3, FORCE_MODE_K_LIN), np.full(3, FORCE_MODE_K_ROT)]
-        self._tare_avg = np.zeros(6)  # 0.1 s running mean of the reading, what zero_ft tares
+        self._tare_avg = [0.0] * 6  # 0.1 s running mean of the reading, what zero_ft tares
         self._tare_rate = self._dt / 0.1
         self._step_max = self._kin.qd_max * self._dt  # joint speed limit per period [rad]
-        self._ff_gain = self._kv_over_kp / self._dt
+        # per joint: limits and step limits (−, +) [rad], for _clip_step
+        self._clip_bounds = tuple(
+            zip(
+                self._kin.q_min.tolist(),
+                self._kin.q_max.tolist(),
+                (-self._step_max).tolist(),
+                self._step_max.tolist(),
+                strict=True,
+            )
+        )
+        self._ff_gain_list = (self._kv_over_kp / self._dt).tolist()
         self._fault = Fault.NONE
         self._fault_reason = ""
-        self._raw_tcp = np.zeros(6)
-        self._wrench = np.zeros(6)
-        self._wrench_ctrl = np.zeros(6)
+        self._raw_tcp = [0.0] * 6  # the compensated reading at the TCP, before noise
+        self._wrench = [0.0] * 6  # filtered (9.37 Hz), what wrench() gives
+        self._wrench_ctrl = [0.0] * 6  # filtered (60 Hz), what force mode acts on
         self._renderer: mujoco.Renderer | None = None
         self._render_buffer = np.empty((0, 0, 3), np.uint8)
         self._frame_index = -1
         self._frame: np.ndarray | None = None
         self._delayed: deque[tuple[int, np.ndarray]] = deque()  # (frame index, frame) rendered
         self._update_wrench()
-        self._lp.reset(self._raw_tcp.copy())
-        self._tare_avg = self._raw_tcp.copy()
-        self._lp_ctrl.reset(self._raw_tcp.copy())
-        self._wrench = self._raw_tcp.copy()
-        self._wrench_ctrl = self._raw_tcp.copy()
+        raw = np.array(self._raw_tcp)
+        self._lp.reset(raw)
+        self._tare_avg = list(self._raw_tcp)
+        self._lp_ctrl.reset(raw)
+        self._wrench = list(self._raw_tcp)
+        self._wrench_ctrl = list(self._raw_tcp)
         w, h = cfg.camera.width, cfg.camera.height
         fy = (h / 2.0) / np.tan(np.radians(cfg.camera.fovy_deg) / 2.0)
         self._intr = CameraIntrinsics(w, h, fy, fy, w / 2.0 - 0.5, h / 2.0 - 0.5)
@@ -171,10 +188,16 @@ class SimRobot:
             self._force_mode_step()
         # ctrl = q* + (kv/kp)·qd* makes the affine servo kp(q* − q) + kv(qd* − qd), with the
         # feed-forward qd* = (q* − q*_prev)/dt
-        ctrl = self._q_cmd + self._ff_gain * (self._q_cmd - self._q_cmd_prev)
+        # (on floats: the array expression's operations, joint by joint)
+        ctrl = [
+            q + k * (q - p)
+            for q, p, k in zip(
+                self._q_cmd.tolist(), self._q_cmd_prev.tolist(), self._ff_gain_list, strict=True
+            )
+        ]
         if self._ctrl_delay:
             if not self._ctrl_fifo:  # the servo held the start pose before the first command
-                self._ctrl_fifo.extend([self.cell.data.ctrl.copy()] * self._ctrl_delay)
+                self._ctrl_fifo.extend([self.cell.data.ctrl.tolist()] * self._ctrl_delay)
             self._ctrl_fifo.append(ctrl)
             ctrl = self._ctrl_fifo.popleft()
         self.cell.data.ctrl[:] = ctrl
@@ -200,12 +223,13 @@ class SimRobot:
         return self.cell.site_pose(self.cell._site_tcp)
 
     def wrench(self) -> np.ndarray:
-        return self._wrench.copy()
+        return np.array(self._wrench)
 
     def raw_tcp_wrench_base(self) -> np.ndarray:
         """Unfiltered compensated wrench at the TCP (6,), base-frame orientation, protocol sign."""
         R = self.tcp_pose()[:3, :3]
-        return np.concatenate([R @ self._raw_tcp[:3], R @ self._raw_tcp[3:]])
+        raw = np.array(self._raw_tcp)
+        return np.concatenate([R @ raw[:3], R @ raw[3:]])
 
     def fault(self) -> Fault:
         return self._fault
@@ -228,57 +252,77 @@ class SimRobot:
     def _update_wrench(self) -> None:
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
         g_f = self._payload_weight @ R_f  # R_fᵀ g: the payload's weight in the flange frame
-        w_tcp = self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f
-        if not math.isfinite(w_tcp.sum()):  # a NaN or an infinity anywhere
+        w_tcp = (self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f).tolist()
+        if not math.isfinite(sum(w_tcp)):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
-        if self._drift_step.any():
+        if self._drifting:
             self._drift += self._drift_step
-            self._ft_offset = self._bias + self._drift - self._tare
-        self._raw_tcp = w_tcp + self._ft_offset
+            self._ft_offset = (self._bias + self._drift - self._tare).tolist()
+        raw = [w + o for w, o in zip(w_tcp, self._ft_offset, strict=True)]
+        self._raw_tcp = raw
         if self._noise_row == len(self._noise_block):
-            self._noise_block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
+            block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
+            self._noise_block = block.tolist()
             self._noise_row = 0
-        noisy = self._raw_tcp + self._noise_block[self._noise_row]
+        noise = self._noise_block[self._noise_row]
+        noisy = [r + n for r, n in zip(raw, noise, strict=True)]
         self._noise_row += 1
         if self._ft_delay:
             self._ft_fifo.append(noisy)
             # until the line is full the controller sees the first reading
             fifo = self._ft_fifo
             noisy = fifo.popleft() if len(fifo) > self._ft_delay else fifo[0]
-        self._wrench = self._lp(noisy)
-        self._wrench_ctrl = self._lp_ctrl(noisy)
-        self._tare_avg += self._tare_rate * (noisy - self._tare_avg)
+        self._wrench = self._lp.step(noisy)
+        self._wrench_ctrl = self._lp_ctrl.step(noisy)
+        rate = self._tare_rate
+        self._tare_avg = [t + rate * (x - t) for t, x in zip(self._tare_avg, noisy, strict=True)]
 
     def zero_ft(self) -> None:
         """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
-        offset = self._tare_avg.copy()
+        offset = np.array(self._tare_avg)
         self._tare = self._tare + offset
-        self._ft_offset = self._bias + self._drift - self._tare
-        for reading in self._ft_fifo:  # the tare acts on the sensor's output, late or not
-            reading -= offset
-        self._tare_avg -= offset
-        self._wrench = self._wrench - offset
-        self._wrench_ctrl = self._wrench_ctrl - offset
-        self._lp.reset(self._wrench)
-        self._lp_ctrl.reset(self._wrench_ctrl)
+        self._ft_offset = (self._bias + self._drift - self._tare).tolist()
+        # the tare acts on the sensor's output, late or not
+        self._ft_fifo = deque((np.array(r) - offset).tolist() for r in self._ft_fifo)
+        self._tare_avg = (np.array(self._tare_avg) - offset).tolist()
+        wrench = np.array(self._wrench) - offset
+        wrench_ctrl = np.array(self._wrench_ctrl) - offset
+        self._wrench, self._wrench_ctrl = wrench.tolist(), wrench_ctrl.tolist()
+        self._lp.reset(wrench)
+        self._lp_ctrl.reset(wrench_ctrl)
 
     # --- motion ---------------------------------------------------------------------------
-    def _clip_step(self, q: np.ndarray) -> np.ndarray:
-        # np.minimum(np.maximum()) is np.clip without its dispatch overhead
-        q = np.minimum(np.maximum(q, self._kin.q_min), self._kin.q_max)
-        step = np.minimum(np.maximum(q - self._q_cmd, -self._step_max), self._step_max)
-        return self._q_cmd + step
+    def _clip_step(self, q: np.ndarray | list[float]) -> np.ndarray:
+        """q clipped to the joint limits, then to one period's speed limit from the command
+        (per joint on floats, with comparisons: np.clip's values at half the cost of its four
+        numpy calls, and a third of builtin min/max's)."""
+        out = []
+        bounds = self._clip_bounds
+        xs = q.tolist() if isinstance(q, np.ndarray) else q
+        for x, c, (lo, hi, neg, pos) in zip(xs, self._q_cmd.tolist(), bounds, strict=True):
+            if x < lo:
+                x = lo
+            elif x > hi:
+                x = hi
+            step = x - c
+            if step < neg:
+                step = neg
+            elif step > pos:
+                step = pos
+            out.append(c + step)
+        return np.array(out)
 
     def servo_joints(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, float)
-        if q.shape != (6,) or not np.isfinite(q).all():
+        qs = q.tolist() if q.shape == (6,) else []
+        if not qs or not all(map(math.isfinite, qs)):
             raise ValueError(f"servo_joints needs 6 finite joint positions, got {q!r}")
         if self._fault is not Fault.NONE:
             return self._q_cmd.copy()
         if self._fm is not None:
             self._fm_program = self._kin.fk(q)
             return self._q_cmd.copy()
-        self._q_cmd = self._clip_step(q)
+        self._q_cmd = self._clip_step(qs)
         return self._q_cmd.copy()
 
     def servo_tcp(self, base_T_tcp: np.ndarray) -> np.ndarray:
@@ -298,10 +342,11 @@ class SimRobot:
         sel = np.asarray(command.selection, float)
         if self._fm is None:
             self._fm_program = self._kin.fk(self._q_cmd)
-            self._fm_offset = np.zeros(6)
-            self._fm_v = np.zeros(6)
+            self._fm_offset = [0.0] * 6
+            self._fm_v = [0.0] * 6
         elif not np.array_equal(sel, self._fm.selection):
-            self._fm_offset *= sel  # axes that stop being compliant drop their offset
+            # axes that stop being compliant drop their offset
+            self._fm_offset = [o * s for o, s in zip(self._fm_offset, sel.tolist(), strict=True)]
         self._fm = fm = ForceModeCommand(
             np.array(command.task_frame, float),
             sel,
@@ -313,11 +358,20 @@ class SimRobot:
         # what the controller derives from the command once, not every period
         self._fm_R = fm.task_frame[:3, :3].copy()
         self._fm_Rt = self._fm_R.T.copy()
-        self._fm_k = self._fm_gain * fm.gain_scaling
         tau = 0.002 + 0.2 * fm.damping
         self._fm_lag = self._dt / (tau + self._dt)
-        self._fm_neg_limits = -fm.limits
         self._fm_held = fm.selection < 0.5
+        # per axis: gain, wrench target, speed limits (−, +) and selection
+        self._fm_axes = tuple(
+            zip(
+                (self._fm_gain * fm.gain_scaling).tolist(),
+                fm.wrench.tolist(),
+                (-fm.limits).tolist(),
+                fm.limits.tolist(),
+                fm.selection.tolist(),
+                strict=True,
+            )
+        )
 
     def force_mode_stop(self) -> None:
         if self._fm is not None:
@@ -331,16 +385,29 @@ class SimRobot:
         T_tcp = self._kin.fk(self._q_cmd)
         # measured wrench (tool on environment) expressed in the task frame at the TCP
         R = R_task_t @ T_tcp[:3, :3]
-        w_task = (self._wrench_ctrl.reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
-        v = self._fm_k * (fm.wrench - w_task)
-        v_cmd = np.minimum(np.maximum(v, self._fm_neg_limits), fm.limits) * fm.selection
-        self._fm_v += self._fm_lag * (v_cmd - self._fm_v)
-        self._fm_offset += self._fm_v * self._dt
+        w_task = (np.array(self._wrench_ctrl).reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
+        # the admittance per axis on floats: v = k (F* − F) clipped to the limits and selected,
+        # through the first-order lag, integrated into the offset (the array form's IEEE
+        # operations in its order, without a numpy call per 6-vector)
+        lag, dt = self._fm_lag, self._dt
+        v_lagged, offset = [], []
+        for (k, target, lo, hi, sel), w, v_i, o_i in zip(
+            self._fm_axes, w_task.tolist(), self._fm_v, self._fm_offset, strict=True
+        ):
+            v = k * (target - w)
+            if v < lo:
+                v = lo
+            elif v > hi:
+                v = hi
+            v_i = v_i + lag * (v * sel - v_i)
+            v_lagged.append(v_i)
+            offset.append(o_i + v_i * dt)
+        self._fm_v, self._fm_offset = v_lagged, offset
         # reference = program pose displaced by the compliant offset (task-frame axes)
-        p_ref = self._fm_program[:3, 3] + R_task @ self._fm_offset[:3]
+        p_ref = self._fm_program[:3, 3] + R_task @ np.array(offset[:3])
         R_ref = self._fm_program[:3, :3]
-        if self._fm_offset[3:].any():
-            R_ref = rotvec_to_R(R_task @ self._fm_offset[3:]) @ R_ref
+        if any(offset[3:]):
+            R_ref = rotvec_to_R(R_task @ np.array(offset[3:])) @ R_ref
         self._fm_steps += 1
         if self._fm_steps % 10 == 0:
             # held axes: protective stop beyond the deviation limits (checked every 20 ms)

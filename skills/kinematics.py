@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import coal
@@ -27,7 +27,21 @@ import pinocchio as pin
 
 from tendtree.skills import ur5e
 from tendtree.skills.errors import KinematicsError
-from tendtree.skills.transforms import R_to_rotvec, make_T
+from tendtree.skills.transforms import make_T
+
+
+def _checked_solve1(a: np.ndarray, b: np.ndarray, signature: str = "dd->d") -> np.ndarray:
+    return np.linalg.solve(a, b)
+
+
+#: The LAPACK gesv gufunc behind ``np.linalg.solve`` for one right-hand side.
+_solve1: Callable[..., np.ndarray]
+try:  # numpy's private module: fall back to the public solve if a numpy release moves it
+    from numpy.linalg import _umath_linalg
+
+    _solve1 = _umath_linalg.solve1
+except (ImportError, AttributeError):  # depends on the numpy release
+    _solve1 = _checked_solve1
 
 #: Room [m] kept beyond the safety margin before a coal distance proves later configurations
 #: clear: more than coal's GJK tolerance (warm-started, its distances of the same pair differ by
@@ -142,9 +156,10 @@ class Kinematics:
             for p in self._geom.collisionPairs
         ]
         self._lever = self._lever_arms()
+        self._lever_list = self._lever.tolist()
         self._damping_eyes: dict[float, np.ndarray] = {}
         # the last configuration in_collision asked coal about, and coal's distance there [m]
-        self._checked_q: np.ndarray | None = None
+        self._checked_q: list[float] | None = None
         self._checked_d = 0.0
 
     def _lever_arms(self) -> np.ndarray:
@@ -199,7 +214,13 @@ class Kinematics:
         """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares."""
         J = self.jacobian(q)
         JJt = J @ J.T + self._damping_eye(damping)
-        return J.T @ np.linalg.solve(JJt, np.asarray(twist, float))
+        b = np.asarray(twist, float)
+        if damping > 0.0:
+            # J Jᵀ + λ²I is positive definite: numpy's LAPACK solve without the wrapper's
+            # checks and error-state context, which cost three times the solve (same call,
+            # same bits)
+            return J.T @ _solve1(JJt, b, signature="dd->d")
+        return J.T @ np.linalg.solve(JJt, b)
 
     def _damping_eye(self, damping: float) -> np.ndarray:
         """damping² · I (6, 6), made once per damping value (streaming asks every period)."""
@@ -259,15 +280,22 @@ class Kinematics:
     @staticmethod
     def _pose_error_world(T: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Twist [v; w] (base frame) that moves T to target in unit time (first order)."""
-        dp = target[:3, 3] - T[:3, 3]
-        w = R_to_rotvec(target[:3, :3] @ T[:3, :3].T)  # rotation T -> target, base frame
-        return np.concatenate([dp, w])
+        err = np.empty(6)  # filled in place: no concatenation of two fresh 3-vectors
+        np.subtract(target[:3, 3], T[:3, 3], out=err[:3])
+        err[3:] = pin.log3(target[:3, :3] @ T[:3, :3].T)  # rotation T -> target, base frame
+        return err
 
     # --- constraints ---------------------------------------------------------------------------
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
         """Whether q lies within the joint position limits shrunk by ``margin`` [rad]."""
         q = np.asarray(q)
-        return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))
+        if q.shape != self.q_min.shape:
+            return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))
+        # one configuration (every streamed period asks): the comparisons on floats
+        for x, lo, hi in zip(q.tolist(), self.q_min.tolist(), self.q_max.tolist(), strict=True):
+            if not (x >= lo + margin and x <= hi - margin):
+                return False
+        return True
 
     def clip_velocity(self, qd: np.ndarray, scale: float = 1.0) -> np.ndarray:
         """Scale qd uniformly (keeping its direction) so every joint is within scale·qd_max."""
@@ -295,11 +323,14 @@ class Kinematics:
         q = np.asarray(q, float)
         clear = max(self.safety_margin, 0.0) + _COAL_SLACK
         if self._checked_q is not None and self._checked_d > clear:
-            moved = float(self._lever @ np.abs(q - self._checked_q))  # no robot point moved more
+            # Σ ρ_j |q_j − q0_j| on floats (every streamed period asks): no robot point moved more
+            moved = 0.0
+            for x, x0, rho in zip(q.tolist(), self._checked_q, self._lever_list, strict=True):
+                moved += rho * abs(x - x0)
             if moved < self._checked_d - clear:
                 return False
         d = self.min_distance(q)[0]
-        self._checked_q, self._checked_d = q.copy(), d
+        self._checked_q, self._checked_d = q.tolist(), d
         return d < self.safety_margin
 
     def admissible(self, q: np.ndarray) -> bool:
