@@ -232,3 +232,28 @@ def test_the_driver_and_the_episodes_thread_run_real_time_when_asked(tmp_path) -
         assert os.sched_getscheduler(0) == os.SCHED_FIFO
         assert os.sched_getparam(0).sched_priority == 7
     assert os.sched_getscheduler(0) == before
+
+
+def test_a_full_server_frees_the_slots_of_clients_that_hung_up() -> None:
+    """At the client cap, connections whose client has closed (end of stream waiting, their
+    reader thread not yet run: a loaded host) are closed and forgotten before a new client is
+    refused; open ones, with or without data waiting, are kept."""
+    server = RTDEServer(StateBoard(cycle_hz=500.0))
+    pairs = [_tcp_pair() for _ in range(6)]
+    conns = [_Connection(server, ours, f"c{i}") for i, (ours, _) in enumerate(pairs)]
+    server._conns.extend(conns)  # the readers are not started: nobody reads the end of stream
+    for _, theirs in pairs[:3]:
+        theirs.close()
+    pairs[3][1].sendall(struct.pack(">HBH", 5, ord("V"), 2))  # open, a request waiting
+    try:
+        assert server._reap_hung_up() == 3
+        assert server.connection_count() == 3
+        assert all(c.closed.is_set() for c in conns[:3])
+        assert not any(c.closed.is_set() for c in conns[3:])
+        assert pairs[3][0].recv(5, socket.MSG_PEEK) == struct.pack(">HBH", 5, ord("V"), 2)
+        assert server._reap_hung_up() == 0
+    finally:
+        for c in conns:
+            c.close()
+        for _, theirs in pairs:
+            theirs.close()

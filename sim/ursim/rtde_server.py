@@ -490,6 +490,8 @@ class RTDEServer:
                 break
             with self._lock:
                 full = len(self._conns) >= MAX_CLIENTS
+            if full:  # clients that hung up whose reader has not yet seen it free their slot
+                full = self._reap_hung_up() == 0
             if full:
                 throttled(
                     logging.WARNING,
@@ -505,6 +507,24 @@ class RTDEServer:
             with self._lock:
                 self._conns.append(conn)
             conn.start()
+
+    def _reap_hung_up(self) -> int:
+        """Close the connections whose client has closed its end (end of stream pending, the
+        reader thread not yet scheduled to read it); returns how many."""
+        gone = []
+        for conn in self._snapshot():
+            try:
+                hung_up = conn.sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT) == b""
+            except BlockingIOError:
+                hung_up = False  # open, nothing to read
+            except OSError:
+                hung_up = True  # reset or already closed
+            if hung_up:
+                gone.append(conn)
+        for conn in gone:
+            conn.close()
+            self._forget(conn)
+        return len(gone)
 
     def _forget(self, conn: _Connection) -> None:
         with self._lock:
