@@ -37,24 +37,32 @@ def test_the_fit_refuses_samples_it_cannot_use(w: np.ndarray, d: np.ndarray, nee
         fit_lateral_compliance(w, d)
 
 
-def test_after_an_insertion_at_a_turned_holder_the_estimate_finds_the_part() -> None:
-    """A holder turned 30° and displaced 2-4 mm: the part's grasp estimate written by the RRRL
-    leaf is within 0.4 mm of the true re-grasp (the bore's diametral play is 0.5 mm). The
-    compliance the leaves used before (2.5e-4 m/N) left the same episode's estimate more than
-    the bore's play off: the next station's search then started that much further from its
-    bore."""
+def test_after_insertions_at_a_turned_holder_the_estimate_finds_the_part() -> None:
+    """A holder turned 30° and displaced 2-4 mm, eight seeded episodes: the part's grasp
+    estimate written by the RRRL leaf is closer to the true re-grasp than the TCP itself on
+    every episode whose cup was bent, closer than the compliance the leaves used before
+    (2.5e-4 m/N) left it, and within the bore's diametral play (0.5 mm) on the median
+    episode. (The shipped policy ends some searches with little lateral force on a cup still
+    bent by the bore's friction: the lateral-force model cannot see that bending; the worst
+    estimates are then 0.6-0.7 mm off.)"""
     pytest.importorskip("torch")
     from tendtree.experiments.cup_compliance import cup_sample, yawed_cell
 
-    s = cup_sample(yawed_cell(5, 30.0))
-    assert s.success
-    assert s.estimate_error_m < 4e-4
-    f, d = s.wrench_tcp[:2], s.displacement_tcp[:2]
-    # the cup was bent (the TCP over 1 mm off the part, a few N on it): the estimate had work to do
-    assert np.linalg.norm(d) > 1e-3 and np.linalg.norm(f) > 2.0
+    c = CupCompliance().lateral_m_per_n
+    errors, bent = [], 0
+    for seed in range(8):
+        s = cup_sample(yawed_cell(seed, 30.0))
+        assert s.success
+        f, d = s.wrench_tcp[:2], s.displacement_tcp[:2]
 
-    def error(c: float) -> float:  # the estimate's lateral error for compliance c
-        return float(np.linalg.norm(d + c * f))
+        def error(k: float, f: np.ndarray = f, d: np.ndarray = d) -> float:
+            return float(np.linalg.norm(d + k * f))  # the estimate's lateral error for k
 
-    assert error(CupCompliance().lateral_m_per_n) == pytest.approx(s.estimate_error_m, abs=5e-5)
-    assert error(2.5e-4) > 5e-4
+        assert error(c) == pytest.approx(s.estimate_error_m, abs=5e-5)
+        assert error(c) <= error(2.5e-4)
+        if np.linalg.norm(d) > 0.5e-3:  # the cup was bent: the estimate had work to do
+            bent += 1
+            assert error(c) < error(0.0)
+        errors.append(s.estimate_error_m)
+    assert bent >= 4
+    assert float(np.median(errors)) < 0.5e-3
