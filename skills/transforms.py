@@ -12,9 +12,14 @@ import pinocchio as pin
 Array = np.ndarray
 
 
+#: The identity transform, copied by make_T (a copy costs a third of ``np.eye(4)``).
+_IDENTITY = np.eye(4)
+_IDENTITY.flags.writeable = False
+
+
 def make_T(R: Array | None = None, p: Array | None = None) -> Array:
     """Build a 4x4 transform from a rotation (3, 3) and a translation (3,) [m]."""
-    T = np.eye(4)
+    T = _IDENTITY.copy()
     if R is not None:
         T[:3, :3] = R
     if p is not None:
