@@ -382,7 +382,7 @@ class SimRobot:
         fm = self._fm
         assert fm is not None
         R_task, R_task_t = self._fm_R, self._fm_Rt
-        T_tcp = self._kin.fk(self._q_cmd)
+        T_tcp, J = self._kin.pose_and_jacobian(self._q_cmd)
         # measured wrench (tool on environment) expressed in the task frame at the TCP
         R = R_task_t @ T_tcp[:3, :3]
         w_task = (np.array(self._wrench_ctrl).reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
@@ -430,7 +430,7 @@ class SimRobot:
                 return
         # one damped least-squares step toward the reference (first-order pose error, base frame)
         err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref @ T_tcp[:3, :3].T)])
-        q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3)
+        q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3, J)
         self._q_cmd = self._clip_step(q_new)
 
     def stop(self) -> None:

@@ -209,10 +209,27 @@ class Kinematics:
         )
         return np.array(J)
 
+    def pose_and_jacobian(self, q: np.ndarray, frame: str = "tcp") -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fk` and :meth:`jacobian` of ``q`` from one forward pass: pinocchio's frame
+        Jacobian places the frame as ``framesForwardKinematics`` does (the same numbers), so
+        a controller that needs both per period runs the kinematics once."""
+        fid = self._frame_id(frame)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, np.asarray(q, float), fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        return self.data.oMf[fid].homogeneous, J  # both fresh arrays
+
     # --- differential and inverse kinematics ---------------------------------------------------
-    def dls(self, q: np.ndarray, twist: np.ndarray, damping: float = 1e-3) -> np.ndarray:
-        """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares."""
-        J = self.jacobian(q)
+    def dls(
+        self,
+        q: np.ndarray,
+        twist: np.ndarray,
+        damping: float = 1e-3,
+        jacobian: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares.
+        ``jacobian``: the TCP Jacobian at ``q`` when the caller has it (else computed)."""
+        J = self.jacobian(q) if jacobian is None else jacobian
         JJt = J @ J.T + self._damping_eye(damping)
         b = np.asarray(twist, float)
         if damping > 0.0:
@@ -251,7 +268,7 @@ class Kinematics:
         q = np.array(q_seed, dtype=float)
         target = np.asarray(base_T_tcp, float)
         for _ in range(max_iter):
-            T = self.fk(q)
+            T, J = self.pose_and_jacobian(q)  # J for the step, from the same pass
             err = self._pose_error_world(T, target)
             if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
                 if not self.within_limits(q):
@@ -260,7 +277,7 @@ class Kinematics:
             scale = max(
                 1.0, np.linalg.norm(err[:3]) / max_step, np.linalg.norm(err[3:]) / (6 * max_step)
             )
-            q = q + self.dls(q, err / scale, damping)
+            q = q + self.dls(q, err / scale, damping, J)
         raise KinematicsError(
             f"IK did not converge in {max_iter} iterations "
             f"(residual {np.linalg.norm(err[:3]) * 1e3:.3f} mm, "
@@ -274,7 +291,8 @@ class Kinematics:
         servo targets at the control rate; never raises, the caller checks the limits)."""
         q = np.array(q_seed, dtype=float)
         for _ in range(iterations):
-            q = q + self.dls(q, self._pose_error_world(self.fk(q), base_T_tcp), damping)
+            T, J = self.pose_and_jacobian(q)
+            q = q + self.dls(q, self._pose_error_world(T, base_T_tcp), damping, J)
         return q
 
     @staticmethod

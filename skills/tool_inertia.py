@@ -61,8 +61,8 @@ class ToolInertia:
     def update(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray, t: float) -> np.ndarray:
         """Fold in one period's state (joints [rad], joint speeds [rad/s], robot time [s]);
         returns ``m a_com`` filtered [N] (base axes). A period without new time adds nothing."""
-        T = kin.fk(q)
-        tw = kin.jacobian(q) @ np.asarray(qd, float)  # TCP twist [v; w], base axes
+        T, J = kin.pose_and_jacobian(q)
+        tw = J @ np.asarray(qd, float)  # TCP twist [v; w], base axes
         r = T[:3, :3] @ self.com_tcp
         v = tw[:3] + cross3(tw[3:], r)
         prev, self._prev = self._prev, (t, v)

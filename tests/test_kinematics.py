@@ -146,3 +146,20 @@ def test_within_limits_decides_as_the_array_comparison(kin):
     assert not kin.within_limits(np.full(6, np.nan))
     many = rng.uniform(kin.q_min, kin.q_max, (4, 6))  # a batch keeps the array form
     assert kin.within_limits(many) and not kin.within_limits(many * 2.0)
+
+
+def test_pose_and_jacobian_is_fk_and_jacobian_from_one_pass(kin):
+    rng = np.random.default_rng(8)
+    previous = None
+    for q in rng.uniform(-np.pi, np.pi, (500, 6)):
+        for frame in ("tcp", "flange"):
+            T, J = kin.pose_and_jacobian(q, frame)
+            assert np.array_equal(T, kin.fk(q, frame))
+            assert np.array_equal(J, kin.jacobian(q, frame))
+            if previous is not None:  # fresh arrays, not views of pinocchio's data
+                assert not np.shares_memory(J, previous[1])
+                assert not np.shares_memory(T, previous[0])
+            previous = (T, J)
+        twist = rng.normal(0.0, 0.05, 6)
+        T, J = kin.pose_and_jacobian(q)
+        assert np.array_equal(kin.dls(q, twist, 1e-3, J), kin.dls(q, twist, 1e-3))
