@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from tendtree.behaviours.rrrl_insert import FORCE_LIMIT_N
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, write_json
 from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
@@ -126,7 +127,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="F",
         help="the search's contact-force ceiling during training [N] (default 50, never reached "
-        "by the 10 N actions; the RRRL leaf executes with 12); recorded in the checkpoint",
+        f"by the 10 N actions; the RRRL leaf executes with {FORCE_LIMIT_N:g}); recorded in the "
+        "checkpoint",
     )
     p.add_argument(
         "--init",
