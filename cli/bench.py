@@ -320,10 +320,6 @@ def run_population(args: argparse.Namespace) -> int:
     from tendtree.skills.errors import TendtreeError
     from tendtree.skills.jsonio import json_native
 
-    if args.cells and max(args.cells) >= args.population:
-        raise TendtreeError(
-            f"--cells: the population has cells 0-{args.population - 1}, got {args.cells}"
-        )
     if args.skill or args.teaching or args.log or args.view_trial:
         raise TendtreeError(
             "--population uses the oracle skill of each drawn cell: --skill, --teaching, "

@@ -170,6 +170,6 @@ def test_bench_cells_option_benches_only_those_cells(tmp_path, capsys):
     assert [c["results"] != {} for c in data["cells"]] == [False, False, True]
     capsys.readouterr()
     assert main([*argv[:-4], "--cells", "3", "--out", str(tmp_path / "o2")]) == 2
-    assert "the population has cells 0-2" in capsys.readouterr().err
+    assert "not in the population of 3 cells (0-2)" in capsys.readouterr().err
     assert main(["bench", "--cells", "1", "--out", str(tmp_path / "o3")]) == 2
     assert "--cells selects cells of a --population" in capsys.readouterr().err
