@@ -43,6 +43,22 @@ from tendtree.skills.rrrl.shipped import default_policy_file, load_default_polic
 #: 115/120 seated, holder force p95 13.0 N; 11 N 116/120, p95 12.1 N; 10.5 N 113/120, p95
 #: 11.7 N (the holder's force overshoots the ceiling by about 1 N before the scaling acts).
 FORCE_LIMIT_N = 11.0
+#: The leaf's limit-cycle breakers (:mod:`tendtree.skills.rrrl.breakers`): stall relief judged
+#: over this many decisions (``RRRLConfig.stall_window``) ...
+STALL_WINDOW = 5
+#: ... and the exit tabu's length (``RRRLConfig.tabu_decisions``) [decisions].
+TABU_DECISIONS = 6
+
+
+def leaf_search_config(**overrides: Any) -> RRRLConfig:
+    """The leaf's execution settings: :data:`FORCE_LIMIT_N`, :data:`STALL_WINDOW` and
+    :data:`TABU_DECISIONS` (policy fields at their defaults; ``setup`` takes the checkpoint's)."""
+    fields = {
+        "force_limit_n": FORCE_LIMIT_N,
+        "stall_window": STALL_WINDOW,
+        "tabu_decisions": TABU_DECISIONS,
+    }
+    return RRRLConfig(**{**fields, **overrides})
 
 
 class RRRLInsert(InsertionLeaf):
@@ -55,8 +71,8 @@ class RRRLInsert(InsertionLeaf):
         rrrl: the rest of the search's parameters; if given, its policy fields must match the
             checkpoint's (``RRRLConfig.from_checkpoint`` builds a matching one) and its
             ``force_limit_n`` is used as given; if None, they are taken from the checkpoint
-            (action set, amplitude, D, k_max, state layout) and the force ceiling is
-            :data:`FORCE_LIMIT_N`.
+            (action set, amplitude, D, k_max, state layout) and the execution settings are
+            :func:`leaf_search_config`'s (force ceiling, limit-cycle breakers).
         policy_path: the policy checkpoint; None for the shipped default. Loaded in ``setup``.
         name: the leaf's name in the tree.
         namespace: the episode's blackboard namespace.
@@ -73,7 +89,7 @@ class RRRLInsert(InsertionLeaf):
         name: str = "RRRL insert",
         namespace: str = DEFAULT_NAMESPACE,
     ) -> None:
-        search = rrrl if rrrl is not None else RRRLConfig(force_limit_n=FORCE_LIMIT_N)
+        search = rrrl if rrrl is not None else leaf_search_config()
         if config is None:
             config = InsertionConfig(
                 bore_depth_m=search.bore_depth_m, success_fraction=search.success_fraction
@@ -144,7 +160,8 @@ class RRRLInsert(InsertionLeaf):
             if ctrl.exhausted:
                 return f"no insertion after k_max = {ctrl.config.k_max} decisions"
             state = ctrl.state(robot)
-            decision = ctrl.decide(robot, policy.act(state), state)
+            q = policy.q_values(state)
+            decision = ctrl.decide(robot, int(np.argmax(q)), state, q_values=q)
             self._rl_decisions += decision.alpha
             record = decision.to_dict()
             record["wrench"] = record["state"][:6]
@@ -168,6 +185,8 @@ class RRRLInsert(InsertionLeaf):
         rec["decisions"] = 0 if ctrl is None else int(ctrl.k)
         rec["rl_decisions"] = int(self._rl_decisions)
         rec["capped_decisions"] = 0 if ctrl is None else int(ctrl.capped_decisions)
+        rec["relieved_decisions"] = 0 if ctrl is None else int(ctrl.relieved_decisions)
+        rec["tabu_overrides"] = 0 if ctrl is None else int(ctrl.tabu_overrides)
         rec["lateral_error_m"] = (
             math.nan
             if ctrl is None

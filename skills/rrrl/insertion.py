@@ -48,6 +48,7 @@ from tendtree.skills.rrrl.actions import (
     alpha,
     get_action_set,
 )
+from tendtree.skills.rrrl.breakers import ExitTabu, StallRelief
 from tendtree.skills.rrrl.state import (
     STATE_LAYOUTS,
     WRENCH,
@@ -116,6 +117,36 @@ class RRRLConfig(Config):
         unit="N",
         positive=True,
         bounds=(0.0, 100.0),
+    )
+    stall_window: int = field(
+        0,
+        "execution: stall relief (tendtree.skills.rrrl.breakers): decisions over which a stall "
+        "is judged; 0 turns it off (the law the policies were trained with; the RRRL leaf "
+        "turns it on).",
+        bounds=(0, 50),
+    )
+    stall_move_m: float = field(
+        0.0005,
+        "execution: a stall moved less than this laterally and in depth over stall_window "
+        "decisions [m].",
+        unit="m",
+        positive=True,
+        bounds=(0.0, 0.01),
+    )
+    relief_fraction: float = field(
+        0.3,
+        "execution: factor of the action's lateral force while a stall is relieved [1].",
+        bounds=(0.0, 1.0),
+    )
+    relief_decisions: int = field(
+        3, "execution: decisions each stall relief lasts.", positive=True, bounds=(1, 50)
+    )
+    tabu_decisions: int = field(
+        0,
+        "execution: exit tabu (tendtree.skills.rrrl.breakers): once pi_H has acted, the RL "
+        "action that left the region is not taken for this many decisions (the next-best "
+        "Q-value's instead; needs the Q-values, see RRRLInsertion.decide); 0 turns it off.",
+        bounds=(0, 50),
     )
     decision_period_s: float = field(
         0.1, "time each decision is held (10 Hz sampling) [s].", unit="s", positive=True
@@ -338,6 +369,19 @@ class RRRLInsertion:
         self._action: np.ndarray | None = None  # the RL action being executed (6,) [N, N·m]
         self._capped = False  # whether force_limit_n scales it down
         self.capped_decisions = 0  # decisions in which the ceiling acted
+        self._relief = 1.0  # factor of the action's lateral force (stall relief)
+        self.relieved_decisions = 0  # decisions whose lateral force stall relief scaled
+        self._stall = self._new_stall()
+        self._tabu = ExitTabu(config.tabu_decisions, self._actions.n_actions)
+
+    def _new_stall(self) -> StallRelief:
+        c = self.config
+        return StallRelief(c.stall_window, c.stall_move_m, c.relief_fraction, c.relief_decisions)
+
+    @property
+    def tabu_overrides(self) -> int:
+        """Decisions whose action the exit tabu changed."""
+        return self._tabu.overrides
 
     # --- geometry --------------------------------------------------------------------------
     def lateral_error(self, base_T_tcp: np.ndarray) -> np.ndarray:
@@ -387,6 +431,10 @@ class RRRLInsertion:
         self._home = None
         self._action = None
         self.capped_decisions = 0
+        self.relieved_decisions = 0
+        self._relief = 1.0
+        self._stall = self._new_stall()
+        self._tabu = ExitTabu(self.config.tabu_decisions, self._actions.n_actions)
         self.k = 0
         self.started = True
         self.approaching = True
@@ -425,14 +473,25 @@ class RRRLInsertion:
             raise SensorError(f"TCP pose must be a finite (4, 4) pose, got {T!r}")
         return np.r_[w, lateral_displacement(self._base_T_start, T, self.base_T_dfp)]
 
-    def decide(self, robot: Robot, proposed: int, state: np.ndarray | None = None) -> Decision:
+    def decide(
+        self,
+        robot: Robot,
+        proposed: int,
+        state: np.ndarray | None = None,
+        q_values: np.ndarray | None = None,
+    ) -> Decision:
         """Start the next decision period: the α guard picks π_θ's ``proposed`` action or π_H.
+
+        With ``stall_window`` > 0 the action's lateral force may be relieved, with
+        ``tabu_decisions`` > 0 and ``q_values`` given the exit tabu may replace ``proposed``
+        (:mod:`tendtree.skills.rrrl.breakers`).
 
         Args:
             robot: the robot.
             proposed: the RL policy's action index for the current state; ignored (but
                 recorded) when α = 0 and π_H acts.
             state: the state the action was chosen for, recorded (default: sampled now).
+            q_values: the policy's Q-values for that state (n_actions,), for the exit tabu.
 
         Raises:
             RobotFaultError: the robot is in a fault state.
@@ -449,18 +508,22 @@ class RRRLInsertion:
         s = self.state(robot) if state is None else np.asarray(state, dtype=np.float64)
         T = robot.tcp_pose()
         a = self.alpha_of(T)
-        lateral = float(np.linalg.norm(self.lateral_error(T)))
+        offset = self.lateral_error(T)
+        lateral = float(np.linalg.norm(offset))
         self.k += 1
         now = robot.time
         self._t_next = self._t_first + self.k * self.config.decision_period_s
+        self._relief = self._stall.update(offset, self.depth_of(T))
+        chosen = self._tabu.choose(self.k, a, q_values, int(proposed))
         if a == 1:
-            self._action = self._actions.wrench(int(proposed), self.config.amplitude_n)
+            self.relieved_decisions += int(self._relief < 1.0)
+            self._action = self._actions.wrench(chosen, self.config.amplitude_n)
             self._capped = self._force_reached(robot)
             self.capped_decisions += int(self._capped)
             command = self._commanded()
             self._home = None
             robot.force_mode(self._force_command(command))
-            executed: int | None = int(proposed)
+            executed: int | None = chosen
         else:
             self._action = None
             command = np.zeros(6)
@@ -520,9 +583,11 @@ class RRRLInsertion:
         return bool(f @ f >= self.config.force_limit_n**2)
 
     def _commanded(self) -> np.ndarray:
-        """The executed action's wrench, scaled to norm ``force_limit_n`` when capped."""
+        """The executed action's wrench: its lateral force scaled by the stall relief, then
+        scaled to norm ``force_limit_n`` when capped."""
         assert self._action is not None
         w = self._action.copy()
+        w[:2] *= self._relief
         norm = float(np.linalg.norm(w[:3]))
         if self._capped and norm > self.config.force_limit_n:
             w[:3] *= self.config.force_limit_n / norm

@@ -1,0 +1,116 @@
+"""Limit-cycle breakers: two execution-time rules that end the searches a greedy policy loops in.
+
+A greedy policy maps each state to one action; where the state repeats, so does the action, and
+the search can loop until ``k_max`` without further information. On drawn cells (population
+seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop, of two kinds:
+
+* **a stall** - the part has entered the bore's mouth (1-1.5 mm deep) but the action keeps
+  pressing it sideways, at ~9 N lateral for ~6 N axial, against a wall with friction ~0.9: it
+  jams. The same search seats within 8 decisions once the lateral force drops to 3 N (measured,
+  cell 46: part Ø 12 mm, friction 0.92). **Stall relief**: when the TCP has moved less than
+  ``stall_move_m`` laterally and ``stall_move_m`` in depth over the last ``stall_window``
+  decisions, the lateral force of the next ``relief_decisions`` actions is scaled by
+  ``relief_fraction`` (the axial force is kept), so friction no longer holds the part.
+* **an exit loop** - the policy pushes the TCP out of the α region in a wrong direction, π_H
+  brings it back, and the policy pushes it out again the same way. **Exit tabu**: once π_H has
+  acted, the RL action that last acted before it (the one that left the region) is not taken
+  for the next ``tabu_decisions`` decisions; the action with the next-highest Q-value is.
+
+Both are execution settings (:class:`~tendtree.skills.rrrl.insertion.RRRLConfig` fields, off by
+default: the law the policies were trained with); the RRRL leaf turns them on. The state they
+use is the TCP pose, the same on every robot.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+
+class StallRelief:
+    """Decides, decision by decision, whether the action's lateral force is relieved.
+
+    Args:
+        window: decisions over which a stall is judged (0: never relieve).
+        move_m: a stall moved less than this laterally and in depth over the window [m].
+        fraction: factor of the lateral force while relieved, in [0, 1].
+        decisions: decisions each relief lasts.
+    """
+
+    def __init__(self, window: int, move_m: float, fraction: float, decisions: int) -> None:
+        self.window = int(window)
+        self.move_m = float(move_m)
+        self.fraction = float(fraction)
+        self.decisions = int(decisions)
+        self._poses: deque[np.ndarray] = deque(maxlen=max(1, self.window + 1))
+        self._left = 0
+        self.reliefs = 0  # stalls detected so far
+
+    def update(self, lateral_m: np.ndarray, depth_m: float) -> float:
+        """Record this decision's TCP position; the lateral force factor for its action.
+
+        Args:
+            lateral_m: the TCP's offset from the DFP in the tool plane (3,) [m].
+            depth_m: the insertion depth estimate [m].
+
+        Returns:
+            ``fraction`` while a relief lasts (starting now if a stall was just detected), else 1.
+        """
+        p = np.r_[np.asarray(lateral_m, dtype=np.float64), float(depth_m)]
+        self._poses.append(p)
+        if self.window <= 0:
+            return 1.0
+        if self._left > 0:
+            self._left -= 1
+            return self.fraction
+        if len(self._poses) <= self.window:
+            return 1.0
+        then = self._poses[0]
+        moved = float(np.linalg.norm(p[:3] - then[:3]))
+        deeper = p[3] - then[3]
+        if moved < self.move_m and deeper < self.move_m:
+            self.reliefs += 1
+            self._left = self.decisions - 1
+            return self.fraction
+        return 1.0
+
+
+class ExitTabu:
+    """Keeps the greedy policy from repeating the action that left the α region.
+
+    Args:
+        decisions: decisions an exit's action stays barred (0: never bar).
+        n_actions: size of the action set.
+    """
+
+    def __init__(self, decisions: int, n_actions: int) -> None:
+        self.decisions = int(decisions)
+        self.n_actions = int(n_actions)
+        self._until = np.zeros(self.n_actions, dtype=np.int64)  # barred while k < _until[a]
+        self._last_rl: int | None = None
+        self.overrides = 0  # decisions whose action the tabu changed
+
+    def choose(self, k: int, alpha: int, q_values: np.ndarray | None, proposed: int) -> int:
+        """The action to execute at decision ``k`` (from 1).
+
+        Args:
+            k: the decision's number.
+            alpha: the α guard now (0: π_H acts and bars the last RL action).
+            q_values: the policy's Q-values (n_actions,), or None (then ``proposed`` stands).
+            proposed: the policy's greedy action.
+        """
+        if self.decisions <= 0 or q_values is None:
+            return int(proposed)
+        if alpha == 0:
+            if self._last_rl is not None:
+                self._until[self._last_rl] = k + self.decisions
+            return int(proposed)
+        q = np.asarray(q_values, dtype=np.float64)
+        barred = self._until > k
+        a = int(proposed)
+        if barred[a] and not barred.all():
+            a = int(np.argmax(np.where(barred, -np.inf, q)))
+            self.overrides += 1
+        self._last_rl = a
+        return a

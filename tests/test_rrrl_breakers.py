@@ -1,0 +1,153 @@
+"""The limit-cycle breakers (tendtree.skills.rrrl.breakers): stall relief and exit tabu, alone,
+in the controller, and on the drawn cell whose searches jam (MuJoCo contacts)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tendtree.behaviours.rrrl_insert import (
+    STALL_WINDOW,
+    TABU_DECISIONS,
+    RRRLInsert,
+    leaf_search_config,
+)
+from tendtree.sim.insertion_env import InsertionEnv, InsertionEnvConfig
+from tendtree.sim.population import draw_cells
+from tendtree.skills.errors import ConfigError
+from tendtree.skills.robot import Fault, ForceModeCommand
+from tendtree.skills.rrrl.breakers import ExitTabu, StallRelief
+from tendtree.skills.rrrl.insertion import RRRLConfig, RRRLInsertion
+from tendtree.skills.rrrl.shipped import load_default_policy
+from tendtree.skills.transforms import make_T, rot_x
+
+
+def test_stall_relief_scales_after_a_still_window_for_its_length():
+    relief = StallRelief(window=3, move_m=0.0005, fraction=0.3, decisions=2)
+    still = [relief.update(np.zeros(3), 0.001) for _ in range(7)]
+    # judged once 3 earlier decisions are known; 2 decisions relieved; judged again, relieved
+    assert still == [1.0, 1.0, 1.0, 0.3, 0.3, 0.3, 0.3]
+    assert relief.reliefs == 2
+
+
+def test_stall_relief_leaves_moving_or_deepening_searches_alone():
+    lateral = StallRelief(window=3, move_m=0.0005, fraction=0.3, decisions=2)
+    assert {lateral.update(np.array([2e-4 * k, 0.0, 0.0]), 0.0) for k in range(10)} == {1.0}
+    deeper = StallRelief(window=3, move_m=0.0005, fraction=0.3, decisions=2)
+    assert {deeper.update(np.zeros(3), 2e-4 * k) for k in range(10)} == {1.0}
+    off = StallRelief(window=0, move_m=0.0005, fraction=0.3, decisions=2)
+    assert {off.update(np.zeros(3), 0.0) for _ in range(10)} == {1.0}
+
+
+def test_exit_tabu_bars_the_action_that_left_the_region():
+    tabu = ExitTabu(decisions=3, n_actions=4)
+    q = np.array([-2.0, -1.0, -3.0, -4.0])  # greedy: 1, next best: 0
+    assert tabu.choose(1, 1, q, 1) == 1
+    assert tabu.choose(2, 0, q, 1) == 1  # π_H acts: action 1 barred until decision 5
+    assert [tabu.choose(k, 1, q, 1) for k in (3, 4)] == [0, 0]
+    assert tabu.choose(5, 1, q, 1) == 1
+    assert tabu.overrides == 2
+    assert tabu.choose(6, 0, q, 1) == 1
+    assert tabu.choose(7, 1, None, 1) == 1  # without Q-values the policy's pick stands
+    assert ExitTabu(decisions=0, n_actions=4).choose(3, 1, q, 1) == 1
+
+
+class StuckRobot:
+    """A TCP that force mode does not move (a jammed part); records force-mode commands."""
+
+    def __init__(self, base_T_tcp: np.ndarray) -> None:
+        self.T = base_T_tcp.copy()
+        self.time = 0.0
+        self.period = 0.002
+        self.fm: ForceModeCommand | None = None
+
+    def sync(self) -> None:
+        self.time += self.period
+
+    def tcp_pose(self) -> np.ndarray:
+        return self.T.copy()
+
+    def wrench(self) -> np.ndarray:
+        return np.array([2.0, -2.0, 4.0, 0.0, 0.0, 0.0])
+
+    def zero_ft(self) -> None:
+        pass
+
+    def force_mode(self, command: ForceModeCommand) -> None:
+        self.fm = command
+
+    def force_mode_stop(self) -> None:
+        self.fm = None
+
+    def fault(self) -> Fault:
+        return Fault.NONE
+
+    def fault_reason(self) -> str:
+        return ""
+
+
+def _decide_n(cfg: RRRLConfig, n: int, action: int = 2) -> tuple[RRRLInsertion, list[np.ndarray]]:
+    dfp = make_T(rot_x(np.pi), [0.45, 0.25, 0.06])
+    start = dfp.copy()
+    start[:3, 3] += [0.002, 0.0, 0.023]
+    robot = StuckRobot(start)
+    ctrl = RRRLInsertion(cfg, dfp)
+    ctrl.start(robot)
+    ctrl.control(robot)  # contact at once (Fz = 4 N)
+    sent = []
+    for _ in range(n):
+        ctrl.decide(robot, action)
+        assert robot.fm is not None
+        sent.append(robot.fm.wrench.copy())
+    return ctrl, sent
+
+
+def test_the_controller_relieves_the_lateral_force_of_a_stalled_search_only():
+    ctrl, sent = _decide_n(RRRLConfig(stall_window=3, relief_decisions=2), 6)
+    full, relieved = [-10.0, 10.0, 10.0, 0, 0, 0], [-3.0, 3.0, 10.0, 0, 0, 0]
+    for w, expect in zip(sent, [full, full, full, relieved, relieved, relieved], strict=True):
+        np.testing.assert_allclose(w, expect)
+    assert ctrl.relieved_decisions == 3
+    _, plain = _decide_n(RRRLConfig(), 6)  # off by default: the trained law
+    assert all(np.allclose(w, full) for w in plain)
+
+
+def test_the_leaf_runs_with_the_breakers_on_and_bad_values_are_refused():
+    leaf = RRRLInsert()
+    assert leaf.search.stall_window == STALL_WINDOW > 0
+    assert leaf.search.tabu_decisions == TABU_DECISIONS > 0
+    assert leaf_search_config(stall_window=0).stall_window == 0
+    assert RRRLInsert(rrrl=RRRLConfig(radius_d_m=0.007)).search.stall_window == 0
+    with pytest.raises(ConfigError, match="relief_fraction"):
+        RRRLConfig(relief_fraction=1.5)
+    with pytest.raises(ConfigError, match="stall_window"):
+        RRRLConfig(stall_window=-1)
+
+
+def _jam_episode(stall_window: int) -> dict:
+    """Drawn cell 46 of population 5151 (part 12 mm, bore friction 0.92, 0.26 mm clearance): the
+    shipped policy drops the part 1.3 mm into the bore, then keeps pressing it sideways."""
+    policy = load_default_policy()
+    cell = draw_cells(47, 5151)[46]
+    rrrl = RRRLConfig.from_checkpoint(
+        policy.checkpoint,
+        bore_depth_m=cell.hole.depth_mm * 1e-3,
+        force_limit_n=11.0,
+        stall_window=stall_window,
+    )
+    env = InsertionEnv(cell, rrrl, InsertionEnvConfig(offset_mm=(2.0, 4.0)))
+    obs, info = env.reset(seed=54600)
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs.astype(np.float64)))
+        if terminated or truncated:
+            info["relieved"] = env.controller.relieved_decisions if env.controller else 0
+            return info
+
+
+def test_stall_relief_seats_a_part_the_greedy_policy_jams():
+    jammed = _jam_episode(0)
+    assert not jammed["success"] and "k_max" in jammed["reason"]
+    assert jammed["true_depth_m"] > 0.0005  # in the bore's mouth, not on the holder's top
+    relieved = _jam_episode(STALL_WINDOW)
+    assert relieved["success"] and relieved["relieved"] >= 1
+    assert relieved["max_holder_force_n"] < 15.0
