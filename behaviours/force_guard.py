@@ -66,7 +66,9 @@ class ForceGuard(py_trees.decorators.Decorator):
         self.tripped_at = None
         self.bb.set(keys.GUARD_TRIPPED, "")
 
-    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+    def trip(self) -> bool:
+        """Check the wrist force before the child's tick; over the limit, record why and stop
+        (pre-empting the running child) and return True: the guard has failed this tick."""
         if self._robot is None:
             raise TendtreeError(f"{self.name}: not set up (call tree.setup(robot=...))")
         f = float(np.linalg.norm(self._robot.wrench()[:3]))
@@ -82,6 +84,11 @@ class ForceGuard(py_trees.decorators.Decorator):
                 self.bb.set(keys.FAILURE_REASON, f"{self.name}: {reason}")
             self.feedback_message = reason
             self.stop(Status.FAILURE)  # pre-empts the running child (its terminate(INVALID))
+            return True
+        return False
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.trip():
             yield self
             return
         yield from super().tick()

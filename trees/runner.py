@@ -41,6 +41,7 @@ from tendtree.behaviours.namespace import namespace_keys, normalised, snapshot, 
 from tendtree.behaviours.wiring import check_inputs, input_keys
 from tendtree.skills.errors import TendtreeError
 from tendtree.skills.robot import Robot
+from tendtree.trees import tick_walk
 from tendtree.trees.failures import FailureLog
 
 #: An observer called after every tick with the tree and the robot it drives.
@@ -91,14 +92,14 @@ def _tick(tree: py_trees.trees.BehaviourTree, failures: FailureLog) -> None:
 
     py_trees' ``tick`` walks the whole tree a second time after the tick, for visitors that want
     every node; the failure log needs only the nodes ticked, in tick order, so it sees them as
-    the tick yields them and that second walk is skipped. Handlers and the tick count behave as
-    in ``tick``.
+    the tick reaches them and that second walk is skipped. The tick itself is
+    :func:`tendtree.trees.tick_walk.tick` (py_trees' semantics without its generators).
+    Handlers and the tick count behave as in ``tick``.
     """
     for handler in tree.pre_tick_handlers:
         handler(tree)
     failures.initialise()
-    for node in tree.root.tick():
-        failures.run(node)
+    tick_walk.tick(tree.root, failures.run)
     for handler in tree.post_tick_handlers:
         handler(tree)
     tree.count += 1
