@@ -46,17 +46,24 @@ FORCE_LIMIT_N = 11.0
 #: The leaf's limit-cycle breakers (:mod:`tendtree.skills.rrrl.breakers`): stall relief judged
 #: over this many decisions (``RRRLConfig.stall_window``) ...
 STALL_WINDOW = 5
-#: ... and the exit tabu's length (``RRRLConfig.tabu_decisions``) [decisions].
+#: ... the exit tabu's length (``RRRLConfig.tabu_decisions``) [decisions] ...
 TABU_DECISIONS = 6
+#: ... pi_H's return to the DFP's axis after an exit (``RRRLConfig.home_return_m``) [m] ...
+HOME_RETURN_M = 0.0005
+#: ... and the exit rotation (``RRRLConfig.exit_rotation``).
+EXIT_ROTATION = True
 
 
 def leaf_search_config(**overrides: Any) -> RRRLConfig:
-    """The leaf's execution settings: :data:`FORCE_LIMIT_N`, :data:`STALL_WINDOW` and
-    :data:`TABU_DECISIONS` (policy fields at their defaults; ``setup`` takes the checkpoint's)."""
+    """The leaf's execution settings: :data:`FORCE_LIMIT_N`, :data:`STALL_WINDOW`,
+    :data:`TABU_DECISIONS`, :data:`HOME_RETURN_M`, :data:`EXIT_ROTATION` (policy fields at their
+    defaults; ``setup`` takes the checkpoint's)."""
     fields = {
         "force_limit_n": FORCE_LIMIT_N,
         "stall_window": STALL_WINDOW,
         "tabu_decisions": TABU_DECISIONS,
+        "home_return_m": HOME_RETURN_M,
+        "exit_rotation": EXIT_ROTATION,
     }
     return RRRLConfig(**{**fields, **overrides})
 
@@ -160,7 +167,7 @@ class RRRLInsert(InsertionLeaf):
             if ctrl.exhausted:
                 return f"no insertion after k_max = {ctrl.config.k_max} decisions"
             state = ctrl.state(robot)
-            q = policy.q_values(state)
+            q = ctrl.q_values(policy, state)
             decision = ctrl.decide(robot, int(np.argmax(q)), state, q_values=q)
             self._rl_decisions += decision.alpha
             record = decision.to_dict()
@@ -187,6 +194,7 @@ class RRRLInsert(InsertionLeaf):
         rec["capped_decisions"] = 0 if ctrl is None else int(ctrl.capped_decisions)
         rec["relieved_decisions"] = 0 if ctrl is None else int(ctrl.relieved_decisions)
         rec["tabu_overrides"] = 0 if ctrl is None else int(ctrl.tabu_overrides)
+        rec["exit_turns"] = 0 if ctrl is None else int(ctrl.exit_turns)
         rec["lateral_error_m"] = (
             math.nan
             if ctrl is None

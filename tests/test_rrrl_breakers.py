@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from tendtree.behaviours.rrrl_insert import (
+    EXIT_ROTATION,
+    HOME_RETURN_M,
     STALL_WINDOW,
     TABU_DECISIONS,
     RRRLInsert,
@@ -16,7 +18,8 @@ from tendtree.sim.insertion_env import InsertionEnv, InsertionEnvConfig
 from tendtree.sim.population import draw_cells
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.robot import Fault, ForceModeCommand
-from tendtree.skills.rrrl.breakers import ExitTabu, StallRelief
+from tendtree.skills.rrrl.actions import PAPER_4, ActionSet
+from tendtree.skills.rrrl.breakers import ExitRotation, ExitTabu, StallRelief
 from tendtree.skills.rrrl.insertion import RRRLConfig, RRRLInsertion
 from tendtree.skills.rrrl.shipped import load_default_policy
 from tendtree.skills.transforms import make_T, rot_x
@@ -32,11 +35,48 @@ def test_stall_relief_scales_after_a_still_window_for_its_length():
 
 def test_stall_relief_leaves_moving_or_deepening_searches_alone():
     lateral = StallRelief(window=3, move_m=0.0005, fraction=0.3, decisions=2)
-    assert {lateral.update(np.array([2e-4 * k, 0.0, 0.0]), 0.0) for k in range(10)} == {1.0}
+    assert {lateral.update(np.array([3e-4 * k, 0.0, 0.0]), 0.0) for k in range(10)} == {1.0}
     deeper = StallRelief(window=3, move_m=0.0005, fraction=0.3, decisions=2)
-    assert {deeper.update(np.zeros(3), 2e-4 * k) for k in range(10)} == {1.0}
+    assert {deeper.update(np.zeros(3), 3e-4 * k) for k in range(10)} == {1.0}
     off = StallRelief(window=0, move_m=0.0005, fraction=0.3, decisions=2)
     assert {off.update(np.zeros(3), 0.0) for _ in range(10)} == {1.0}
+
+
+def test_stall_relief_catches_a_two_cycle():
+    relief = StallRelief(window=5, move_m=0.0005, fraction=0.3, decisions=2)
+    swing = [np.array([0.0, 0.0008 * (k % 2), 0.0]) for k in range(8)]  # 0.8 mm back and forth
+    assert [relief.update(p, 0.0) for p in swing][5:] == [0.3, 0.3, 0.3]
+
+
+def test_exit_rotation_turns_the_policy_view_a_quarter_turn_per_exit():
+    rot = ExitRotation(True, PAPER_4.wrenches)
+    state = np.array([1.0, 0.0, 5.0, 0.0, 0.2, 0.0])
+    q = np.array([0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(rot.view(state), state)  # no exit yet: the identity
+    np.testing.assert_allclose(rot.to_task(q), q)
+    for alpha in (1, 0, 0):  # one exit: RL, then pi_H (twice)
+        rot.observe(alpha)
+    assert rot.turns == 1
+    # the task frame's +x force is the view's -y; +y torque the view's +x
+    np.testing.assert_allclose(rot.view(state), [0.0, -1.0, 5.0, 0.2, 0.0, 0.0], atol=1e-12)
+    # the view's action (+1, +1) is the task's (-1, +1): Q-values land on the turned actions
+    task_q = rot.to_task(q)
+    for a in range(4):
+        turned = PAPER_4.wrenches[a].copy()
+        turned[:2] = [-turned[1], turned[0]]
+        b = int(np.flatnonzero(np.all(PAPER_4.wrenches == turned, axis=1))[0])
+        assert task_q[b] == q[a]
+    for alpha in (1, 0, 1, 0, 1, 0):
+        rot.observe(alpha)
+    assert rot.turns == 4
+    np.testing.assert_allclose(rot.to_task(q), q)  # a full turn
+    off = ExitRotation(False, PAPER_4.wrenches)
+    for alpha in (1, 0):
+        off.observe(alpha)
+    assert off.turns == 0
+    one_axis = ActionSet("x_only", np.array([[1, 0, 1, 0, 0, 0], [-1, 0, 1, 0, 0, 0]]))
+    with pytest.raises(ConfigError, match="quarter turn"):
+        ExitRotation(True, one_axis.wrenches)
 
 
 def test_exit_tabu_bars_the_action_that_left_the_region():
@@ -79,6 +119,10 @@ class StuckRobot:
     def force_mode_stop(self) -> None:
         self.fm = None
 
+    def servo_tcp(self, base_T_tcp: np.ndarray) -> np.ndarray:
+        self.T = np.array(base_T_tcp, float)
+        return np.zeros(6)
+
     def fault(self) -> Fault:
         return Fault.NONE
 
@@ -112,10 +156,36 @@ def test_the_controller_relieves_the_lateral_force_of_a_stalled_search_only():
     assert all(np.allclose(w, full) for w in plain)
 
 
+def _alphas_from(offset_m: float, cfg: RRRLConfig) -> list[int]:
+    dfp = make_T(rot_x(np.pi), [0.45, 0.25, 0.06])
+    start = dfp.copy()
+    start[:3, 3] += [offset_m, 0.0, 0.023]
+    robot = StuckRobot(start)
+    ctrl = RRRLInsertion(cfg, dfp)
+    ctrl.start(robot)
+    ctrl.control(robot)
+    alphas: list[int] = []
+    while not alphas or alphas[-1] == 0:
+        alphas.append(ctrl.decide(robot, 0).alpha)
+        for _ in range(50):  # 100 ms: pi_H moves 2 mm
+            ctrl.control(robot)
+            robot.sync()
+    return alphas
+
+
+def test_home_return_keeps_pi_h_on_until_the_tcp_is_near_the_dfp_axis():
+    cfg = RRRLConfig(radius_d_m=0.005)
+    assert _alphas_from(0.0061, cfg) == [0, 1]  # eq. (8): back inside D after 2 mm
+    returning = cfg.replace(home_return_m=0.0005)
+    assert _alphas_from(0.0061, returning) == [0, 0, 0, 1]  # at 6.1, 4.1, 2.1 mm; then 0.1 mm
+
+
 def test_the_leaf_runs_with_the_breakers_on_and_bad_values_are_refused():
     leaf = RRRLInsert()
     assert leaf.search.stall_window == STALL_WINDOW > 0
     assert leaf.search.tabu_decisions == TABU_DECISIONS > 0
+    assert leaf.search.home_return_m == HOME_RETURN_M > 0
+    assert leaf.search.exit_rotation is EXIT_ROTATION is True
     assert leaf_search_config(stall_window=0).stall_window == 0
     assert RRRLInsert(rrrl=RRRLConfig(radius_d_m=0.007)).search.stall_window == 0
     with pytest.raises(ConfigError, match="relief_fraction"):

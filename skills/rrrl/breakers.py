@@ -15,6 +15,11 @@ seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop, of tw
   brings it back, and the policy pushes it out again the same way. **Exit tabu**: once π_H has
   acted, the RL action that last acted before it (the one that left the region) is not taken
   for the next ``tabu_decisions`` decisions; the action with the next-highest Q-value is.
+  **Exit rotation**: each time π_H takes over from the policy, the policy's view of the task
+  frame turns by a quarter turn about the insertion axis: it is given the state rotated into
+  that frame and its action is rotated back, so a policy that heads one way when the wrench
+  says little heads the next quadrant's way after each exit (the cell is symmetric about the
+  bore's axis; the action set must be closed under the quarter turn, as the paper's is).
 
 Both are execution settings (:class:`~tendtree.skills.rrrl.insertion.RRRLConfig` fields, off by
 default: the law the policies were trained with); the RRRL leaf turns them on. The state they
@@ -26,6 +31,8 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+
+from tendtree.skills.errors import ConfigError
 
 
 class StallRelief:
@@ -66,10 +73,13 @@ class StallRelief:
             return self.fraction
         if len(self._poses) <= self.window:
             return 1.0
-        then = self._poses[0]
-        moved = float(np.linalg.norm(p[:3] - then[:3]))
-        deeper = p[3] - then[3]
-        if moved < self.move_m and deeper < self.move_m:
+        # judged against the poses window and window - 1 decisions ago: a 2-cycle is still
+        # at one of them (same phase)
+        still = any(
+            np.linalg.norm(p[:3] - then[:3]) < self.move_m and p[3] - then[3] < self.move_m
+            for then in (self._poses[0], self._poses[1])
+        )
+        if still:
             self.reliefs += 1
             self._left = self.decisions - 1
             return self.fraction
@@ -114,3 +124,81 @@ class ExitTabu:
             self.overrides += 1
         self._last_rl = a
         return a
+
+
+def _quarter_turn(xy: np.ndarray, turns: int) -> np.ndarray:
+    """``xy`` (..., 2) turned by ``turns`` quarter turns about z (counter-clockwise)."""
+    out = np.asarray(xy, dtype=np.float64).copy()
+    for _ in range(turns % 4):
+        out = np.stack([-out[..., 1], out[..., 0]], axis=-1)
+    return out
+
+
+class ExitRotation:
+    """Turns the policy's view of the task frame by a quarter turn at each exit from the region.
+
+    Args:
+        enabled: False: the identity.
+        wrenches: the action set's unit wrenches (n_actions, 6); ConfigError if it is not
+            closed under a quarter turn about z.
+        lateral_channels: indices of further (x, y) state pairs to turn (the lateral
+            displacement of ``'wrench+lateral'``).
+    """
+
+    def __init__(
+        self, enabled: bool, wrenches: np.ndarray, lateral_channels: tuple[int, ...] = ()
+    ) -> None:
+        self.enabled = bool(enabled)
+        w = np.asarray(wrenches, dtype=np.float64)
+        self._pairs = (
+            (0, 1),
+            (3, 4),
+            *(tuple(lateral_channels[i : i + 2]) for i in range(0, len(lateral_channels), 2)),
+        )
+        # _perm[a] = the index of action a turned by one quarter turn
+        perm = []
+        for row in w:
+            turned = row.copy()
+            turned[:2] = _quarter_turn(row[:2], 1)
+            turned[3:5] = _quarter_turn(row[3:5], 1)
+            match = np.flatnonzero(np.all(np.isclose(w, turned), axis=1))
+            if match.size != 1:
+                if self.enabled:
+                    raise ConfigError(
+                        "exit rotation needs an action set closed under a quarter turn about z"
+                    )
+                perm = list(range(len(w)))
+                break
+            perm.append(int(match[0]))
+        self._perm = np.asarray(perm, dtype=np.int64)
+        self.turns = 0
+        self._rl_acted = False
+
+    def view(self, state: np.ndarray) -> np.ndarray:
+        """``state`` as the policy sees it: rotated by -turns quarter turns."""
+        s = np.asarray(state, dtype=np.float64).copy()
+        if not self.enabled or self.turns % 4 == 0:
+            return s
+        for i, j in self._pairs:
+            s[[i, j]] = _quarter_turn(s[[i, j]], -self.turns)
+        return s
+
+    def to_task(self, q_view: np.ndarray) -> np.ndarray:
+        """Q-values of the task frame's actions from those of the policy's view."""
+        q = np.asarray(q_view, dtype=np.float64)
+        if not self.enabled or self.turns % 4 == 0:
+            return q.copy()
+        perm = np.arange(len(q))
+        for _ in range(self.turns % 4):
+            perm = self._perm[perm]
+        out = np.empty_like(q)
+        out[perm] = q  # the view's action a is the task's action perm[a]
+        return out
+
+    def observe(self, alpha: int) -> None:
+        """Record a decision's α: an RL decision followed by π_H is an exit (one more turn)."""
+        if not self.enabled:
+            return
+        if alpha == 0 and self._rl_acted:
+            self.turns += 1
+        self._rl_acted = alpha == 1

@@ -48,7 +48,7 @@ from tendtree.skills.rrrl.actions import (
     alpha,
     get_action_set,
 )
-from tendtree.skills.rrrl.breakers import ExitTabu, StallRelief
+from tendtree.skills.rrrl.breakers import ExitRotation, ExitTabu, StallRelief
 from tendtree.skills.rrrl.state import (
     STATE_LAYOUTS,
     WRENCH,
@@ -148,6 +148,12 @@ class RRRLConfig(Config):
         "Q-value's instead; needs the Q-values, see RRRLInsertion.decide); 0 turns it off.",
         bounds=(0, 50),
     )
+    exit_rotation: bool = field(
+        False,
+        "execution: exit rotation (tendtree.skills.rrrl.breakers): each exit from the region "
+        "turns the policy's view of the task frame by a quarter turn (RRRLInsertion.q_values); "
+        "False turns it off.",
+    )
     decision_period_s: float = field(
         0.1, "time each decision is held (10 Hz sampling) [s].", unit="s", positive=True
     )
@@ -189,6 +195,14 @@ class RRRLConfig(Config):
         unit="m/s",
         positive=True,
         bounds=(0.0, 0.25),
+    )
+    home_return_m: float = field(
+        0.0,
+        "execution: once pi_H has taken over, it goes on until the TCP is this close to the "
+        "DFP's axis in the tool plane (not only back inside D), so the policy starts again "
+        "from the taught pose. 0: pi_H only while outside D (eq. 8, the trained law) [m].",
+        unit="m",
+        bounds=(0.0, 0.05),
     )
     contact_force_n: float = field(
         3.0,
@@ -373,6 +387,27 @@ class RRRLInsertion:
         self.relieved_decisions = 0  # decisions whose lateral force stall relief scaled
         self._stall = self._new_stall()
         self._tabu = ExitTabu(config.tabu_decisions, self._actions.n_actions)
+        self._rotation = self._new_rotation()
+        self._returning = False  # pi_H returning to the DFP's axis (home_return_m)
+
+    def _new_rotation(self) -> ExitRotation:
+        lateral = (6, 7) if self.config.state_layout == WRENCH_LATERAL else ()
+        return ExitRotation(self.config.exit_rotation, self._actions.wrenches, lateral)
+
+    @property
+    def exit_turns(self) -> int:
+        """Quarter turns of the policy's view so far (exit rotation)."""
+        return self._rotation.turns
+
+    def q_values(self, policy: Any, state: np.ndarray) -> np.ndarray:
+        """The policy's Q-values for the task frame's actions at ``state`` (n_actions,): with
+        exit rotation, those of the state in the policy's turned view, turned back.
+
+        Args:
+            policy: anything with ``q_values(state) -> (n_actions,)`` (a Policy).
+            state: the raw state (:meth:`state`).
+        """
+        return self._rotation.to_task(policy.q_values(self._rotation.view(state)))
 
     def _new_stall(self) -> StallRelief:
         c = self.config
@@ -435,6 +470,8 @@ class RRRLInsertion:
         self._relief = 1.0
         self._stall = self._new_stall()
         self._tabu = ExitTabu(self.config.tabu_decisions, self._actions.n_actions)
+        self._rotation = self._new_rotation()
+        self._returning = False
         self.k = 0
         self.started = True
         self.approaching = True
@@ -510,11 +547,19 @@ class RRRLInsertion:
         a = self.alpha_of(T)
         offset = self.lateral_error(T)
         lateral = float(np.linalg.norm(offset))
+        if a == 0 and self.config.home_return_m > 0.0:
+            self._returning = True
+        if self._returning:  # pi_H goes on until the TCP is back near the DFP's axis
+            if lateral > self.config.home_return_m:
+                a = 0
+            else:
+                self._returning = False
         self.k += 1
         now = robot.time
         self._t_next = self._t_first + self.k * self.config.decision_period_s
         self._relief = self._stall.update(offset, self.depth_of(T))
         chosen = self._tabu.choose(self.k, a, q_values, int(proposed))
+        self._rotation.observe(a)
         if a == 1:
             self.relieved_decisions += int(self._relief < 1.0)
             self._action = self._actions.wrench(chosen, self.config.amplitude_n)
