@@ -86,6 +86,8 @@ class BoreContacts:
         self._pieces_radius = reach  # every piece lies within this of the holder's axis [m]
         self._pieces_top = float(self._top.max()) if ids else 0.0
         self._rims = np.array(geometry.part_rims)  # (r, 2): height, radius
+        self._rim_z, self._rim_r = self._rims[:, :1].copy(), self._rims[:, 1:].copy()  # (r, 1)
+        self._rim_list = [(float(h), float(r)) for h, r in self._rims]
         self._part_size = float(np.max(np.hypot(self._rims[:, 0], self._rims[:, 1])))
         R_h = np.zeros(9)
         mujoco.mju_quat2Mat(R_h, model.body_quat[holder])
@@ -127,8 +129,9 @@ class BoreContacts:
             if dp + 0.5 * math.pi * da * self._part_size < self._gap:
                 return  # no point of the part can have crossed the smallest gap
         # the part's bottom centre and axis in the holder frame
-        p = (np.array(pose[:3]) - self._holder_p) @ self._holder_R
-        a = np.array(pose[3:]) @ self._holder_R
+        pose_a = np.array(pose)
+        p = (pose_a[:3] - self._holder_p) @ self._holder_R
+        a = pose_a[3:] @ self._holder_R
         px, py, pz = p.tolist()
         far = max(
             math.hypot(px, py) - self._pieces_radius - self._part_size,
@@ -141,17 +144,19 @@ class BoreContacts:
             return
         ua = self._axes @ a  # (2k,)
         lateral = np.sqrt(np.maximum(1.0 - ua * ua, 0.0))
-        rz, rr = self._rims[:, :1], self._rims[:, 1:]
-        support = self._axes @ p + (rz * ua + rr * lateral).max(axis=0)
+        support = self._axes @ p + (self._rim_z * ua + self._rim_r * lateral).max(axis=0)
         gap_axes = (self._low - support).reshape(-1, 2).max(axis=1)  # (k,) along the best axis
+        # the rims' lowest point, on floats (three rims: numpy's dispatch would cost more)
         az = float(a[2])
-        lowest = pz + float((rz[:, 0] * az - rr[:, 0] * math.sqrt(max(1.0 - az * az, 0.0))).min())
+        sin_tilt = math.sqrt(max(1.0 - az * az, 0.0))
+        lowest = pz + min(h * az - r * sin_tilt for h, r in self._rim_list)
         gap = np.maximum(gap_axes, lowest - self._top)  # (k,) separation of each piece [m]
         reachable = gap <= REACH_M
-        if not np.array_equal(reachable, self._reachable):
+        if reachable.tobytes() != self._reachable.tobytes():
             self._set(reachable)
         self._tested = pose
-        self._gap = float(gap[~reachable].min()) - REACH_M if not reachable.all() else 0.0
+        out_of_reach = gap[~reachable]
+        self._gap = float(out_of_reach.min()) - REACH_M if out_of_reach.size else 0.0
 
     def _set(self, reachable: np.ndarray) -> None:
         m = self._model

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from tendtree.sim.bore_contacts import REACH_M
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, press
@@ -89,3 +90,48 @@ def test_the_robot_collides_with_every_piece_reachable_or_not():
         for state in robot_states:
             assert _collides(*state, *piece)
         assert _collides(*part_state, *piece) is reachable
+
+
+def _array_form(bc, qpos: np.ndarray) -> tuple[np.ndarray, float]:
+    """The separation test as array expressions (the reachable pieces, the smallest gap left)."""
+    x0, y0, z0, w, x, y, z = qpos.tolist()
+    s = 1.0 / (w * w + x * x + y * y + z * z)
+    axis = [2 * (x * z + w * y) * s, 2 * (y * z - w * x) * s, 1 - 2 * (x * x + y * y) * s]
+    p = (np.array([x0, y0, z0]) - bc._holder_p) @ bc._holder_R
+    a = np.array(axis) @ bc._holder_R
+    ua = bc._axes @ a
+    lateral = np.sqrt(np.maximum(1.0 - ua * ua, 0.0))
+    rz, rr = bc._rims[:, :1], bc._rims[:, 1:]
+    support = bc._axes @ p + (rz * ua + rr * lateral).max(axis=0)
+    gap_axes = (bc._low - support).reshape(-1, 2).max(axis=1)
+    az = float(a[2])
+    lowest = p[2] + float((rz[:, 0] * az - rr[:, 0] * np.sqrt(max(1.0 - az * az, 0.0))).min())
+    gap = np.maximum(gap_axes, lowest - bc._top)
+    reachable = gap <= REACH_M
+    return reachable, (float(gap[~reachable].min()) - REACH_M if not reachable.all() else 0.0)
+
+
+def test_the_separation_test_gives_the_array_forms_pieces_and_gap_bit_for_bit():
+    cell = SimCell(CellConfig(seed=0))
+    bc, d = cell.bore_contacts, cell.data
+    adr = bc._part_qpos
+    rng = np.random.default_rng(3)
+    reached = set()
+    for i in range(600):  # in and over the bore, and just above its pieces; tilted a little
+        q = np.zeros(7)
+        if i % 2:
+            p_h = [*rng.normal(0.0, 0.002, 2), rng.uniform(-0.02, 0.03)]
+        else:
+            r, phi = rng.uniform(0.0, 0.012), rng.uniform(0.0, 2 * np.pi)
+            p_h = [r * np.cos(phi), r * np.sin(phi), bc._pieces_top + rng.uniform(-5e-4, 2e-3)]
+        q[:3] = bc._holder_p + bc._holder_R @ p_h
+        rv = rng.normal(0.0, 0.03, 3)
+        angle = float(np.linalg.norm(rv))
+        q[3], q[4:] = np.cos(angle / 2), np.sin(angle / 2) * rv / angle
+        d.qpos[adr : adr + 7] = q
+        bc._tested = ()  # test afresh at every pose
+        bc.update(d)
+        reachable, gap = _array_form(bc, q)
+        assert np.array_equal(bc.reachable(), reachable) and bc._gap == gap
+        reached.add(int(reachable.sum()))
+    assert len(reached) > 10  # poses with few and with many pieces in reach
