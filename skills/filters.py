@@ -67,6 +67,29 @@ class LowPass:
             self.reset(np.array(xs))
         b0, b1, b2 = self.b
         a1, a2 = self._a1, self._a2
+        if self._channels == 6:  # a wrench, every period: unrolled (half the loop's cost)
+            x0, x1, x2, x3, x4, x5 = xs
+            p0, p1, p2, p3, p4, p5 = self._s1
+            q0, q1, q2, q3, q4, q5 = self._s2
+            y0, y1, y2 = b0 * x0 + p0, b0 * x1 + p1, b0 * x2 + p2
+            y3, y4, y5 = b0 * x3 + p3, b0 * x4 + p4, b0 * x5 + p5
+            self._s1 = [
+                b1 * x0 - a1 * y0 + q0,
+                b1 * x1 - a1 * y1 + q1,
+                b1 * x2 - a1 * y2 + q2,
+                b1 * x3 - a1 * y3 + q3,
+                b1 * x4 - a1 * y4 + q4,
+                b1 * x5 - a1 * y5 + q5,
+            ]
+            self._s2 = [
+                b2 * x0 - a2 * y0,
+                b2 * x1 - a2 * y1,
+                b2 * x2 - a2 * y2,
+                b2 * x3 - a2 * y3,
+                b2 * x4 - a2 * y4,
+                b2 * x5 - a2 * y5,
+            ]
+            return [y0, y1, y2, y3, y4, y5]
         y, s1, s2 = [], [], []
         for xi, s1i, s2i in zip(xs, self._s1, self._s2, strict=False):  # length checked
             yi = b0 * xi + s1i

@@ -27,10 +27,11 @@ def _reference(lp: LowPass, xs: np.ndarray, start: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def test_output_is_bit_identical_to_the_array_form():
+@pytest.mark.parametrize("channels", [6, 3, 12])  # the wrench's unrolled step, and the loop
+def test_output_is_bit_identical_to_the_array_form(channels):
     rng = np.random.default_rng(3)
-    xs = rng.normal(0.0, 5.0, (3000, 6)) + np.linspace(0.0, 40.0, 3000)[:, None]
-    lp = LowPass(FT_CUTOFF_HZ, DT, 6)
+    xs = rng.normal(0.0, 5.0, (3000, channels)) + np.linspace(0.0, 40.0, 3000)[:, None]
+    lp = LowPass(FT_CUTOFF_HZ, DT, channels)
     ys = np.array([lp(x) for x in xs])
     assert np.array_equal(ys, _reference(lp, xs, xs[0]))
 
