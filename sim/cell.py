@@ -9,6 +9,7 @@ are for tests, benches and training rewards only; a leaf never sees them.
 from __future__ import annotations
 
 import math
+from operator import add, sub
 
 import mujoco
 import numpy as np
@@ -193,10 +194,9 @@ class SimCell:
         # on Python floats: the same IEEE operations as the array expressions, without a numpy
         # dispatch per 6-vector (this runs every period)
         raw = self.data.sensordata[self._s_holder].tolist()
-        w = [r - b for r, b in zip(raw, self._holder_bias, strict=True)]
+        w = list(map(sub, raw, self._holder_bias))  # 6 − 6: map(sub) is half a zip's cost
         if self._holder_noisy:
-            noise = (self.rng.standard_normal(6) * self._holder_noise).tolist()
-            w = [x + n for x, n in zip(w, noise, strict=True)]
+            w = list(map(add, w, (self.rng.standard_normal(6) * self._holder_noise).tolist()))
         self._holder_filtered = fw = self._holder_lp.step(w)
         f = math.sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2])  # what np.linalg.norm gives
         if f > self.max_holder_force:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from operator import add
 
 import mujoco
 import numpy as np
@@ -258,14 +259,14 @@ class SimRobot:
         if self._drifting:
             self._drift += self._drift_step
             self._ft_offset = (self._bias + self._drift - self._tare).tolist()
-        raw = [w + o for w, o in zip(w_tcp, self._ft_offset, strict=True)]
+        raw = list(map(add, w_tcp, self._ft_offset))  # 6 + 6: map(add) is half a zip's cost
         self._raw_tcp = raw
         if self._noise_row == len(self._noise_block):
             block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
             self._noise_block = block.tolist()
             self._noise_row = 0
         noise = self._noise_block[self._noise_row]
-        noisy = [r + n for r, n in zip(raw, noise, strict=True)]
+        noisy = list(map(add, raw, noise))
         self._noise_row += 1
         if self._ft_delay:
             self._ft_fifo.append(noisy)
