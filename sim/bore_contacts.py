@@ -130,8 +130,9 @@ class BoreContacts:
                 return  # no point of the part can have crossed the smallest gap
         # the part's bottom centre and axis in the holder frame
         pose_a = np.array(pose)
-        p = (pose_a[:3] - self._holder_p) @ self._holder_R
-        a = pose_a[3:] @ self._holder_R
+        # ndarray.dot: the BLAS gemv of `@` on these contiguous operands, at half its cost
+        p = (pose_a[:3] - self._holder_p).dot(self._holder_R)
+        a = pose_a[3:].dot(self._holder_R)
         px, py, pz = p.tolist()
         far = max(
             math.hypot(px, py) - self._pieces_radius - self._part_size,
@@ -142,9 +143,9 @@ class BoreContacts:
             # pieces is exact meanwhile, keep the last one
             self._tested, self._gap = pose, far
             return
-        ua = self._axes @ a  # (2k,)
+        ua = self._axes.dot(a)  # (2k,)
         lateral = np.sqrt(np.maximum(1.0 - ua * ua, 0.0))
-        support = self._axes @ p + (self._rim_z * ua + self._rim_r * lateral).max(axis=0)
+        support = self._axes.dot(p) + (self._rim_z * ua + self._rim_r * lateral).max(axis=0)
         gap_axes = (self._low - support).reshape(-1, 2).max(axis=1)  # (k,) along the best axis
         # the rims' lowest point, on floats (three rims: numpy's dispatch would cost more)
         az = float(a[2])

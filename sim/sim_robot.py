@@ -252,8 +252,11 @@ class SimRobot:
     # --- sensors --------------------------------------------------------------------------
     def _update_wrench(self) -> None:
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
-        g_f = self._payload_weight @ R_f  # R_fᵀ g: the payload's weight in the flange frame
-        w_tcp = (self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f).tolist()
+        # ndarray.dot: the same BLAS gemv as `@` on these C-contiguous operands (the same bits,
+        # tests/test_sim_robot_arithmetic.py) at half its dispatch cost
+        g_f = self._payload_weight.dot(R_f)  # R_fᵀ g: the payload's weight in the flange frame
+        w_site = self._site_to_tcp.dot(self.cell.wrist_raw())
+        w_tcp = (w_site + self._weight_to_tcp.dot(g_f)).tolist()
         if not math.isfinite(sum(w_tcp)):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
         if self._drifting:
@@ -405,7 +408,7 @@ class SimRobot:
             offset.append(o_i + v_i * dt)
         self._fm_v, self._fm_offset = v_lagged, offset
         # reference = program pose displaced by the compliant offset (task-frame axes)
-        p_ref = self._fm_program[:3, 3] + R_task @ np.array(offset[:3])
+        p_ref = self._fm_program[:3, 3] + R_task.dot(np.array(offset[:3]))
         R_ref = self._fm_program[:3, :3]
         if any(offset[3:]):
             R_ref = rotvec_to_R(R_task @ np.array(offset[3:])) @ R_ref

@@ -230,14 +230,16 @@ class Kinematics:
         """Joint velocities (6,) realising a TCP twist [v; w] (base frame), damped least squares.
         ``jacobian``: the TCP Jacobian at ``q`` when the caller has it (else computed)."""
         J = self.jacobian(q) if jacobian is None else jacobian
-        JJt = J @ J.T + self._damping_eye(damping)
+        # ndarray.dot: the BLAS call of `@` on these 6×6 / 6 operands (the same bits) at half
+        # its dispatch cost (streaming asks every period)
+        JJt = J.dot(J.T) + self._damping_eye(damping)
         b = np.asarray(twist, float)
         if damping > 0.0:
             # J Jᵀ + λ²I is positive definite: numpy's LAPACK solve without the wrapper's
             # checks and error-state context, which cost three times the solve (same call,
             # same bits)
-            return J.T @ _solve1(JJt, b, signature="dd->d")
-        return J.T @ np.linalg.solve(JJt, b)
+            return J.T.dot(_solve1(JJt, b, signature="dd->d"))
+        return J.T.dot(np.linalg.solve(JJt, b))
 
     def _damping_eye(self, damping: float) -> np.ndarray:
         """damping² · I (6, 6), made once per damping value (streaming asks every period)."""
