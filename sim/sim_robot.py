@@ -388,8 +388,8 @@ class SimRobot:
         R_task, R_task_t = self._fm_R, self._fm_Rt
         T_tcp, J = self._kin.pose_and_jacobian(self._q_cmd)
         # measured wrench (tool on environment) expressed in the task frame at the TCP
-        R = R_task_t @ T_tcp[:3, :3]
-        w_task = (np.array(self._wrench_ctrl).reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
+        R = R_task_t.dot(T_tcp[:3, :3])  # .dot: @'s BLAS call, the same bits, half the cost
+        w_task = np.array(self._wrench_ctrl).reshape(2, 3).dot(R.T).reshape(6)  # [R f; R m]
         # the admittance per axis on floats: v = k (F* − F) clipped to the limits and selected,
         # through the first-order lag, integrated into the offset (the array form's IEEE
         # operations in its order, without a numpy call per 6-vector)
@@ -433,7 +433,7 @@ class SimRobot:
                 )
                 return
         # one damped least-squares step toward the reference (first-order pose error, base frame)
-        err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref @ T_tcp[:3, :3].T)])
+        err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref.dot(T_tcp[:3, :3].T))])
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3, J)
         self._q_cmd = self._clip_step(q_new)
 

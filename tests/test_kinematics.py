@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from tendtree.sim.cell import SimCell
@@ -163,3 +164,13 @@ def test_pose_and_jacobian_is_fk_and_jacobian_from_one_pass(kin):
         twist = rng.normal(0.0, 0.05, 6)
         T, J = kin.pose_and_jacobian(q)
         assert np.array_equal(kin.dls(q, twist, 1e-3, J), kin.dls(q, twist, 1e-3))
+
+
+def test_the_pose_error_equals_its_array_form_bit_for_bit(kin):
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        q = ur5e.HOME_Q + rng.uniform(-1.0, 1.0, 6)
+        T, target = kin.fk(q), kin.fk(q + rng.normal(0.0, 0.05, 6))
+        rotation = pin.log3(target[:3, :3] @ T[:3, :3].T)
+        expected = np.concatenate([target[:3, 3] - T[:3, 3], rotation])
+        assert np.array_equal(kin._pose_error_world(T, target), expected)
