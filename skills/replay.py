@@ -637,7 +637,7 @@ class JointReplay:
         k = self._targets[self._i].waypoint
         a, d, dd = self._segments[k]
         # min/max on the float: np.clip's value without its dispatch
-        frac = min(max(float((self._q - a) @ d) / dd, 0.0), 1.0) if dd > 0.0 else 1.0
+        frac = min(max(float((self._q - a).dot(d)) / dd, 0.0), 1.0) if dd > 0.0 else 1.0
         n = max(len(self._points) - 1, 1)
         self._progress = max(self._progress, min(1.0, (k - 1 + frac) / n))
 
