@@ -336,7 +336,11 @@ class SimRobot:
             self._fm_program = np.array(base_T_tcp, float)
             return self._q_cmd.copy()
         target = np.asarray(base_T_tcp, float)
-        if target.shape != (4, 4) or not np.isfinite(target).all():
+        # a finite sum proves every entry finite (a third of np.isfinite(...).all()'s cost); a
+        # NaN or infinite sum (a bad entry, or huge ones overflowing) is checked entry by entry
+        if target.shape != (4, 4) or not (
+            math.isfinite(sum(target.ravel().tolist())) or np.isfinite(target).all()
+        ):
             raise ValueError(f"servo_tcp needs a finite 4x4 pose, got {target!r}")
         return self.servo_joints(self._kin.track(target, self._q_cmd))
 

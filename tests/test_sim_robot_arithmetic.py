@@ -10,6 +10,7 @@ import pytest
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig, FTConfig
 from tendtree.sim.sim_robot import SimRobot
+from tendtree.skills.errors import KinematicsError
 from tendtree.skills.robot import ForceModeCommand
 
 
@@ -119,3 +120,22 @@ def test_a_bad_joint_target_is_refused_and_leaves_the_command(bad):
         with pytest.raises(ValueError, match="6 finite joint positions"):
             r.servo_joints(np.array(bad, float))
         assert np.array_equal(r._q_cmd, before)
+
+
+@pytest.mark.parametrize("entry", [np.nan, np.inf, -np.inf])
+def test_a_pose_with_a_bad_entry_is_refused_and_leaves_the_command(entry):
+    with SimRobot(SimCell(CellConfig(seed=13))) as r:
+        before = r._q_cmd.copy()
+        pose = r.tcp_pose()
+        for i, j in ((0, 3), (2, 1), (3, 3)):
+            bad = pose.copy()
+            bad[i, j] = entry
+            with pytest.raises(ValueError, match="finite 4x4 pose"):
+                r.servo_tcp(bad)
+            assert np.array_equal(r._q_cmd, before)
+        r.servo_tcp(pose)  # the same pose, finite: taken
+        try:  # finite entries whose sum overflows are not refused as non-finite
+            with np.errstate(all="ignore"):
+                r.servo_tcp(np.full((4, 4), 1e308))
+        except (ValueError, KinematicsError) as e:
+            assert "finite 4x4 pose" not in str(e)
