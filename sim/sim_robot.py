@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from operator import add
 
 import mujoco
 import numpy as np
@@ -251,21 +252,24 @@ class SimRobot:
     # --- sensors --------------------------------------------------------------------------
     def _update_wrench(self) -> None:
         R_f = self.cell.data.site_xmat[self._flange_site].reshape(3, 3)
-        g_f = self._payload_weight @ R_f  # R_fᵀ g: the payload's weight in the flange frame
-        w_tcp = (self._site_to_tcp @ self.cell.wrist_raw() + self._weight_to_tcp @ g_f).tolist()
+        # ndarray.dot: the same BLAS gemv as `@` on these C-contiguous operands (the same bits,
+        # tests/test_sim_robot_arithmetic.py) at half its dispatch cost
+        g_f = self._payload_weight.dot(R_f)  # R_fᵀ g: the payload's weight in the flange frame
+        w_site = self._site_to_tcp.dot(self.cell.wrist_raw())
+        w_tcp = (w_site + self._weight_to_tcp.dot(g_f)).tolist()
         if not math.isfinite(sum(w_tcp)):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
         if self._drifting:
             self._drift += self._drift_step
             self._ft_offset = (self._bias + self._drift - self._tare).tolist()
-        raw = [w + o for w, o in zip(w_tcp, self._ft_offset, strict=True)]
+        raw = list(map(add, w_tcp, self._ft_offset))  # 6 + 6: map(add) is half a zip's cost
         self._raw_tcp = raw
         if self._noise_row == len(self._noise_block):
             block = self._rng.standard_normal((_NOISE_BLOCK, 6)) * self._noise
             self._noise_block = block.tolist()
             self._noise_row = 0
         noise = self._noise_block[self._noise_row]
-        noisy = [r + n for r, n in zip(raw, noise, strict=True)]
+        noisy = list(map(add, raw, noise))
         self._noise_row += 1
         if self._ft_delay:
             self._ft_fifo.append(noisy)
@@ -332,7 +336,11 @@ class SimRobot:
             self._fm_program = np.array(base_T_tcp, float)
             return self._q_cmd.copy()
         target = np.asarray(base_T_tcp, float)
-        if target.shape != (4, 4) or not np.isfinite(target).all():
+        # a finite sum proves every entry finite (a third of np.isfinite(...).all()'s cost); a
+        # NaN or infinite sum (a bad entry, or huge ones overflowing) is checked entry by entry
+        if target.shape != (4, 4) or not (
+            math.isfinite(sum(target.ravel().tolist())) or np.isfinite(target).all()
+        ):
             raise ValueError(f"servo_tcp needs a finite 4x4 pose, got {target!r}")
         return self.servo_joints(self._kin.track(target, self._q_cmd))
 
@@ -384,8 +392,8 @@ class SimRobot:
         R_task, R_task_t = self._fm_R, self._fm_Rt
         T_tcp, J = self._kin.pose_and_jacobian(self._q_cmd)
         # measured wrench (tool on environment) expressed in the task frame at the TCP
-        R = R_task_t @ T_tcp[:3, :3]
-        w_task = (np.array(self._wrench_ctrl).reshape(2, 3) @ R.T).reshape(6)  # [R f; R m]
+        R = R_task_t.dot(T_tcp[:3, :3])  # .dot: @'s BLAS call, the same bits, half the cost
+        w_task = np.array(self._wrench_ctrl).reshape(2, 3).dot(R.T).reshape(6)  # [R f; R m]
         # the admittance per axis on floats: v = k (F* − F) clipped to the limits and selected,
         # through the first-order lag, integrated into the offset (the array form's IEEE
         # operations in its order, without a numpy call per 6-vector)
@@ -404,7 +412,7 @@ class SimRobot:
             offset.append(o_i + v_i * dt)
         self._fm_v, self._fm_offset = v_lagged, offset
         # reference = program pose displaced by the compliant offset (task-frame axes)
-        p_ref = self._fm_program[:3, 3] + R_task @ np.array(offset[:3])
+        p_ref = self._fm_program[:3, 3] + R_task.dot(np.array(offset[:3]))
         R_ref = self._fm_program[:3, :3]
         if any(offset[3:]):
             R_ref = rotvec_to_R(R_task @ np.array(offset[3:])) @ R_ref
@@ -429,7 +437,7 @@ class SimRobot:
                 )
                 return
         # one damped least-squares step toward the reference (first-order pose error, base frame)
-        err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref @ T_tcp[:3, :3].T)])
+        err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref.dot(T_tcp[:3, :3].T))])
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3, J)
         self._q_cmd = self._clip_step(q_new)
 
