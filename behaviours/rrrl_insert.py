@@ -42,7 +42,10 @@ from tendtree.skills.rrrl.shipped import default_policy_file, load_default_polic
 #: greedy, env level, 120 searches at 2-4 mm on 40 drawn cells (population seed 3003): 12 N
 #: 115/120 seated, holder force p95 13.0 N; 11 N 116/120, p95 12.1 N; 10.5 N 113/120, p95
 #: 11.7 N (the holder's force overshoots the ceiling by about 1 N before the scaling acts).
-FORCE_LIMIT_N = 11.0
+#: With the limit-cycle breakers on, tree level, 220 searches on 44 cells of population seed 5151
+#: (14 of them the cells that had failed): 11 N 208/220, max 14.0 N, p95 12.3 N; 10.5 N
+#: 211/220, max 12.4 N, p95 11.9 N.
+FORCE_LIMIT_N = 10.5
 #: The leaf's limit-cycle breakers (:mod:`tendtree.skills.rrrl.breakers`): stall relief judged
 #: over this many decisions (``RRRLConfig.stall_window``) ...
 STALL_WINDOW = 5

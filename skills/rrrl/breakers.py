@@ -2,7 +2,7 @@
 
 A greedy policy maps each state to one action; where the state repeats, so does the action, and
 the search can loop until ``k_max`` without further information. On drawn cells (population
-seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop, of two kinds:
+seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop:
 
 * **a stall** - the part has entered the bore's mouth (1-1.5 mm deep) but the action keeps
   pressing it sideways, at ~9 N lateral for ~6 N axial, against a wall with friction ~0.9: it
@@ -21,9 +21,13 @@ seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop, of tw
   says little heads the next quadrant's way after each exit (the cell is symmetric about the
   bore's axis; the action set must be closed under the quarter turn, as the paper's is).
 
-Both are execution settings (:class:`~tendtree.skills.rrrl.insertion.RRRLConfig` fields, off by
-default: the law the policies were trained with); the RRRL leaf turns them on. The state they
-use is the TCP pose, the same on every robot.
+  With ``home_return_m`` (:class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`), π_H goes on
+  until the TCP is back near the DFP's axis instead of handing back at the region's edge.
+
+All are execution settings (:class:`~tendtree.skills.rrrl.insertion.RRRLConfig` fields, off by
+default: the law the policies were trained with); the RRRL leaf turns them on
+(:func:`tendtree.behaviours.rrrl_insert.leaf_search_config`). They use the TCP pose and the
+policy's Q-values, the same on every robot.
 """
 
 from __future__ import annotations
