@@ -189,11 +189,13 @@ class SimRobot:
             self._force_mode_step()
         # ctrl = q* + (kv/kp)·qd* makes the affine servo kp(q* − q) + kv(qd* − qd), with the
         # feed-forward qd* = (q* − q*_prev)/dt
-        # (on floats: the array expression's operations, joint by joint)
+        # (on floats: the array expression's operations, joint by joint; this period's zips over
+        # six joints or axes have their lengths fixed by construction, so they run with
+        # strict=False: the check costs a third of such a loop)
         ctrl = [
             q + k * (q - p)
             for q, p, k in zip(
-                self._q_cmd.tolist(), self._q_cmd_prev.tolist(), self._ff_gain_list, strict=True
+                self._q_cmd.tolist(), self._q_cmd_prev.tolist(), self._ff_gain_list, strict=False
             )
         ]
         if self._ctrl_delay:
@@ -279,7 +281,7 @@ class SimRobot:
         self._wrench = self._lp.step(noisy)
         self._wrench_ctrl = self._lp_ctrl.step(noisy)
         rate = self._tare_rate
-        self._tare_avg = [t + rate * (x - t) for t, x in zip(self._tare_avg, noisy, strict=True)]
+        self._tare_avg = [t + rate * (x - t) for t, x in zip(self._tare_avg, noisy, strict=False)]
 
     def zero_ft(self) -> None:
         """Tare the sensor at the current load (the mean reading of the last ~0.1 s)."""
@@ -303,7 +305,7 @@ class SimRobot:
         out = []
         bounds = self._clip_bounds
         xs = q.tolist() if isinstance(q, np.ndarray) else q
-        for x, c, (lo, hi, neg, pos) in zip(xs, self._q_cmd.tolist(), bounds, strict=True):
+        for x, c, (lo, hi, neg, pos) in zip(xs, self._q_cmd.tolist(), bounds, strict=False):
             if x < lo:
                 x = lo
             elif x > hi:
@@ -400,7 +402,7 @@ class SimRobot:
         lag, dt = self._fm_lag, self._dt
         v_lagged, offset = [], []
         for (k, target, lo, hi, sel), w, v_i, o_i in zip(
-            self._fm_axes, w_task.tolist(), self._fm_v, self._fm_offset, strict=True
+            self._fm_axes, w_task.tolist(), self._fm_v, self._fm_offset, strict=False
         ):
             v = k * (target - w)
             if v < lo:
