@@ -60,5 +60,17 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     recorded = training["rrrl"]
     ceiling = args.force_limit_n or default.force_limit_n
     expected = to_dict(default.with_policy_of(ckpt).replace(force_limit_n=ceiling))
-    assert set(expected) - set(recorded) <= {"state_layout", "force_limit_n"}
+    # ... and the limit-cycle breakers' execution fields (off by default: the trained law)
+    breakers = {
+        "stall_window",
+        "stall_move_m",
+        "relief_fraction",
+        "relief_decisions",
+        "tabu_decisions",
+        "exit_rotation",
+        "home_return_m",
+    }
+    assert set(expected) - set(recorded) <= {"state_layout", "force_limit_n"} | breakers
+    assert not any(expected[k] for k in ("stall_window", "tabu_decisions", "exit_rotation"))
+    assert expected["home_return_m"] == 0.0
     assert recorded == {k: v for k, v in expected.items() if k in recorded}
