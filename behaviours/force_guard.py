@@ -14,6 +14,7 @@ the tree decides what follows (the tending tree backs off, see :mod:`tendtree.tr
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import Any
 
@@ -28,7 +29,8 @@ from tendtree.skills.robot import Robot
 
 
 class ForceGuard(py_trees.decorators.Decorator):
-    """Fail, pre-empting ``child``, as soon as the wrist force magnitude exceeds ``limit_n``.
+    """Fail, pre-empting ``child``, as soon as the wrist force magnitude exceeds ``limit_n`` (or
+    is not finite: a NaN reading trips the guard).
 
     Args:
         child: the guarded behaviour or subtree.
@@ -72,8 +74,11 @@ class ForceGuard(py_trees.decorators.Decorator):
         if self._robot is None:
             raise TendtreeError(f"{self.name}: not set up (call tree.setup(robot=...))")
         f = float(np.linalg.norm(self._robot.wrench()[:3]))
-        if f > self.limit_n:
-            reason = f"|F| = {f:.1f} N exceeds the {self.limit_n:.0f} N limit"
+        if not f <= self.limit_n:  # a NaN reading trips too: an unknown force is not a safe one
+            if math.isfinite(f):
+                reason = f"|F| = {f:.1f} N exceeds the {self.limit_n:.0f} N limit"
+            else:
+                reason = f"|F| = {f} N: the wrist reading is not finite"
             self.tripped_at = self._robot.time
             self.bb.set(keys.GUARD_TRIPPED, reason)
             try:

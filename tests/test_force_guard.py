@@ -66,6 +66,21 @@ def test_guard_preempts_in_the_tick_the_force_exceeds_the_limit():
     assert guard.tripped_at == 0.006
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_guard_trips_on_a_wrist_force_that_is_not_finite(bad):
+    child = _Motion()
+    guard = ForceGuard(child, limit_n=50.0, namespace=NS)
+    wrist = _Wrist()
+    guard.setup(robot=wrist)
+    guard.tick_once()
+    assert guard.status is Status.RUNNING
+    wrist.w[1] = bad
+    guard.tick_once()
+    assert guard.status is Status.FAILURE and child.terminated == [Status.INVALID]
+    reason = py_trees.blackboard.Blackboard.get(f"{NS}/{keys.GUARD_TRIPPED}")
+    assert "not finite" in reason
+
+
 def test_guard_rejects_a_non_positive_limit():
     with pytest.raises(ConfigError):
         ForceGuard(_Motion(), limit_n=0.0)
