@@ -4,7 +4,9 @@ An :class:`~tendtree.behaviours.insertion.InsertionLeaf`: it keeps the insertion
 :mod:`tendtree.behaviours.insertion` (start tolerance, F/T tare, seal check, the INSERTION record,
 force mode left on every end) and adds one STEP_LOG record per decision (state, action, α,
 wrench, time) and the search's figures to INSERTION (``decisions``, ``rl_decisions``,
-``capped_decisions`` (those in which the force ceiling acted), ``lateral_error_m``, ``policy``).
+``capped_decisions`` (those in which the force ceiling acted), ``relieved_decisions``,
+``tabu_overrides`` and ``exit_turns`` (the limit-cycle breakers' counts), ``lateral_error_m``,
+``policy``).
 
 Each tick is one control period of :class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`: every
 100 ms of robot time the greedy policy picks an action for the sampled wrench and the α guard
@@ -20,6 +22,10 @@ machine-tending bench above 15 N peaked so, with the part 12-14 mm deep). The le
 runs with ``RRRLConfig.force_limit_n`` = :data:`FORCE_LIMIT_N`: once the measured force at the
 TCP reaches it, the action's force is scaled down to that norm until the next decision. The
 search on the holder's top, where the force stays lower, runs as trained.
+
+**The limit-cycle breakers** (:mod:`tendtree.skills.rrrl.breakers`, :func:`leaf_search_config`):
+the leaf also runs with stall relief, the exit tabu, the exit rotation and π_H's return to the
+DFP's axis, execution settings that end the searches a greedy policy would loop in until k_max.
 """
 
 from __future__ import annotations
@@ -80,9 +86,12 @@ class RRRLInsert(InsertionLeaf):
             they come from ``rrrl``.
         rrrl: the rest of the search's parameters; if given, its policy fields must match the
             checkpoint's (``RRRLConfig.from_checkpoint`` builds a matching one) and its
-            ``force_limit_n`` is used as given; if None, they are taken from the checkpoint
-            (action set, amplitude, D, k_max, state layout) and the execution settings are
-            :func:`leaf_search_config`'s (force ceiling, limit-cycle breakers).
+            execution fields are used as given: ``force_limit_n`` and the limit-cycle
+            breakers, which ``RRRLConfig``'s defaults leave off (``leaf_search_config(...)``
+            builds one with the leaf's); if None, the policy fields are taken from the
+            checkpoint (amplitude, D, k_max, state layout; the action set must be the default
+            config's) and the execution settings are :func:`leaf_search_config`'s (force
+            ceiling, limit-cycle breakers).
         policy_path: the policy checkpoint; None for the shipped default. Loaded in ``setup``.
         name: the leaf's name in the tree.
         namespace: the episode's blackboard namespace.

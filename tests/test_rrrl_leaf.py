@@ -43,6 +43,10 @@ def test_shipped_policy_seats_the_part_from_3_mm():
     assert env.robot.cell.seated_depth() > 0.012  # the part itself is deep in the bore
     assert env.robot.cell.max_holder_force <= FORCE_LIMIT_N + 1.0  # the leaf's force ceiling
     assert ins["capped_decisions"] <= ins["decisions"]
+    # the breakers' counts: relief and tabu act on RL decisions, a turn follows each exit
+    assert 0 <= ins["relieved_decisions"] <= ins["rl_decisions"] <= ins["decisions"]
+    assert 0 <= ins["tabu_overrides"] <= ins["rl_decisions"]
+    assert 0 <= ins["exit_turns"] <= ins["decisions"] - ins["rl_decisions"]
     log = result.blackboard[keys.STEP_LOG]
     assert 1 <= len(log) == ins["decisions"] <= 50
     assert {"state", "action", "alpha", "wrench", "time_s"} <= set(log[0])
