@@ -332,18 +332,20 @@ class SimRobot:
         return self._q_cmd.copy()
 
     def servo_tcp(self, base_T_tcp: np.ndarray) -> np.ndarray:
-        if self._fault is not Fault.NONE:
-            return self._q_cmd.copy()
-        if self._fm is not None:
-            self._fm_program = np.array(base_T_tcp, float)
-            return self._q_cmd.copy()
         target = np.asarray(base_T_tcp, float)
+        # checked first, as servo_joints does, so a bad pose is refused in force mode too (it
+        # would become the program pose and the compliant reference NaN)
         # a finite sum proves every entry finite (a third of np.isfinite(...).all()'s cost); a
         # NaN or infinite sum (a bad entry, or huge ones overflowing) is checked entry by entry
         if target.shape != (4, 4) or not (
             math.isfinite(sum(target.ravel().tolist())) or np.isfinite(target).all()
         ):
             raise ValueError(f"servo_tcp needs a finite 4x4 pose, got {target!r}")
+        if self._fault is not Fault.NONE:
+            return self._q_cmd.copy()
+        if self._fm is not None:
+            self._fm_program = target.copy()
+            return self._q_cmd.copy()
         return self.servo_joints(self._kin.track(target, self._q_cmd))
 
     def force_mode(self, command: ForceModeCommand) -> None:

@@ -139,3 +139,30 @@ def test_a_pose_with_a_bad_entry_is_refused_and_leaves_the_command(entry):
                 r.servo_tcp(np.full((4, 4), 1e308))
         except (ValueError, KinematicsError) as e:
             assert "finite 4x4 pose" not in str(e)
+
+
+def test_a_bad_pose_in_force_mode_is_refused_and_leaves_the_program_pose():
+    with SimRobot(SimCell(CellConfig(seed=13))) as r:
+        pose = r.tcp_pose()
+        r.force_mode(
+            ForceModeCommand(
+                task_frame=pose,
+                selection=np.array([0, 0, 1, 0, 0, 0.0]),
+                wrench=np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0]),
+                limits=np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.1]),
+                damping=0.05,
+                gain_scaling=0.7,
+            )
+        )
+        program = r._fm_program.copy()
+        bad = pose.copy()
+        bad[1, 3] = np.nan
+        with pytest.raises(ValueError, match="finite 4x4 pose"):
+            r.servo_tcp(bad)
+        with pytest.raises(ValueError, match="finite 4x4 pose"):
+            r.servo_tcp(pose[:3])
+        assert np.array_equal(r._fm_program, program)
+        moved = pose.copy()
+        moved[0, 3] += 0.001
+        r.servo_tcp(moved)  # a finite pose in force mode moves the program pose
+        assert np.array_equal(r._fm_program, moved)
