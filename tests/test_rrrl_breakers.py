@@ -192,6 +192,12 @@ def test_the_leaf_runs_with_the_breakers_on_and_bad_values_are_refused():
         RRRLConfig(relief_fraction=1.5)
     with pytest.raises(ConfigError, match="stall_window"):
         RRRLConfig(stall_window=-1)
+    # a window of 1 would relieve every decision from the second on, however the TCP moves
+    with pytest.raises(ConfigError, match="stall_window"):
+        RRRLConfig(stall_window=1)
+    with pytest.raises(ConfigError, match="window"):
+        StallRelief(window=1, move_m=0.0005, fraction=0.3, decisions=2)
+    assert RRRLConfig(stall_window=2).stall_window == 2
 
 
 def _jam_episode(stall_window: int) -> dict:

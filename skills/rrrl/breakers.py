@@ -1,4 +1,4 @@
-"""Limit-cycle breakers: two execution-time rules that end the searches a greedy policy loops in.
+"""Limit-cycle breakers: execution-time rules that end the searches a greedy policy loops in.
 
 A greedy policy maps each state to one action; where the state repeats, so does the action, and
 the search can loop until ``k_max`` without further information. On drawn cells (population
@@ -43,13 +43,15 @@ class StallRelief:
     """Decides, decision by decision, whether the action's lateral force is relieved.
 
     Args:
-        window: decisions over which a stall is judged (0: never relieve).
+        window: decisions over which a stall is judged (0: never relieve; else >= 2).
         move_m: a stall moved less than this laterally and in depth over the window [m].
         fraction: factor of the lateral force while relieved, in [0, 1].
         decisions: decisions each relief lasts.
     """
 
     def __init__(self, window: int, move_m: float, fraction: float, decisions: int) -> None:
+        if int(window) == 1 or int(window) < 0:
+            raise ConfigError(f"stall relief: window must be 0 (off) or >= 2, got {window}")
         self.window = int(window)
         self.move_m = float(move_m)
         self.fraction = float(fraction)
@@ -94,7 +96,8 @@ class ExitTabu:
     """Keeps the greedy policy from repeating the action that left the α region.
 
     Args:
-        decisions: decisions an exit's action stays barred (0: never bar).
+        decisions: an exit's action stays barred until this many decisions after π_H's last
+            one, that decision included (0: never bar).
         n_actions: size of the action set.
     """
 

@@ -121,8 +121,8 @@ class RRRLConfig(Config):
     stall_window: int = field(
         0,
         "execution: stall relief (tendtree.skills.rrrl.breakers): decisions over which a stall "
-        "is judged; 0 turns it off (the law the policies were trained with; the RRRL leaf "
-        "turns it on).",
+        "is judged, 0 (off: the law the policies were trained with; the RRRL leaf turns it "
+        "on) or >= 2.",
         bounds=(0, 50),
     )
     stall_move_m: float = field(
@@ -143,9 +143,10 @@ class RRRLConfig(Config):
     )
     tabu_decisions: int = field(
         0,
-        "execution: exit tabu (tendtree.skills.rrrl.breakers): once pi_H has acted, the RL "
-        "action that left the region is not taken for this many decisions (the next-best "
-        "Q-value's instead; needs the Q-values, see RRRLInsertion.decide); 0 turns it off.",
+        "execution: exit tabu (tendtree.skills.rrrl.breakers): the RL action that left the "
+        "region is not taken until this many decisions after pi_H's last one, that decision "
+        "included (the next-best Q-value's instead; needs the Q-values, see "
+        "RRRLInsertion.decide); 0 turns it off.",
         bounds=(0, 50),
     )
     exit_rotation: bool = field(
@@ -217,6 +218,10 @@ class RRRLConfig(Config):
 
     def check(self) -> None:
         get_action_set(self.action_set)  # ConfigError names the known sets
+        if self.stall_window == 1:
+            # a stall is judged against the poses window and window - 1 decisions ago: with a
+            # window of 1 the latter is the current pose, so every decision would be relieved
+            raise self.error("stall_window", "must be 0 (off) or >= 2, got 1")
 
     @property
     def actions(self) -> ActionSet:
