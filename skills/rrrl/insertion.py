@@ -388,16 +388,20 @@ class RRRLInsertion:
         self._action: np.ndarray | None = None  # the RL action being executed (6,) [N, N·m]
         self._capped = False  # whether force_limit_n scales it down
         self.capped_decisions = 0  # decisions in which the ceiling acted
+        self._reset_breakers()
+
+    def _reset_breakers(self) -> None:
+        """Fresh limit-cycle breakers (tendtree.skills.rrrl.breakers) for a new search."""
+        c = self.config
         self._relief = 1.0  # factor of the action's lateral force (stall relief)
         self.relieved_decisions = 0  # decisions whose lateral force stall relief scaled
-        self._stall = self._new_stall()
-        self._tabu = ExitTabu(config.tabu_decisions, self._actions.n_actions)
-        self._rotation = self._new_rotation()
+        self._stall = StallRelief(
+            c.stall_window, c.stall_move_m, c.relief_fraction, c.relief_decisions
+        )
+        self._tabu = ExitTabu(c.tabu_decisions, self._actions.n_actions)
+        lateral = (6, 7) if c.state_layout == WRENCH_LATERAL else ()
+        self._rotation = ExitRotation(c.exit_rotation, self._actions.wrenches, lateral)
         self._returning = False  # pi_H returning to the DFP's axis (home_return_m)
-
-    def _new_rotation(self) -> ExitRotation:
-        lateral = (6, 7) if self.config.state_layout == WRENCH_LATERAL else ()
-        return ExitRotation(self.config.exit_rotation, self._actions.wrenches, lateral)
 
     @property
     def exit_turns(self) -> int:
@@ -413,10 +417,6 @@ class RRRLInsertion:
             state: the raw state (:meth:`state`).
         """
         return self._rotation.to_task(policy.q_values(self._rotation.view(state)))
-
-    def _new_stall(self) -> StallRelief:
-        c = self.config
-        return StallRelief(c.stall_window, c.stall_move_m, c.relief_fraction, c.relief_decisions)
 
     @property
     def tabu_overrides(self) -> int:
@@ -471,12 +471,7 @@ class RRRLInsertion:
         self._home = None
         self._action = None
         self.capped_decisions = 0
-        self.relieved_decisions = 0
-        self._relief = 1.0
-        self._stall = self._new_stall()
-        self._tabu = ExitTabu(self.config.tabu_decisions, self._actions.n_actions)
-        self._rotation = self._new_rotation()
-        self._returning = False
+        self._reset_breakers()
         self.k = 0
         self.started = True
         self.approaching = True
