@@ -76,10 +76,8 @@ def _checked(node: Behaviour, new_status: Status) -> Status:
     return new_status
 
 
-def _leaf(node: Behaviour, visit: Visit) -> None:
-    # Behaviour.tick
-    if node.status is not _RUNNING:
-        node.initialise()
+def _update(node: Behaviour, visit: Visit) -> None:
+    # the end of Behaviour.tick and Decorator.tick: update, stop unless running, yield
     new_status = node.update()
     if new_status not in _STATUSES:
         new_status = _checked(node, new_status)
@@ -87,6 +85,13 @@ def _leaf(node: Behaviour, visit: Visit) -> None:
         node.stop(new_status)
     node.status = new_status
     visit(node)
+
+
+def _leaf(node: Behaviour, visit: Visit) -> None:
+    # Behaviour.tick
+    if node.status is not _RUNNING:
+        node.initialise()
+    _update(node, visit)
 
 
 def _decorator(node: py_trees.decorators.Decorator, visit: Visit) -> None:
@@ -94,13 +99,7 @@ def _decorator(node: py_trees.decorators.Decorator, visit: Visit) -> None:
     if node.status is not _RUNNING:
         node.initialise()
     _walk(node.decorated, visit)
-    new_status = node.update()
-    if new_status not in _STATUSES:
-        new_status = _checked(node, new_status)
-    if new_status is not _RUNNING:
-        node.stop(new_status)
-    node.status = new_status
-    visit(node)
+    _update(node, visit)
 
 
 def _force_guard(node: ForceGuard, visit: Visit) -> None:
