@@ -5,8 +5,8 @@ An :class:`~tendtree.behaviours.insertion.InsertionLeaf`: it keeps the insertion
 force mode left on every end) and adds one STEP_LOG record per decision (state, action, α,
 wrench, time) and the search's figures to INSERTION (``decisions``, ``rl_decisions``,
 ``capped_decisions`` (those in which the force ceiling acted), ``relieved_decisions``,
-``tabu_overrides`` and ``exit_turns`` (the limit-cycle breakers' counts), ``lateral_error_m``,
-``policy``).
+``tabu_overrides``, ``exit_turns`` and ``cycles_broken`` (the limit-cycle breakers' counts),
+``lateral_error_m``, ``policy``).
 
 Each tick is one control period of :class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`: every
 100 ms of robot time the greedy policy picks an action for the sampled wrench and the α guard
@@ -24,8 +24,9 @@ TCP reaches it, the action's force is scaled down to that norm until the next de
 search on the holder's top, where the force stays lower, runs as trained.
 
 **The limit-cycle breakers** (:mod:`tendtree.skills.rrrl.breakers`, :func:`leaf_search_config`):
-the leaf also runs with stall relief, the exit tabu, the exit rotation and π_H's return to the
-DFP's axis, execution settings that end the searches a greedy policy would loop in until k_max.
+the leaf also runs with stall relief, the exit tabu, the cycle tabu, the exit rotation and π_H's
+return to the DFP's axis, execution settings that end the searches a greedy policy would loop in
+until k_max.
 """
 
 from __future__ import annotations
@@ -59,20 +60,23 @@ STALL_WINDOW = 5
 TABU_DECISIONS = 6
 #: ... pi_H's return to the DFP's axis after an exit (``RRRLConfig.home_return_m``) [m] ...
 HOME_RETURN_M = 0.0005
-#: ... and the exit rotation (``RRRLConfig.exit_rotation``).
+#: ... the exit rotation (``RRRLConfig.exit_rotation``) ...
 EXIT_ROTATION = True
+#: ... and the cycle tabu's longest period (``RRRLConfig.cycle_period``).
+CYCLE_PERIOD = 4
 
 
 def leaf_search_config(**overrides: Any) -> RRRLConfig:
     """The leaf's execution settings: :data:`FORCE_LIMIT_N`, :data:`STALL_WINDOW`,
-    :data:`TABU_DECISIONS`, :data:`HOME_RETURN_M`, :data:`EXIT_ROTATION` (policy fields at their
-    defaults; ``setup`` takes the checkpoint's)."""
+    :data:`TABU_DECISIONS`, :data:`HOME_RETURN_M`, :data:`EXIT_ROTATION`, :data:`CYCLE_PERIOD`
+    (policy fields at their defaults; ``setup`` takes the checkpoint's)."""
     fields = {
         "force_limit_n": FORCE_LIMIT_N,
         "stall_window": STALL_WINDOW,
         "tabu_decisions": TABU_DECISIONS,
         "home_return_m": HOME_RETURN_M,
         "exit_rotation": EXIT_ROTATION,
+        "cycle_period": CYCLE_PERIOD,
     }
     return RRRLConfig(**{**fields, **overrides})
 
@@ -207,6 +211,7 @@ class RRRLInsert(InsertionLeaf):
         rec["relieved_decisions"] = 0 if ctrl is None else int(ctrl.relieved_decisions)
         rec["tabu_overrides"] = 0 if ctrl is None else int(ctrl.tabu_overrides)
         rec["exit_turns"] = 0 if ctrl is None else int(ctrl.exit_turns)
+        rec["cycles_broken"] = 0 if ctrl is None else int(ctrl.cycles_broken)
         rec["lateral_error_m"] = (
             math.nan
             if ctrl is None

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from tendtree.behaviours.rrrl_insert import (
+    CYCLE_PERIOD,
     EXIT_ROTATION,
     HOME_RETURN_M,
     STALL_WINDOW,
@@ -19,7 +20,13 @@ from tendtree.sim.population import draw_cells
 from tendtree.skills.errors import ConfigError
 from tendtree.skills.robot import Fault, ForceModeCommand
 from tendtree.skills.rrrl.actions import PAPER_4, ActionSet
-from tendtree.skills.rrrl.breakers import ExitRotation, ExitTabu, StallRelief
+from tendtree.skills.rrrl.breakers import (
+    CYCLE_MIN_DECISIONS,
+    CycleDetector,
+    ExitRotation,
+    ExitTabu,
+    StallRelief,
+)
 from tendtree.skills.rrrl.insertion import RRRLConfig, RRRLInsertion
 from tendtree.skills.rrrl.shipped import load_default_policy
 from tendtree.skills.transforms import make_T, rot_x
@@ -92,6 +99,64 @@ def test_exit_tabu_bars_the_action_that_left_the_region():
     assert ExitTabu(decisions=0, n_actions=4).choose(3, 1, q, 1) == 1
 
 
+def _patterns(detector: CycleDetector, actions: list[int | None]) -> list[tuple[int, ...] | None]:
+    out = []
+    for a in actions:
+        out.append(detector.pattern())
+        detector.record(a)
+    return out
+
+
+def test_cycle_detector_finds_a_period_four_dither_after_two_periods():
+    found = _patterns(CycleDetector(4), [0, 2, 1, 1, 2, 2, 1, 1, 2, 2, 1, 1])
+    # eight actions repeating with period 4 from the 2nd on: found before the 10th (its pattern
+    # the last period, oldest first), the history then cleared
+    assert found[:9] == [None] * 9
+    assert found[9] == (2, 1, 1, 2)
+    assert found[10:] == [None, None]
+
+
+def test_cycle_detector_needs_min_decisions_for_a_two_cycle_and_skips_pushes_and_pi_h():
+    found = _patterns(CycleDetector(4), [1, 2] * 4)
+    assert found.index((1, 2)) == CYCLE_MIN_DECISIONS  # not after 4 decisions
+    # one action repeated is a push (stall relief's case), not a dither
+    assert set(_patterns(CycleDetector(4), [3] * 12)) == {None}
+    # pi_H acting ends any pattern; a search that varies forms none
+    assert set(_patterns(CycleDetector(4), [1, 2, 1, None, 2, 1, 2, None, 1, 2, 1])) == {None}
+    assert set(_patterns(CycleDetector(4), [0, 1, 2, 3, 0, 2, 1, 3, 3, 0, 1, 2, 2])) == {None}
+    assert set(_patterns(CycleDetector(0), [1, 2] * 6)) == {None}  # off
+    with pytest.raises(ConfigError, match="period"):
+        CycleDetector(1)
+
+
+def test_a_period_longer_than_the_limit_is_not_broken():
+    period_5 = [0, 1, 2, 3, 3] * 3
+    assert set(_patterns(CycleDetector(4), period_5)) == {None}
+    assert (0, 1, 2, 3, 3) in _patterns(CycleDetector(5), period_5)
+
+
+def test_the_controller_bars_a_dithers_actions_for_cycle_decisions():
+    cfg = RRRLConfig(cycle_period=4, cycle_decisions=3)
+    q = np.array([-3.0, -1.0, -1.0, -2.0])  # greedy among 1 and 2, then 3, then 0
+    ctrl, robot = _started(cfg)
+    executed = []
+    for k in range(12):
+        proposed = 1 if k % 2 == 0 else 2  # a policy that dithers between opposite laterals
+        d = ctrl.decide(robot, proposed, q_values=q)
+        executed.append(d.action)
+    assert executed[:6] == [1, 2, 1, 2, 1, 2]
+    assert executed[6:9] == [3, 3, 3]  # 1 and 2 barred: the next-best Q-value's action
+    assert executed[9:] == [2, 1, 2]  # then the policy's own picks again
+    assert ctrl.cycles_broken == 1 and ctrl.tabu_overrides == 3
+    # without Q-values (training) or with the tabu off, the policy's picks stand
+    for other, qv in ((cfg, None), (RRRLConfig(), q)):
+        ctrl, robot = _started(other)
+        picks = [ctrl.decide(robot, 1 + k % 2, q_values=qv).action for k in range(12)]
+        assert picks == [1 + k % 2 for k in range(12)] and ctrl.cycles_broken == 0
+    with pytest.raises(ConfigError, match="cycle_period"):
+        RRRLConfig(cycle_period=1)
+
+
 class StuckRobot:
     """A TCP that force mode does not move (a jammed part); records force-mode commands."""
 
@@ -130,7 +195,7 @@ class StuckRobot:
         return ""
 
 
-def _decide_n(cfg: RRRLConfig, n: int, action: int = 2) -> tuple[RRRLInsertion, list[np.ndarray]]:
+def _started(cfg: RRRLConfig) -> tuple[RRRLInsertion, StuckRobot]:
     dfp = make_T(rot_x(np.pi), [0.45, 0.25, 0.06])
     start = dfp.copy()
     start[:3, 3] += [0.002, 0.0, 0.023]
@@ -138,6 +203,11 @@ def _decide_n(cfg: RRRLConfig, n: int, action: int = 2) -> tuple[RRRLInsertion, 
     ctrl = RRRLInsertion(cfg, dfp)
     ctrl.start(robot)
     ctrl.control(robot)  # contact at once (Fz = 4 N)
+    return ctrl, robot
+
+
+def _decide_n(cfg: RRRLConfig, n: int, action: int = 2) -> tuple[RRRLInsertion, list[np.ndarray]]:
+    ctrl, robot = _started(cfg)
     sent = []
     for _ in range(n):
         ctrl.decide(robot, action)
@@ -186,6 +256,7 @@ def test_the_leaf_runs_with_the_breakers_on_and_bad_values_are_refused():
     assert leaf.search.tabu_decisions == TABU_DECISIONS > 0
     assert leaf.search.home_return_m == HOME_RETURN_M > 0
     assert leaf.search.exit_rotation is EXIT_ROTATION is True
+    assert leaf.search.cycle_period == CYCLE_PERIOD >= 2
     assert leaf_search_config(stall_window=0).stall_window == 0
     assert RRRLInsert(rrrl=RRRLConfig(radius_d_m=0.007)).search.stall_window == 0
     with pytest.raises(ConfigError, match="relief_fraction"):

@@ -21,6 +21,15 @@ seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop:
   says little heads the next quadrant's way after each exit (the cell is symmetric about the
   bore's axis; the action set must be closed under the quarter turn, as the paper's is).
 
+* **a dither** - the policy alternates a few actions in a fixed pattern (e.g. 2 2 1 1, or 1 2:
+  opposite laterals) on the holder's top, the part creeping a fraction of a millimetre per cycle
+  inside the region, neither exiting nor stalling (measured: population 8181 cell 14, Ø 14.3 mm,
+  and 91, env level). **Cycle tabu**: when the last executed RL actions repeat a pattern of
+  period 2 to ``cycle_period`` for two full periods (and at least :data:`CYCLE_MIN_DECISIONS`
+  decisions), the pattern's actions are barred for ``cycle_decisions`` decisions (the
+  next-highest Q-value's instead), like the exit tabu; a pattern of every action bars only the
+  one it would take next.
+
   With ``home_return_m`` (:class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`), π_H goes on
   until the TCP is back near the DFP's axis instead of handing back at the region's edge.
 
@@ -92,6 +101,50 @@ class StallRelief:
         return 1.0
 
 
+#: A repeating pattern counts as a dither once it has lasted this many decisions at least (two
+#: periods of a 2-cycle are only 4 decisions: too few to tell a dither from a search).
+CYCLE_MIN_DECISIONS = 6
+
+
+class CycleDetector:
+    """Finds a repeating pattern in the executed RL actions.
+
+    Args:
+        max_period: longest period looked for (0: never; else >= 2).
+    """
+
+    def __init__(self, max_period: int) -> None:
+        if int(max_period) == 1 or int(max_period) < 0:
+            raise ConfigError(f"cycle tabu: period must be 0 (off) or >= 2, got {max_period}")
+        self.max_period = int(max_period)
+        self._acts: deque[int] = deque(maxlen=max(CYCLE_MIN_DECISIONS, 2 * self.max_period))
+        self.cycles = 0  # dithers detected so far
+
+    def record(self, action: int | None) -> None:
+        """Record a decision's executed action (None: π_H acted, which ends any pattern)."""
+        if action is None:
+            self._acts.clear()
+        else:
+            self._acts.append(int(action))
+
+    def pattern(self) -> tuple[int, ...] | None:
+        """The repeating pattern the last actions form, oldest first (then the history is
+        cleared, so the next dither must build up anew), or None."""
+        if self.max_period <= 0:
+            return None
+        acts = list(self._acts)
+        for p in range(2, self.max_period + 1):
+            n = max(CYCLE_MIN_DECISIONS, 2 * p)
+            if len(acts) < n:
+                continue
+            tail = acts[-n:]
+            if len(set(tail)) >= 2 and all(tail[i] == tail[i - p] for i in range(p, n)):
+                self.cycles += 1
+                self._acts.clear()
+                return tuple(tail[-p:])
+        return None
+
+
 class ExitTabu:
     """Keeps the greedy policy from repeating the action that left the α region.
 
@@ -108,6 +161,11 @@ class ExitTabu:
         self._last_rl: int | None = None
         self.overrides = 0  # decisions whose action the tabu changed
 
+    def bar(self, actions: tuple[int, ...], until: int) -> None:
+        """Bar ``actions`` while the decision's number is below ``until`` (the cycle tabu)."""
+        for a in actions:
+            self._until[int(a)] = max(int(self._until[int(a)]), int(until))
+
     def choose(self, k: int, alpha: int, q_values: np.ndarray | None, proposed: int) -> int:
         """The action to execute at decision ``k`` (from 1).
 
@@ -117,10 +175,10 @@ class ExitTabu:
             q_values: the policy's Q-values (n_actions,), or None (then ``proposed`` stands).
             proposed: the policy's greedy action.
         """
-        if self.decisions <= 0 or q_values is None:
+        if q_values is None:
             return int(proposed)
         if alpha == 0:
-            if self._last_rl is not None:
+            if self._last_rl is not None and self.decisions > 0:
                 self._until[self._last_rl] = k + self.decisions
             return int(proposed)
         q = np.asarray(q_values, dtype=np.float64)

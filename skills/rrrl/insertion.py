@@ -48,7 +48,7 @@ from tendtree.skills.rrrl.actions import (
     alpha,
     get_action_set,
 )
-from tendtree.skills.rrrl.breakers import ExitRotation, ExitTabu, StallRelief
+from tendtree.skills.rrrl.breakers import CycleDetector, ExitRotation, ExitTabu, StallRelief
 from tendtree.skills.rrrl.state import (
     STATE_LAYOUTS,
     WRENCH,
@@ -149,6 +149,20 @@ class RRRLConfig(Config):
         "RRRLInsertion.decide); 0 turns it off.",
         bounds=(0, 50),
     )
+    cycle_period: int = field(
+        0,
+        "execution: cycle tabu (tendtree.skills.rrrl.breakers): the longest period of a "
+        "repeating pattern of RL actions that is broken, 0 (off: the law the policies were "
+        "trained with; the RRRL leaf turns it on) or >= 2.",
+        bounds=(0, 8),
+    )
+    cycle_decisions: int = field(
+        4,
+        "execution: decisions for which a broken pattern's actions are barred (the "
+        "next-best Q-value's instead; needs the Q-values, see RRRLInsertion.decide).",
+        positive=True,
+        bounds=(1, 50),
+    )
     exit_rotation: bool = field(
         False,
         "execution: exit rotation (tendtree.skills.rrrl.breakers): each exit from the region "
@@ -222,6 +236,9 @@ class RRRLConfig(Config):
             # a stall is judged against the poses window and window - 1 decisions ago: with a
             # window of 1 the latter is the current pose, so every decision would be relieved
             raise self.error("stall_window", "must be 0 (off) or >= 2, got 1")
+        if self.cycle_period == 1:
+            # a period of 1 is one action repeated: a push, not a dither (stall relief's case)
+            raise self.error("cycle_period", "must be 0 (off) or >= 2, got 1")
 
     @property
     def actions(self) -> ActionSet:
@@ -399,6 +416,7 @@ class RRRLInsertion:
             c.stall_window, c.stall_move_m, c.relief_fraction, c.relief_decisions
         )
         self._tabu = ExitTabu(c.tabu_decisions, self._actions.n_actions)
+        self._cycle = CycleDetector(c.cycle_period)
         lateral = (6, 7) if c.state_layout == WRENCH_LATERAL else ()
         self._rotation = ExitRotation(c.exit_rotation, self._actions.wrenches, lateral)
         self._returning = False  # pi_H returning to the DFP's axis (home_return_m)
@@ -417,6 +435,11 @@ class RRRLInsertion:
             state: the raw state (:meth:`state`).
         """
         return self._rotation.to_task(policy.q_values(self._rotation.view(state)))
+
+    @property
+    def cycles_broken(self) -> int:
+        """Repeating action patterns the cycle tabu broke so far."""
+        return self._cycle.cycles
 
     @property
     def tabu_overrides(self) -> int:
@@ -520,7 +543,8 @@ class RRRLInsertion:
         """Start the next decision period: the α guard picks π_θ's ``proposed`` action or π_H.
 
         With ``stall_window`` > 0 the action's lateral force may be relieved, with
-        ``tabu_decisions`` > 0 and ``q_values`` given the exit tabu may replace ``proposed``
+        ``tabu_decisions`` > 0 (exit tabu) or ``cycle_period`` > 0 (cycle tabu) and
+        ``q_values`` given, a tabu may replace ``proposed``
         (:mod:`tendtree.skills.rrrl.breakers`).
 
         Args:
@@ -558,7 +582,13 @@ class RRRLInsertion:
         now = robot.time
         self._t_next = self._t_first + self.k * self.config.decision_period_s
         self._relief = self._stall.update(offset, self.depth_of(T))
+        if a == 1 and q_values is not None:
+            pattern = self._cycle.pattern()
+            if pattern is not None:  # all actions in it: bar the one it would take next
+                barred = pattern if len(set(pattern)) < self._actions.n_actions else pattern[:1]
+                self._tabu.bar(barred, self.k + self.config.cycle_decisions)
         chosen = self._tabu.choose(self.k, a, q_values, int(proposed))
+        self._cycle.record(chosen if a == 1 else None)
         self._rotation.observe(a)
         if a == 1:
             self.relieved_decisions += int(self._relief < 1.0)
