@@ -6,6 +6,9 @@ name       leaf                                            the paper's row
 =========  ==============================================  =====================================
 ``none``   :class:`~.insert_taught_pose.InsertTaughtPose`  "Only teach" (press, no search)
 ``spiral`` :class:`~.insert_spiral.InsertSpiral`           "+ spiral searching"
+``gentle-  :class:`~.insert_spiral.InsertGentleSpiral`     (not in the paper) the spiral with
+spiral``                                                   compliant, force-bounded laterals:
+                                                           the fallback of ``rrrl+gentle-spiral``
 ``rrrl``   :class:`~.rrrl_insert.RRRLInsert`                "Our method" (imported when built:
                                                            it loads torch)
 =========  ==============================================  =====================================
@@ -25,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any, Protocol
 
-from tendtree.behaviours.insert_spiral import InsertSpiral
+from tendtree.behaviours.insert_spiral import InsertGentleSpiral, InsertSpiral
 from tendtree.behaviours.insert_taught_pose import InsertTaughtPose
 from tendtree.behaviours.insertion import InsertionConfig, InsertionLeaf
 from tendtree.skills.errors import ConfigError
@@ -47,11 +50,25 @@ _REGISTRY: dict[str, LeafFactory] = {
     "none": InsertTaughtPose,
     "spiral": InsertSpiral,
     "rrrl": _rrrl,
+    "gentle-spiral": InsertGentleSpiral,
 }
 
 
+#: The leaves a bench or the demo runs when none are named: the paper's three rows (``none``,
+#: ``spiral``, ``rrrl``); ``gentle-spiral`` and leaves registered with ``in_defaults=False`` run
+#: only when named.
+_NOT_DEFAULT: set[str] = {"gentle-spiral"}
+
+
+def default_insertions() -> tuple[str, ...]:
+    """The registered leaves run when none are named (the paper's rows and leaves registered
+    with ``in_defaults=True``), in registration order."""
+    return tuple(n for n in _REGISTRY if n not in _NOT_DEFAULT)
+
+
 def insertion_names() -> tuple[str, ...]:
-    """The registered insertion leaves, in registration order (``none``, ``spiral``, ``rrrl``)."""
+    """The registered insertion leaves, in registration order (``none``, ``spiral``, ``rrrl``,
+    ``gentle-spiral``)."""
     return tuple(_REGISTRY)
 
 
@@ -97,8 +114,13 @@ def check_insertions(specs: Iterable[str]) -> None:
         insertion_chain(spec)
 
 
-def register_insertion_leaf(name: str, factory: LeafFactory) -> None:
+def register_insertion_leaf(name: str, factory: LeafFactory, *, in_defaults: bool = True) -> None:
     """Make ``factory`` available as the insertion leaf ``name``.
+
+    Args:
+        name: the leaf's name (no ``+``).
+        factory: builds the leaf.
+        in_defaults: whether a bench or the demo runs it when no leaves are named.
 
     Raises:
         ConfigError: the name is taken.
@@ -108,6 +130,8 @@ def register_insertion_leaf(name: str, factory: LeafFactory) -> None:
     if not name or CHAIN_SEP in name:
         raise ConfigError(f"insertion leaf name {name!r} must be non-empty, without '{CHAIN_SEP}'")
     _REGISTRY[name] = factory
+    if not in_defaults:
+        _NOT_DEFAULT.add(name)
 
 
 def make_insertion_leaf(

@@ -13,7 +13,11 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from tendtree.behaviours.insertion_leaves import insertion_chain, insertion_names
+from tendtree.behaviours.insertion_leaves import (
+    default_insertions,
+    insertion_chain,
+    insertion_names,
+)
 from tendtree.cli import options
 from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
 from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
@@ -69,10 +73,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--insertion",
         type=options.names(insertion_names, check=insertion_chain),
-        default=list(insertion_names()),
+        default=list(default_insertions()),
         metavar="LIST",
         help=f"comma-separated insertion leaves ({','.join(insertion_names())}) or chains "
-        "tried in turn ('rrrl+spiral': RRRL, then the spiral if it fails)",
+        "tried in turn ('rrrl+spiral': RRRL, then the spiral if it fails; 'rrrl+gentle-spiral': "
+        f"then the force-bounded spiral); default {','.join(default_insertions())}",
     )
     p.add_argument(
         "--groups",
@@ -219,7 +224,7 @@ def run_machine_tending(args: argparse.Namespace) -> int:
             "--task machine-tending uses the oracle skill of each station: --skill, "
             "--teaching, --log, --actions and --population do not apply"
         )
-    leaves = ["rrrl"] if args.insertion == list(insertion_names()) else args.insertion
+    leaves = ["rrrl"] if args.insertion == list(default_insertions()) else args.insertion
     if len(leaves) != 1:
         raise TendtreeError("--task machine-tending takes one --insertion leaf")
     insertion = leaves[0]

@@ -46,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tendtree.behaviours.insertion_leaves import insertion_names
+    from tendtree.behaviours.insertion_leaves import default_insertions
     from tendtree.experiments.bench import run_bench, teach_skills
     from tendtree.experiments.bench_report import write_outputs
     from tendtree.experiments.table2 import GROUPS, markdown_table
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     w = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"  {k:<{w}}  {v}")
-    insertions = insertion_names()
+    insertions = default_insertions()
     n = len(insertions) * len(GROUPS) * args.trials
     print(
         f"2/2 tending: {n} trials ({', '.join(insertions)} x {', '.join(GROUPS)} x "

@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 import numpy as np
 import py_trees
 
-from tendtree.behaviours.insertion_leaves import check_insertions, insertion_names
+from tendtree.behaviours.insertion_leaves import check_insertions, default_insertions
 from tendtree.experiments.bench_trials import (
     BenchTrials,
     Task,
@@ -180,7 +180,7 @@ def run_bench(
     """
     if trials < 1 or workers < 1:
         raise ConfigError(f"trials and workers must be >= 1, got {trials}, {workers}")
-    insertions = insertion_names() if insertions is None else tuple(insertions)
+    insertions = default_insertions() if insertions is None else tuple(insertions)
     check_insertions(insertions)
     skills = _skill_sources(skill)
     if observe is not None:
