@@ -24,7 +24,7 @@ about the press force and the saturated lateral force, not the cup's spring at f
 Measured (tree level, the same trials): alone on 25 trials of those cells 25/25 seated, holder
 force max 10.2 N, mean 14.4 s (plain spiral 25/25, max 31.0 N, 17.1 s); as RRRL's fallback
 (``rrrl+gentle-spiral``) on the 15 cells of population 8181 where RRRL had failed, 75/75, max
-12.5 N (RRRL's own), the 23 rescued searches 18-31 s.
+12.5 N (RRRL's own), the 15 rescued searches 18-31 s.
 """
 
 from __future__ import annotations
