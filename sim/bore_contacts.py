@@ -14,15 +14,20 @@ its bore-side face (the −x face, the scene's convention), the horizontal direc
 bore axis to the piece (the one that separates a chamfer piece from a part deep in the bore,
 where the chamfer's plane would not), and straight down (the part above the piece). A piece
 that one of them separates by more than ``REACH_M`` cannot touch the part: with margin 0 MuJoCo
-would make no contact there, so leaving the pair out changes nothing in the physics. Such a piece is
-moved to the ``FAR_FROM_PART`` collision bit, which the robot's geoms (and the sealed cup's)
-still collide with and the part does not.
+would make no contact there, so leaving the pair out changes nothing in the physics. A piece
+separated by more than ``KEEP_M`` is moved to the ``FAR_FROM_PART`` collision bit, which the
+robot's geoms (and the sealed cup's) still collide with and the part does not; the pieces in
+between are kept colliding (a pair that does not touch adds no contact, so any superset of the
+reachable pieces gives the same contacts).
 
 The test runs on the part's pose in ``qpos``, the pose the next step's collision detection uses.
 It is repeated only when the part may have closed the smallest gap found: the part is
 symmetric about its axis, so between two poses no point of it moves more than ``|Δp| + θ·L``
 (Δp of its bottom centre, θ the angle between the axes, L its largest distance from the bottom
-centre), and a resting or slowly moving part costs a few float operations per period.
+centre), and a resting or slowly moving part costs a few float operations per period. The
+band ``KEEP_M`` − ``REACH_M`` is what a part sliding along the wall may travel before the test
+is due again: with no band it was due at most periods of a search (the next piece along the wall
+is always close), with 0.2 mm at about one in fourteen, for a few more pieces left in.
 """
 
 from __future__ import annotations
@@ -37,6 +42,9 @@ from tendtree.sim.scene import BORE_PIECES, ENV, FAR_FROM_PART, PART, ROBOT, Cel
 #: A piece counts as reachable when the part's support comes this close to it [m]: far above
 #: rounding, far below the bore's clearance.
 REACH_M = 1e-5
+#: Pieces within this of the part stay colliding with it [m] (at least ``REACH_M``): the band
+#: above ``REACH_M`` spares the test while the part moves less than it.
+KEEP_M = 2e-4
 
 
 class BoreContacts:
@@ -106,7 +114,8 @@ class BoreContacts:
         self._tested, self._gap = (), 0.0
 
     def reachable(self) -> np.ndarray:
-        """Which pieces (in model order) the part may touch in the coming step (a copy)."""
+        """Which pieces (in model order) collide with the part in the coming step: every piece
+        it may touch and those within ``KEEP_M`` of it (a copy)."""
         return self._reachable.copy()
 
     def update(self, data: mujoco.MjData) -> None:
@@ -152,7 +161,7 @@ class BoreContacts:
         sin_tilt = math.sqrt(max(1.0 - az * az, 0.0))
         lowest = pz + min(h * az - r * sin_tilt for h, r in self._rim_list)
         gap = np.maximum(gap_axes, lowest - self._top)  # (k,) separation of each piece [m]
-        reachable = gap <= REACH_M
+        reachable = gap <= KEEP_M  # the reachable pieces (gap <= REACH_M) and the band
         if reachable.tobytes() != self._reachable.tobytes():
             self._set(reachable)
         self._tested = pose

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tendtree.sim.bore_contacts import REACH_M
+from tendtree.sim.bore_contacts import KEEP_M, REACH_M
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, press
@@ -46,11 +46,12 @@ def test_contacts_equal_those_with_every_piece(offset_mm):
     every_piece = copy.copy(cell.model)
     holder = cell.model.body("holder").id
     sync = robot.sync
-    checked, touching, left_out = 0, 0, 0
+    checked, touching, left_out, retested = 0, 0, 0, 0
 
     def checking_sync() -> None:
-        nonlocal checked, touching, left_out
+        nonlocal checked, touching, left_out, retested
         before = copy.copy(cell.data)
+        last_test = bore._tested
         every_piece.geom_contype[:] = cell.model.geom_contype  # the cup's state
         every_piece.geom_conaffinity[:] = cell.model.geom_conaffinity
         every_piece.geom_contype[pieces] = ENV
@@ -65,6 +66,7 @@ def test_contacts_equal_those_with_every_piece(offset_mm):
         if any(holder in cell.model.geom_bodyid[[c[0], c[1]]] for c in made):
             touching += 1
             left_out += int(np.sum(~bore.reachable()))
+            retested += bore._tested is not last_test
 
     robot.sync = checking_sync
     carry_above_holder(robot, part_T_tcp, tuple(1e-3 * np.array(offset_mm)))
@@ -72,6 +74,9 @@ def test_contacts_equal_those_with_every_piece(offset_mm):
     del robot.sync
     assert checked > 2500 and touching > 150  # carried in from afar, then on the holder
     assert left_out / touching > 0.6 * len(pieces)  # most pieces were left out on the holder
+    # the band of pieces kept colliding spares the test while the part slides (without it the
+    # test was repeated at 412 of 569 such periods 1 mm off)
+    assert retested <= 0.25 * touching
 
 
 def test_the_robot_collides_with_every_piece_reachable_or_not():
@@ -107,7 +112,7 @@ def _array_form(bc, qpos: np.ndarray) -> tuple[np.ndarray, float]:
     az = float(a[2])
     lowest = p[2] + float((rz[:, 0] * az - rr[:, 0] * np.sqrt(max(1.0 - az * az, 0.0))).min())
     gap = np.maximum(gap_axes, lowest - bc._top)
-    reachable = gap <= REACH_M
+    reachable = gap <= KEEP_M
     return reachable, (float(gap[~reachable].min()) - REACH_M if not reachable.all() else 0.0)
 
 
