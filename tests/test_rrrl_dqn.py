@@ -20,7 +20,7 @@ from tendtree.skills.rrrl.actions import (
     register_action_set,
     reward,
 )
-from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig, QNetwork
+from tendtree.skills.rrrl.dqn import DoubleDQN, DQNConfig, QNetwork, clip_grad_norm
 from tendtree.skills.rrrl.replay import Batch
 
 # ----------------------------------------------------------------------------------- config
@@ -176,6 +176,65 @@ def test_importance_weights_scale_each_sample() -> None:
     # gradient at all and stays 0; with all weights 1 it moves.
     assert torch.equal(only_first.q_network.net[4].bias[0], torch.tensor(0.0))
     assert not torch.equal(all_three.q_network.net[4].bias[0], torch.tensor(0.0))
+
+
+def test_clip_grad_norm_gives_torchs_clipped_gradients_bit_for_bit() -> None:
+    rng = np.random.default_rng(4)
+    for scale in (1e-3, 1.0, 30.0):  # below and above the limit
+        net, ref = QNetwork(6, 8), QNetwork(6, 8)
+        ref.load_state_dict(net.state_dict())
+        for p, q in zip(net.parameters(), ref.parameters(), strict=True):
+            g = torch.as_tensor(scale * rng.standard_normal(tuple(p.shape)), dtype=torch.float32)
+            p.grad, q.grad = g.clone(), g.clone()
+        net.net[4].bias.grad = ref.net[4].bias.grad = None  # a parameter without a gradient
+        clip_grad_norm(tuple(net.parameters()), 10.0)
+        torch.nn.utils.clip_grad_norm_(ref.parameters(), 10.0)
+        for p, q in zip(net.parameters(), ref.parameters(), strict=True):
+            assert (p.grad is None and q.grad is None) or torch.equal(p.grad, q.grad)
+
+
+def test_updates_give_the_stock_torch_steps_weights_bit_for_bit() -> None:
+    """The agent's update (foreach Adam, its own zero_grad and clipping) against the same loss
+    stepped by torch's per-tensor Adam, zero_grad() and clip_grad_norm_()."""
+    rng = np.random.default_rng(5)
+    agent = DoubleDQN(6, 8, DQNConfig(), seed=2)
+    ref = DoubleDQN(6, 8, DQNConfig(), seed=2)
+    ref.optimizer = torch.optim.Adam(ref.q_network.parameters(), lr=ref.config.lr)
+
+    def stock_step() -> None:
+        ref.optimizer.zero_grad()
+        ref._loss.backward()
+        torch.nn.utils.clip_grad_norm_(ref.q_network.parameters(), ref.config.max_grad_norm)
+        ref.optimizer.step()
+
+    for i in range(30):
+        batch = Batch(
+            obs=rng.standard_normal((16, 6)).astype(np.float32),
+            actions=rng.integers(0, 8, 16),
+            rewards=(20.0 * rng.standard_normal(16)).astype(np.float32),  # clipped at times
+            next_obs=rng.standard_normal((16, 6)).astype(np.float32),
+            dones=(rng.random(16) < 0.2).astype(np.float32),
+            weights=rng.random(16).astype(np.float32),
+            indices=np.arange(16),
+        )
+        td = agent.update(batch)
+        target = ref.td_target(
+            torch.as_tensor(batch.rewards),
+            torch.as_tensor(batch.next_obs),
+            torch.as_tensor(batch.dones),
+        )
+        q = ref.q_network(torch.as_tensor(batch.obs)).gather(
+            1, torch.as_tensor(batch.actions).unsqueeze(1)
+        )
+        per_sample = torch.nn.functional.huber_loss(q.squeeze(1), target, reduction="none")
+        ref._loss = (torch.as_tensor(batch.weights) * per_sample).mean()  # type: ignore[attr-defined]
+        stock_step()
+        np.testing.assert_array_equal(td, (target - q.squeeze(1)).detach().numpy())
+        if i % 10 == 9:
+            agent.sync_target()
+            ref.sync_target()
+    for p, q in zip(agent.q_network.parameters(), ref.q_network.parameters(), strict=True):
+        assert torch.equal(p, q)
 
 
 def test_sync_target_copies_the_online_network() -> None:

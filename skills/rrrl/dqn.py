@@ -140,6 +140,21 @@ class DQNConfig(Config):
         return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
 
 
+@torch.no_grad()
+def clip_grad_norm(params: tuple[torch.Tensor, ...], max_norm: float) -> None:
+    """Scale the gradients of ``params`` so that their global L2 norm is at most ``max_norm``.
+
+    The operations of ``torch.nn.utils.clip_grad_norm_`` on CPU tensors of one dtype (the norm
+    of the per-tensor norms, ``min(max_norm / (norm + 1e-6), 1)`` applied with foreach ops),
+    the same bits, without its grouping of the tensors by device and dtype at every call.
+    """
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return
+    total = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
+    torch._foreach_mul_(grads, torch.clamp(float(max_norm) / (total + 1e-6), max=1.0))
+
+
 class QNetwork(nn.Module):
     """MLP ``state → Q(state, ·)``: two hidden ReLU layers, one linear output per action.
 
@@ -199,7 +214,10 @@ class DoubleDQN:
             self.target_network = QNetwork(state_size, n_actions, self.config.hidden_sizes)
         self.target_network.load_state_dict(self.q_network.state_dict())
         self.target_network.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=self.config.lr)
+        # foreach: the per-tensor Adam's ops, each applied to the same tensors (the same bits),
+        # in a few calls instead of a Python loop over the six tensors
+        self._params = tuple(self.q_network.parameters())
+        self.optimizer = torch.optim.Adam(self._params, lr=self.config.lr, foreach=True)
         self.n_updates = 0
         self.last_loss = float("nan")
 
@@ -272,9 +290,10 @@ class DoubleDQN:
             per_sample = per_sample + self.config.demo_loss_weight * demo * j_e
         loss = (weights * per_sample).mean()
 
-        self.optimizer.zero_grad()
+        for p in self._params:  # what optimizer.zero_grad() does, without its wrappers
+            p.grad = None
         loss.backward()
-        nn.utils.clip_grad_norm_(self.q_network.parameters(), self.config.max_grad_norm)
+        clip_grad_norm(self._params, self.config.max_grad_norm)
         self.optimizer.step()
         self.n_updates += 1
         self.last_loss = float(loss.item())
