@@ -29,6 +29,7 @@ class SumTree:
         self._size = 1 << max(0, (capacity - 1).bit_length())  # leaves incl. padding
         self._depth = self._size.bit_length() - 1  # levels below the root
         self._tree = np.zeros(2 * self._size, dtype=np.float64)  # node 0 unused
+        self._children = self._tree.reshape(-1, 2)  # row i: the children 2i, 2i + 1 of node i
 
     @property
     def capacity(self) -> int:
@@ -73,11 +74,13 @@ class SumTree:
             return
         nodes = self._size + idx
         tree[nodes] = vals
+        children = self._children
         # One vectorised pass per level (all leaves share a depth). A parent reached twice is
         # written twice with the same sum of its children, so duplicates need no np.unique.
         for _ in range(self._depth):
-            nodes = nodes // 2
-            tree[nodes] = tree[2 * nodes] + tree[2 * nodes + 1]
+            nodes >>= 1  # a new array above: halved in place
+            pair = children[nodes]  # (n, 2): one gather for both children
+            tree[nodes] = pair[:, 0] + pair[:, 1]
 
     def find(self, prefix: float | np.ndarray) -> int | np.ndarray:
         """Leaf index ``j`` with ``cumsum[j-1] <= prefix < cumsum[j]`` (vectorised over prefix).
@@ -93,16 +96,18 @@ class SumTree:
         """
         if self.total <= 0.0:
             raise ValueError("cannot search an empty sum tree (total is 0)")
-        mass = np.array(prefix, dtype=np.float64, ndmin=1)  # a copy: reduced in place below
+        # a flat copy: reduced in place below
+        mass = np.array(prefix, dtype=np.float64, ndmin=1).reshape(-1)
         nodes = np.ones(mass.shape, dtype=np.int64)
+        children = self._children
         for _ in range(self._depth):
-            left = 2 * nodes
-            left_mass = self._tree[left]
+            pair = children[nodes]  # (n, 2): the left and right child of each node
+            left_mass = pair[:, 0]
             # Go right only if the mass lies beyond the left subtree AND the right subtree holds
             # something; otherwise a rounding excess would walk into zero-valued leaves.
-            go_right = (mass >= left_mass) & (self._tree[left + 1] > 0.0)
-            mass = np.where(go_right, mass - left_mass, mass)
-            nodes = np.where(go_right, left + 1, left)
+            go_right = (mass >= left_mass) & (pair[:, 1] > 0.0)
+            np.subtract(mass, left_mass, out=mass, where=go_right)
+            nodes = 2 * nodes + go_right  # the right child is the left one + 1
         leaves = nodes - self._size
         return int(leaves[0]) if np.ndim(prefix) == 0 else leaves.reshape(np.shape(prefix))
 
