@@ -201,9 +201,9 @@ def test_updates_give_the_stock_torch_steps_weights_bit_for_bit() -> None:
     ref = DoubleDQN(6, 8, DQNConfig(), seed=2)
     ref.optimizer = torch.optim.Adam(ref.q_network.parameters(), lr=ref.config.lr)
 
-    def stock_step() -> None:
+    def stock_step(loss: torch.Tensor) -> None:
         ref.optimizer.zero_grad()
-        ref._loss.backward()
+        loss.backward()
         torch.nn.utils.clip_grad_norm_(ref.q_network.parameters(), ref.config.max_grad_norm)
         ref.optimizer.step()
 
@@ -227,8 +227,7 @@ def test_updates_give_the_stock_torch_steps_weights_bit_for_bit() -> None:
             1, torch.as_tensor(batch.actions).unsqueeze(1)
         )
         per_sample = torch.nn.functional.huber_loss(q.squeeze(1), target, reduction="none")
-        ref._loss = (torch.as_tensor(batch.weights) * per_sample).mean()  # type: ignore[attr-defined]
-        stock_step()
+        stock_step((torch.as_tensor(batch.weights) * per_sample).mean())
         np.testing.assert_array_equal(td, (target - q.squeeze(1)).detach().numpy())
         if i % 10 == 9:
             agent.sync_target()
