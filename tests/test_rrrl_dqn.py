@@ -178,6 +178,18 @@ def test_importance_weights_scale_each_sample() -> None:
     assert not torch.equal(all_three.q_network.net[4].bias[0], torch.tensor(0.0))
 
 
+def test_forward_is_the_sequentials_bit_for_bit_with_the_same_gradients() -> None:
+    torch.manual_seed(0)
+    for hidden in ((64, 64), (5, 17)):
+        net = QNetwork(6, 8, hidden)
+        x = torch.randn(64, 6)
+        y, y_seq = net(x), net.net(x)
+        assert torch.equal(y, y_seq)
+        grads = torch.autograd.grad(y.square().sum(), tuple(net.parameters()))
+        grads_seq = torch.autograd.grad(y_seq.square().sum(), tuple(net.parameters()))
+        assert all(torch.equal(g, h) for g, h in zip(grads, grads_seq, strict=True))
+
+
 def test_clip_grad_norm_gives_torchs_clipped_gradients_bit_for_bit() -> None:
     rng = np.random.default_rng(4)
     for scale in (1e-3, 1.0, 30.0):  # below and above the limit

@@ -175,13 +175,19 @@ class QNetwork(nn.Module):
             width = h
         layers.append(nn.Linear(width, n_actions))
         self.net = nn.Sequential(*layers)
+        self._linears = tuple(m for m in layers if isinstance(m, nn.Linear))
         self.state_size = state_size
         self.n_actions = n_actions
         self.hidden_sizes = tuple(hidden_sizes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Q-values (B, n_actions) of states (B, state_size)."""
-        return self.net(x)
+        # the Sequential's linear and ReLU ops called directly: the same ops (the same bits)
+        # without a module call per layer, which cost 40 % of a forward pass on these sizes
+        *hidden, out = self._linears
+        for layer in hidden:
+            x = torch.relu(F.linear(x, layer.weight, layer.bias))
+        return F.linear(x, out.weight, out.bias)
 
 
 class DoubleDQN:
