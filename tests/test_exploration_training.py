@@ -30,6 +30,7 @@ def test_training_tree_learns_checkpoints_every_episode_and_resumes(tmp_path):
     assert more.episodes_total == 4 and len(more.success) == 2
     again = load_checkpoint(ckpt).training["online"]
     assert again["resumed_from"] == 2 and again["success"][:2] == first.success
+    assert again["resumed_exactly"] is True  # the replay buffer and optimiser came back too
     assert again["env_steps"] > online["env_steps"]
     w0, w1 = saved.state_dict, load_checkpoint(ckpt).state_dict
     assert any(not np.array_equal(w0[k].numpy(), w1[k].numpy()) for k in w0)  # it learned

@@ -19,7 +19,10 @@ the over-estimation of ``max_a Q_target(s', a)``. The loop itself lives in
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -27,6 +30,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from tendtree.skills.config_io import Config, check_value, field
+from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.demonstrations import margin_loss
 from tendtree.skills.rrrl.replay import Batch
 
@@ -304,6 +308,32 @@ class DoubleDQN:
         self.n_updates += 1
         self.last_loss = float(loss.item())
         return (target - q_taken).detach().numpy().astype(np.float64)
+
+    def training_state(self) -> dict[str, Any]:
+        """What a resumed run needs to go on exactly: both networks, the optimiser's moments
+        and step counts, the update count (tensors are copies)."""
+        return {
+            "q_network": {k: v.detach().clone() for k, v in self.q_network.state_dict().items()},
+            "target_network": {
+                k: v.detach().clone() for k, v in self.target_network.state_dict().items()
+            },
+            "optimizer": copy.deepcopy(self.optimizer.state_dict()),
+            "n_updates": self.n_updates,
+        }
+
+    def load_training_state(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`training_state`'s state (networks of this shape).
+
+        Raises:
+            ConfigError: networks or an optimiser state that do not fit this agent.
+        """
+        try:
+            self.q_network.load_state_dict(dict(state["q_network"]))
+            self.target_network.load_state_dict(dict(state["target_network"]))
+            self.optimizer.load_state_dict(dict(state["optimizer"]))
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise ConfigError(f"the saved learner state does not fit this agent: {e}") from e
+        self.n_updates = int(state["n_updates"])
 
     def sync_target(self) -> None:
         """Copy the online weights into the target network (hard update, τ = 1)."""

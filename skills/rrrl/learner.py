@@ -16,6 +16,7 @@ replay sampling), so a seeded run repeats exactly.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -166,6 +167,40 @@ class Learner:
         bootstrapping from the last state reached. Nothing to do with one-step returns or after
         a terminal step."""
         self._store(self.nstep.flush())
+
+    def state_dict(self) -> dict[str, Any]:
+        """The learner's whole state between episodes: the agent's training state, the replay
+        buffer, the ε-greedy stream and the step counter. Loaded into a learner of the same
+        sizes and hyper-parameters (:meth:`load_state_dict`), the run goes on as if never cut.
+
+        Raises:
+            ConfigError: n-step transitions still pending (call :meth:`end_episode` first).
+        """
+        if len(self.nstep):
+            raise ConfigError("the learner's state is saved between episodes (n-step pending)")
+        return {
+            "step": self.step,
+            "rng": self.rng.bit_generator.state,
+            "agent": self.agent.training_state(),
+            "buffer": self.buffer.state_dict(),
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s state.
+
+        Raises:
+            ConfigError: a state that does not fit this learner's network or buffer.
+        """
+        try:
+            step, rng = int(state["step"]), state["rng"]
+            agent, buffer = state["agent"], state["buffer"]
+        except (KeyError, TypeError, ValueError) as e:
+            raise ConfigError(f"learner state is missing or has a bad entry: {e}") from e
+        self.agent.load_training_state(agent)
+        self.buffer.load_state_dict(buffer)
+        self.rng.bit_generator.state = rng
+        self.step = step
+        self.epsilon = self.config.epsilon_at(self.step)
 
     def _store(self, transitions: list[NStepTransition], demo: bool = False) -> int:
         for t in transitions:

@@ -13,7 +13,8 @@ keep being replayed, and a batch says which of its samples are demonstrations.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -220,6 +221,75 @@ class PrioritizedReplayBuffer:
             steps=self._steps[:n].copy(),
             demo=self._demo[:n].copy(),
         )
+
+    def state_dict(self) -> dict[str, Any]:
+        """The buffer's whole state as numpy arrays and plain values: the stored
+        transitions, their priorities and sum-tree leaves, the FIFO position, the largest
+        priority and the sampling stream, so that a loaded buffer samples what this one would."""
+        n = self._len
+        return {
+            "obs_dim": self.obs_dim,
+            "capacity": self.capacity,
+            "alpha": self.alpha,
+            "len": n,
+            "next": self._next,
+            "n_demo": self.n_demo,
+            "max_priority": self._max_priority,
+            "obs": self._obs[:n].copy(),
+            "next_obs": self._next_obs[:n].copy(),
+            "actions": self._actions[:n].copy(),
+            "rewards": self._rewards[:n].copy(),
+            "dones": self._dones[:n].copy(),
+            "steps": self._steps[:n].copy(),
+            "demo": self._demo[:n].copy(),
+            "priorities": self._priorities[:n].copy(),
+            "leaves": self._tree.values()[:n],
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s state into this buffer (same size, capacity and α).
+
+        Raises:
+            ConfigError: a state of another buffer layout, or one that does not hold together.
+        """
+        for key in ("obs_dim", "capacity", "alpha"):
+            if state.get(key) != getattr(self, key):
+                raise ConfigError(
+                    f"replay state has {key} {state.get(key)!r}, this buffer {getattr(self, key)!r}"
+                )
+        n = int(state["len"])
+        arrays: dict[str, tuple[np.ndarray | None, tuple[int, ...]]] = {
+            "obs": (self._obs, (n, self.obs_dim)),
+            "next_obs": (self._next_obs, (n, self.obs_dim)),
+            "actions": (self._actions, (n,)),
+            "rewards": (self._rewards, (n,)),
+            "dones": (self._dones, (n,)),
+            "steps": (self._steps, (n,)),
+            "demo": (self._demo, (n,)),
+            "priorities": (self._priorities, (n,)),
+            "leaves": (None, (n,)),
+        }
+        for key, (_, shape) in arrays.items():
+            got = np.shape(state[key])
+            if tuple(got) != shape:
+                raise ConfigError(f"replay state {key} has shape {tuple(got)}, not {shape}")
+        n_demo, nxt = int(state["n_demo"]), int(state["next"])
+        if not (0 <= n_demo <= n <= self.capacity and n_demo <= nxt < self.capacity):
+            raise ConfigError(f"replay state positions do not hold together: {n_demo=} {nxt=} {n=}")
+        leaves = np.asarray(state["leaves"], dtype=np.float64)
+        if not np.all(np.isfinite(leaves)) or np.any(leaves < 0):
+            raise ConfigError("replay state priorities must be finite and >= 0")
+        for key, (dest, _) in arrays.items():
+            if dest is not None:
+                dest[:] = 0 if key != "steps" else 1
+                dest[:n] = np.asarray(state[key])
+        self._tree = SumTree(self.capacity)
+        if n:  # parents are sums of their children: the same tree as the one saved
+            self._tree.update(np.arange(n, dtype=np.int64), leaves)
+        self._len, self._next, self.n_demo = n, nxt, n_demo
+        self._max_priority = float(state["max_priority"])
+        self._rng.bit_generator.state = state["rng"]
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
         """Set the priorities of sampled transitions to ``|δ| + ε`` (+ the demonstration bonus).

@@ -5,24 +5,46 @@ with learning on; after each episode :meth:`LearningSession.end_episode` writes 
 checkpoint (atomically: a crash never leaves half a file), whose ``training.online`` entry
 records the episodes done, the env steps, the per-episode success and the seed. Starting a
 session on an existing checkpoint resumes it: the network, the step counter (so ε and β go on
-along their schedules) and the record continue. The replay buffer is not saved: a resumed run
-refills it (``learning_starts`` transitions before its first update).
+along their schedules) and the record continue.
+
+Beside the checkpoint, ``<checkpoint>.learner`` holds the rest of the learner after every
+episode: the replay buffer (transitions, priorities, FIFO position), the target network, the
+optimiser's moments and the random streams. A run resumed with it goes on exactly as if it had
+never stopped: the same actions, samples and weights. Without it (deleted, or out of step with
+the checkpoint after a crash between the two writes) a resumed run starts from the checkpoint's
+network and step counter with an empty buffer (``learning_starts`` transitions before its first
+update) and says so (``resumed_exactly`` False in the record, a logged warning). A learner file
+that cannot be read is an error, not a silent fresh start.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from tendtree.skills.config_io import to_dict
-from tendtree.skills.errors import ConfigError
+from tendtree.skills.errors import ArtefactError, ConfigError
 from tendtree.skills.rrrl.checkpoint import Policy, save_checkpoint
 from tendtree.skills.rrrl.dqn import DQNConfig
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.learner import Learner
+
+log = logging.getLogger(__name__)
+
+#: ``format`` entry of a learner file.
+LEARNER_FORMAT = "tendtree-rrrl-learner"
+LEARNER_FORMAT_VERSION = 1
+
+
+def learner_path(checkpoint: str | os.PathLike[str]) -> Path:
+    """The learner file that goes with a policy checkpoint: ``<checkpoint>.learner``."""
+    p = Path(checkpoint)
+    return p.with_name(p.name + ".learner")
 
 
 class LearningSession:
@@ -78,6 +100,9 @@ class LearningSession:
             start_step=start_step,
         )
         self.resumed_from = len(self.success)
+        self.resumed_exactly = False
+        if source == self.path:
+            self.resumed_exactly = self._load_learner(start_step)
 
     @property
     def episodes(self) -> int:
@@ -96,6 +121,7 @@ class LearningSession:
         self.success.append(bool(success))
         self.returns.append(float(episode_return))
         rrrl = self.rrrl
+        self._save_learner()
         return save_checkpoint(
             self.path,
             self.learner.agent,
@@ -124,7 +150,88 @@ class LearningSession:
                 "success": list(self.success),
                 "returns": list(self.returns),
                 "resumed_from": self.resumed_from,
+                "resumed_exactly": self.resumed_exactly,
             },
             "dqn_config": to_dict(self.dqn),
             "rrrl": to_dict(self.rrrl),
         }
+
+    def _save_learner(self) -> None:
+        """Write the learner file atomically (temporary file, then rename)."""
+        payload = {
+            "format": LEARNER_FORMAT,
+            "format_version": LEARNER_FORMAT_VERSION,
+            "episodes": len(self.success),
+            "env_steps": self.learner.step,
+            "state": _tensors(self.learner.state_dict()),
+        }
+        dest = learner_path(self.path)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(f".{dest.name}.tmp{os.getpid()}")
+        try:
+            torch.save(payload, tmp)
+            os.replace(tmp, dest)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def _load_learner(self, env_steps: int) -> bool:
+        """Restore the learner file if it belongs to the checkpoint; False if there is none or
+        it is out of step (then the run goes on with an empty buffer, logged).
+
+        Raises:
+            ArtefactError: a learner file that cannot be read or does not fit this learner.
+        """
+        path = learner_path(self.path)
+        if not path.exists():
+            log.warning("%s: no learner file; resuming with an empty replay buffer", self.path)
+            return False
+        try:
+            raw = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # torch raises several types for a damaged file
+            raise ArtefactError(
+                f"{path}: not a readable learner file ({type(e).__name__}: {e}); remove it to "
+                "resume from the checkpoint with an empty replay buffer"
+            ) from e
+        if not isinstance(raw, dict) or raw.get("format") != LEARNER_FORMAT:
+            raise ArtefactError(f"{path}: not a {LEARNER_FORMAT} file")
+        if raw.get("format_version") != LEARNER_FORMAT_VERSION:
+            raise ArtefactError(
+                f"{path}: learner file version {raw.get('format_version')!r}, this tendtree "
+                f"reads {LEARNER_FORMAT_VERSION}"
+            )
+        if raw.get("episodes") != len(self.success) or raw.get("env_steps") != env_steps:
+            log.warning(
+                "%s: learner file of episode %s / step %s, checkpoint of episode %d / step %d "
+                "(a stop between the two writes); resuming with an empty replay buffer",
+                self.path,
+                raw.get("episodes"),
+                raw.get("env_steps"),
+                len(self.success),
+                env_steps,
+            )
+            return False
+        try:
+            self.learner.load_state_dict(_arrays(raw["state"]))
+        except (ConfigError, KeyError, TypeError, ValueError) as e:
+            raise ArtefactError(f"{path}: does not fit this learner: {e}") from e
+        return True
+
+
+def _tensors(value: Any) -> Any:
+    """numpy arrays as tensors, recursively (``torch.load(weights_only=True)`` reads them)."""
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.ascontiguousarray(value))
+    if isinstance(value, dict):
+        return {k: _tensors(v) for k, v in value.items()}
+    return value
+
+
+def _arrays(state: Any) -> Any:
+    """The learner state as :meth:`Learner.load_state_dict` takes it: the replay buffer's
+    entries back as numpy arrays (the agent's stay tensors)."""
+    if not isinstance(state, dict) or not isinstance(state.get("buffer"), dict):
+        raise ConfigError("learner state without a replay buffer entry")
+    buffer = {
+        k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in state["buffer"].items()
+    }
+    return {**state, "buffer": buffer}
