@@ -19,7 +19,10 @@ the over-estimation of ``max_a Q_target(s', a)``. The loop itself lives in
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -27,6 +30,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from tendtree.skills.config_io import Config, check_value, field
+from tendtree.skills.errors import ConfigError
 from tendtree.skills.rrrl.demonstrations import margin_loss
 from tendtree.skills.rrrl.replay import Batch
 
@@ -140,6 +144,21 @@ class DQNConfig(Config):
         return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
 
 
+@torch.no_grad()
+def clip_grad_norm(params: tuple[torch.Tensor, ...], max_norm: float) -> None:
+    """Scale the gradients of ``params`` so that their global L2 norm is at most ``max_norm``.
+
+    The operations of ``torch.nn.utils.clip_grad_norm_`` on CPU tensors of one dtype (the norm
+    of the per-tensor norms, ``min(max_norm / (norm + 1e-6), 1)`` applied with foreach ops),
+    the same bits, without its grouping of the tensors by device and dtype at every call.
+    """
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return
+    total = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
+    torch._foreach_mul_(grads, torch.clamp(float(max_norm) / (total + 1e-6), max=1.0))
+
+
 class QNetwork(nn.Module):
     """MLP ``state → Q(state, ·)``: two hidden ReLU layers, one linear output per action.
 
@@ -160,13 +179,19 @@ class QNetwork(nn.Module):
             width = h
         layers.append(nn.Linear(width, n_actions))
         self.net = nn.Sequential(*layers)
+        self._linears = tuple(m for m in layers if isinstance(m, nn.Linear))
         self.state_size = state_size
         self.n_actions = n_actions
         self.hidden_sizes = tuple(hidden_sizes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Q-values (B, n_actions) of states (B, state_size)."""
-        return self.net(x)
+        # the Sequential's linear and ReLU ops called directly: the same ops (the same bits)
+        # without a module call per layer, which cost 40 % of a forward pass on these sizes
+        *hidden, out = self._linears
+        for layer in hidden:
+            x = torch.relu(F.linear(x, layer.weight, layer.bias))
+        return F.linear(x, out.weight, out.bias)
 
 
 class DoubleDQN:
@@ -199,7 +224,10 @@ class DoubleDQN:
             self.target_network = QNetwork(state_size, n_actions, self.config.hidden_sizes)
         self.target_network.load_state_dict(self.q_network.state_dict())
         self.target_network.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=self.config.lr)
+        # foreach: the per-tensor Adam's ops, each applied to the same tensors (the same bits),
+        # in a few calls instead of a Python loop over the six tensors
+        self._params = tuple(self.q_network.parameters())
+        self.optimizer = torch.optim.Adam(self._params, lr=self.config.lr, foreach=True)
         self.n_updates = 0
         self.last_loss = float("nan")
 
@@ -272,13 +300,40 @@ class DoubleDQN:
             per_sample = per_sample + self.config.demo_loss_weight * demo * j_e
         loss = (weights * per_sample).mean()
 
-        self.optimizer.zero_grad()
+        for p in self._params:  # what optimizer.zero_grad() does, without its wrappers
+            p.grad = None
         loss.backward()
-        nn.utils.clip_grad_norm_(self.q_network.parameters(), self.config.max_grad_norm)
+        clip_grad_norm(self._params, self.config.max_grad_norm)
         self.optimizer.step()
         self.n_updates += 1
         self.last_loss = float(loss.item())
         return (target - q_taken).detach().numpy().astype(np.float64)
+
+    def training_state(self) -> dict[str, Any]:
+        """What a resumed run needs to go on exactly: both networks, the optimiser's moments
+        and step counts, the update count (tensors are copies)."""
+        return {
+            "q_network": {k: v.detach().clone() for k, v in self.q_network.state_dict().items()},
+            "target_network": {
+                k: v.detach().clone() for k, v in self.target_network.state_dict().items()
+            },
+            "optimizer": copy.deepcopy(self.optimizer.state_dict()),
+            "n_updates": self.n_updates,
+        }
+
+    def load_training_state(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`training_state`'s state (networks of this shape).
+
+        Raises:
+            ConfigError: networks or an optimiser state that do not fit this agent.
+        """
+        try:
+            self.q_network.load_state_dict(dict(state["q_network"]))
+            self.target_network.load_state_dict(dict(state["target_network"]))
+            self.optimizer.load_state_dict(dict(state["optimizer"]))
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise ConfigError(f"the saved learner state does not fit this agent: {e}") from e
+        self.n_updates = int(state["n_updates"])
 
     def sync_target(self) -> None:
         """Copy the online weights into the target network (hard update, τ = 1)."""
