@@ -67,10 +67,13 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
         "relief_fraction",
         "relief_decisions",
         "tabu_decisions",
+        "cycle_period",
+        "cycle_decisions",
         "exit_rotation",
         "home_return_m",
     }
     assert set(expected) - set(recorded) <= {"state_layout", "force_limit_n"} | breakers
-    assert not any(expected[k] for k in ("stall_window", "tabu_decisions", "exit_rotation"))
+    off = ("stall_window", "tabu_decisions", "cycle_period", "exit_rotation")
+    assert not any(expected[k] for k in off)
     assert expected["home_return_m"] == 0.0
     assert recorded == {k: v for k, v in expected.items() if k in recorded}
