@@ -6,11 +6,17 @@ random actions, the part in the chamfer and the bore) are snapshot; from each, `
 setting is *exact* when every snapshot ends with the same qpos, qvel and sensor values, bit for
 bit, as with the cell's settings; only an exact setting could be adopted without changing any
 result. The table gives µs per step (``perf_counter`` around ``mj_step``), contacts per step
-and the sha1 of the end states. This script prints, it never asserts.
+and the sha1 of the end states.
+
+``--part-sides 48,24`` adds the opt-in coarser part meshes (``PartConfig.mesh_sides``, not
+exact: another part): for each, mj_step in the snapshots of its own search (same seed and
+actions) and the real-time factor of ``benchmarks/sim_speed.py``'s contact scenario (force mode
+pressing the seated part with 10 N, ``--seconds`` of it). This script prints, it never asserts.
 
 Usage::
 
     python benchmarks/contact_options.py [--seed 5] [--decisions 12] [--steps 100]
+        [--part-sides 48,24,16] [--seconds 2]
 """
 
 from __future__ import annotations
@@ -27,9 +33,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from sim_speed import _contact_setup, measure  # noqa: E402
 from speed_report import load_text  # noqa: E402
 
+from tendtree.sim.cell import SimCell  # noqa: E402
+from tendtree.sim.config import CellConfig, PartConfig  # noqa: E402
 from tendtree.sim.insertion_env import InsertionEnv  # noqa: E402
+from tendtree.sim.sim_robot import SimRobot  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -39,9 +49,11 @@ class Snapshot:
     conaffinity: np.ndarray
 
 
-def snapshots(seed: int, decisions: int) -> tuple[mujoco.MjModel, list[Snapshot]]:
+def snapshots(
+    seed: int, decisions: int, cell: CellConfig | None = None
+) -> tuple[mujoco.MjModel, list[Snapshot]]:
     """States after each decision of a search with random actions."""
-    env = InsertionEnv()
+    env = InsertionEnv(cell)
     env.reset(seed=seed)
     assert env.robot is not None
     m, d = env.robot.cell.model, env.robot.cell.data
@@ -108,12 +120,39 @@ def _no_hull_graph(m: mujoco.MjModel) -> Callable[[], Callable[[], None]]:
     return change
 
 
+def contact_rtf(cell: CellConfig, seconds: float) -> float:
+    """Real-time factor of sim_speed.py's contact scenario in ``cell``."""
+    robot = SimRobot(SimCell(cell))
+    try:
+        wall, _ = measure(robot, _contact_setup(robot), seconds, camera=False)
+        return seconds / wall
+    finally:
+        robot.close()
+
+
+def part_mesh_rows(args: argparse.Namespace) -> None:
+    """mj_step in contact and the contact scenario's real-time factor per part mesh."""
+    print(f"\npart mesh sides (PartConfig.mesh_sides), {load_text()}")
+    print(f"{'sides':>5} {'us/step':>8} {'contacts':>9} {'contact x real time':>20}")
+    for n in (int(x) for x in args.part_sides.split(",")):
+        cell = CellConfig(part=PartConfig(mesh_sides=n))
+        m, snaps = snapshots(args.seed, args.decisions, cell)
+        us, ncon, _ = run(m, snaps, args.steps, lambda: lambda: None)
+        print(f"{n:>5} {us:>8.1f} {ncon:>9.1f} {contact_rtf(cell, args.seconds):>20.1f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=5, help="episode seed")
     ap.add_argument("--decisions", type=int, default=12, help="snapshots (one per decision)")
     ap.add_argument("--steps", type=int, default=100, help="mj_step calls from each snapshot")
+    ap.add_argument("--part-sides", help="part mesh sides to compare, e.g. 48,24,16")
+    ap.add_argument("--seconds", type=float, default=2.0, help="contact scenario length [s]")
+    ap.add_argument("--only-part-sides", action="store_true", help="skip the settings table")
     args = ap.parse_args(argv)
+    if args.part_sides and args.only_part_sides:
+        part_mesh_rows(args)
+        return 0
     m, snaps = snapshots(args.seed, args.decisions)
     o = m.opt
     settings: list[tuple[str, Callable[[], Callable[[], None]]]] = [
@@ -139,6 +178,8 @@ def main(argv: list[str] | None = None) -> int:
         reference = reference or digest
         exact = "yes" if digest == reference else "no"
         print(f"{label:<28} {us:>8.1f} {ncon:>9.1f}  {digest:<12} {exact}")
+    if args.part_sides:
+        part_mesh_rows(args)
     return 0
 
 

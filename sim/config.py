@@ -59,6 +59,14 @@ class PartConfig(Config):
         bounds=(5.0, None),
     )
     marker_id: int = field(7, "ArUco id (dictionary 4X4_50)", bounds=(0, 49))
+    mesh_sides: int = field(
+        48,
+        "sides of the part's collision mesh (its vertices lie on the part's rims; opt-in "
+        "fewer sides make contacts cheaper but the part a polygon whose flats lie "
+        "r·(1 − cos(180°/n)) inside its radius: 0.021 mm at 48, 0.086 mm at 24 for a 20 mm "
+        "part; benchmarks/contact_options.py --part-sides measures the cost)",
+        bounds=(12, 96),
+    )
 
     def check(self) -> None:
         for name, hi in (

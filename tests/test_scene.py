@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tendtree.sim.cell import SimCell
+from tendtree.sim.cell_identity import cell_hash
 from tendtree.sim.config import (
     BaseErrorConfig,
     CameraConfig,
@@ -20,6 +21,7 @@ from tendtree.sim.config import (
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, press
 from tendtree.sim.scene import build
 from tendtree.sim.sim_robot import SimRobot
+from tendtree.skills.errors import ConfigError
 
 SMALL = CameraConfig(width=160, height=120)
 
@@ -38,6 +40,10 @@ VARIANTS = {
     ),
     "no_box": CellConfig(camera=SMALL, holder=HolderConfig(box=False)),
     "base_error": CellConfig(camera=SMALL, base_error=BaseErrorConfig(offset_mm=(3.0, -2.0))),
+    "part_mesh_24_sides": CellConfig(camera=SMALL, part=PartConfig(mesh_sides=24)),
+    "part_mesh_24_sides_clearance_0.2mm": CellConfig(
+        camera=SMALL, part=PartConfig(mesh_sides=24), hole=HoleConfig(clearance_mm=0.2)
+    ),
 }
 
 
@@ -174,3 +180,18 @@ def test_bore_is_hollow_with_the_configured_radius(name):
         r_out = (R_bore + c / 2) / np.cos(np.pi / cfg.hole.segments) + 1e-4
         p_out = np.column_stack([r_out * np.cos(a), r_out * np.sin(a), np.full_like(a, zc)])
         assert np.all(_inside(p_out, solid))
+
+
+def test_part_mesh_sides_sets_the_collision_mesh_and_is_checked():
+    for sides in (48, 24):
+        model, _ = build(CellConfig(camera=SMALL, part=PartConfig(mesh_sides=sides)))
+        mesh = model.mesh("part").id
+        assert model.mesh_vertnum[mesh] == 3 * sides  # n points on each of the three rims
+        verts = model.mesh_vert[model.mesh_vertadr[mesh] : model.mesh_vertadr[mesh] + 3 * sides]
+        radius = np.hypot(verts[:, 0], verts[:, 1])
+        assert radius.max() == pytest.approx(0.010, abs=1e-9)  # the vertices lie on the rims
+    for bad in (8, 200, 24.5):
+        with pytest.raises(ConfigError, match="mesh_sides"):
+            PartConfig(mesh_sides=bad)  # type: ignore[arg-type]
+    # a simulation detail, not geometry the robot knows: a taught skill's cell hash ignores it
+    assert cell_hash(CellConfig(part=PartConfig(mesh_sides=24))) == cell_hash(CellConfig())

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tendtree.sim.cell import SimCell
-from tendtree.sim.config import CellConfig, FTConfig
+from tendtree.sim.config import CellConfig, FTConfig, PartConfig
 from tendtree.sim.scenarios import carry_above_holder, grasp_part, press
 from tendtree.sim.sim_robot import SimRobot
 from tendtree.skills.robot import Fault, check_robot
@@ -14,10 +14,22 @@ from tendtree.skills.scripted import move_tcp_linear
 from tendtree.skills.transforms import make_T
 
 
+#: The physics acceptance runs with the default part mesh and with the opt-in coarser one.
+PARTS = [
+    pytest.param(PartConfig(), id="mesh48"),
+    pytest.param(PartConfig(mesh_sides=24), id="mesh24", marks=pytest.mark.slow),
+]
+
+
+@pytest.fixture(scope="module", params=PARTS)
+def part(request) -> PartConfig:
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def held():
+def held(part):
     """A robot holding the part 3 mm above the bore (perfectly aligned)."""
-    robot = SimRobot(SimCell(CellConfig()))
+    robot = SimRobot(SimCell(CellConfig(part=part)))
     part_T_tcp = grasp_part(robot)
     carry_above_holder(robot, part_T_tcp)
     return robot, part_T_tcp
@@ -39,8 +51,8 @@ def test_force_mode_holds_10n_and_seats_aligned_part(held):
     assert robot.fault() is Fault.NONE
 
 
-def test_penetration_at_15n_below_tenth_of_clearance():
-    robot = SimRobot(SimCell(CellConfig()))
+def test_penetration_at_15n_below_tenth_of_clearance(part):
+    robot = SimRobot(SimCell(CellConfig(part=part)))
     part_T_tcp = grasp_part(robot)
     carry_above_holder(robot, part_T_tcp)
     stats = press(robot, 15.0, 3.0)
@@ -97,12 +109,12 @@ def test_seal_breaks_when_the_part_is_pulled_off():
         assert "seal broke" in robot.cell.seal_lost_reason
 
 
-def test_moment_points_toward_the_bore():
+def test_moment_points_toward_the_bore(part):
     """With a 3 mm offset the part lands partly over the bore and tilts on the cup; the moment
     at the TCP, rotated −90° in the tool plane, points from the part toward the bore axis."""
     cos = []
     for k in range(8):
-        cfg = CellConfig(ft=FTConfig(noise_n=0.0, bias_n=0.0))
+        cfg = CellConfig(ft=FTConfig(noise_n=0.0, bias_n=0.0), part=part)
         robot = SimRobot(SimCell(cfg))
         part_T_tcp = grasp_part(robot)
         a = 2 * np.pi * k / 8 + 0.2
