@@ -13,7 +13,6 @@ from tendtree.skills.robot import Fault, check_robot
 from tendtree.skills.scripted import move_tcp_linear
 from tendtree.skills.transforms import make_T
 
-
 #: The physics acceptance runs with the default part mesh and with the opt-in coarser one.
 PARTS = [
     pytest.param(PartConfig(), id="mesh48"),
