@@ -386,12 +386,8 @@ def build(cfg: CellConfig) -> tuple[mujoco.MjModel, CellGeometry]:
   </sensor>
 </mujoco>"""
     spec = mujoco.MjSpec.from_string(xml)
-    spec.add_mesh(
-        name="part",
-        uservert=part_mesh_vertices(rp, hp, cfg.part.chamfer_mm / 1e3, cfg.part.mesh_sides).reshape(
-            -1
-        ),
-    )
+    part_verts = part_mesh_vertices(rp, hp, cfg.part.chamfer_mm / 1e3, cfg.part.mesh_sides)
+    spec.add_mesh(name="part", uservert=part_verts.reshape(-1))
     tex_img = marker_texture(cfg.part.marker_id, size_px=240, quiet_px=24)
     tex = spec.add_texture(
         name="marker",
