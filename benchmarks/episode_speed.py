@@ -20,7 +20,10 @@ ratios measured in one run. ``--profile`` runs one more tending episode per leaf
 Usage::
 
     python benchmarks/episode_speed.py [--insertion none,spiral,rrrl] [--seed 0]
-        [--offset-mm 0,0] [--teaching] [--camera 640x480] [--profile] [--json F]
+        [--offset-mm 0,0] [--teaching] [--camera 640x480] [--profile] [--json F] [--cell F]
+
+``--cell F``: the tending episodes' cell configuration TOML (its seed and base error are this
+script's), e.g. ``[part] mesh_sides = 24``; the teaching episode keeps the default cell.
 
 JSON (``--json F``): ``{"rows": [{"insertion", "rtf", "periods", "robot_s", "wall_s",
 "tick_median_us", "tick_p95_us", "tick_max_us", "sync_median_us", "sync_p95_us",
@@ -100,8 +103,12 @@ class Row:
     status: str
 
 
-def _cell_cfg(seed: int, offset_mm: tuple[float, float]) -> CellConfig:
-    return CellConfig(seed=seed, base_error=BaseErrorConfig(offset_mm=offset_mm))
+def _cell_cfg(
+    seed: int, offset_mm: tuple[float, float], base: CellConfig | None = None
+) -> CellConfig:
+    return (base or CellConfig()).replace(
+        seed=seed, base_error=BaseErrorConfig(offset_mm=offset_mm)
+    )
 
 
 def tending_episode(
@@ -199,10 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="cProfile one more episode per leaf")
     ap.add_argument("--json", metavar="F", help="write the rows as JSON")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    ap.add_argument("--cell", metavar="F", help="tending cell configuration TOML (default cell)")
     args = ap.parse_args(argv)
     cpus = pin_to_one_cpu(not args.no_pin)
     ox, oy = (float(v) for v in args.offset_mm.split(","))
-    cell_cfg = _cell_cfg(args.seed, (ox, oy))
+    cell_cfg = _cell_cfg(args.seed, (ox, oy), CellConfig.load(args.cell) if args.cell else None)
     rows: list[Row] = []
     report = ""
     for name in [n for n in args.insertion.split(",") if n]:

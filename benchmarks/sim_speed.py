@@ -21,6 +21,10 @@ goes. This script prints, it never asserts.
 Usage::
 
     python benchmarks/sim_speed.py [--seconds 2] [--json out.json] [--profile] [--no-pin]
+        [--cell F]
+
+``--cell F``: the cell's configuration TOML (default: the default cell; the camera is this
+script's), e.g. ``[part] mesh_sides = 24`` to time the opt-in coarser part mesh.
 
 JSON (``--json F``): ``{"rows": [{"scenario", "camera", "rtf", "periods_per_s",
 "ms_per_period", "frames"}, ...], "seconds": float, "cpus": [int], "loadavg": [float, float,
@@ -80,9 +84,9 @@ class Row:
     frames: int
 
 
-def _cell(size: tuple[int, int] | None) -> CellConfig:
+def _cell(size: tuple[int, int] | None, base: CellConfig | None = None) -> CellConfig:
     cam = CameraConfig() if size is None else CameraConfig(width=size[0], height=size[1])
-    return CellConfig(camera=cam)
+    return (base or CellConfig()).replace(camera=cam)
 
 
 def _hold_step(robot: SimRobot) -> Callable[[int], None]:
@@ -165,12 +169,12 @@ def measure(
     return wall, frames
 
 
-def run(seconds: float, do_profile: bool) -> tuple[list[Row], str]:
+def run(seconds: float, do_profile: bool, base: CellConfig | None = None) -> tuple[list[Row], str]:
     rows: list[Row] = []
     report = ""
     for cam_name, size in CAMERAS:
         camera = size is not None
-        robot = SimRobot(SimCell(_cell(size)))
+        robot = SimRobot(SimCell(_cell(size, base)))
         if camera:
             robot.camera_image()  # create the renderer outside the timing
         for scenario in ("hold", "joints", "free", "contact"):
@@ -182,7 +186,7 @@ def run(seconds: float, do_profile: bool) -> tuple[list[Row], str]:
                 step = _free_step(robot)
             else:
                 robot.close()
-                robot = SimRobot(SimCell(_cell(size)))
+                robot = SimRobot(SimCell(_cell(size, base)))
                 step = _contact_setup(robot)
                 if camera:
                     robot.camera_image()
@@ -221,9 +225,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="F", help="write the rows as JSON")
     ap.add_argument("--profile", action="store_true", help="cProfile the no-camera rows")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    ap.add_argument("--cell", metavar="F", help="cell configuration TOML (default cell)")
     args = ap.parse_args(argv)
+    base = CellConfig.load(args.cell) if args.cell else None
     cpus = pin_to_one_cpu(not args.no_pin)
-    rows, report = run(args.seconds, args.profile)
+    rows, report = run(args.seconds, args.profile, base)
     print(
         f"SimRobot speed, {args.seconds:g} s simulated per row, CPUs {cpus}, {load_text()}; "
         f"goal {GOAL_RTF:g}x without camera"
