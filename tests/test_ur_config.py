@@ -82,3 +82,26 @@ def test_calibration_errors(tmp_path) -> None:
         CameraCalibration.load(tmp_path / "absent.toml")
     with pytest.raises(ConfigError, match="rigid"):
         CameraCalibration(CameraIntrinsics(8, 8, 1.0, 1.0, 4.0, 4.0), np.eye(4) * 2)
+
+
+@pytest.mark.parametrize("field_name", ["task_frame", "wrench", "limits"])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+@pytest.mark.parametrize("enforce", [True, False])
+def test_force_mode_refuses_non_finite_commands(field_name: str, bad: float, enforce: bool) -> None:
+    """A NaN compares False with every limit: it must not slip through to forceMode."""
+    from tendtree.skills.errors import ForceLimitError
+    from tendtree.skills.robot import ForceModeCommand
+    from tendtree.skills.ur.robot import URRobot
+
+    robot = URRobot(URConfig.from_dict({"limits": {"enforce": enforce}}))
+    fields = {
+        "task_frame": np.eye(4),
+        "selection": np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]),
+        "wrench": np.array([1.0, 0.0, 5.0, 0.0, 0.0, 0.0]),
+        "limits": np.array([0.01, 0.01, 0.02, 0.1, 0.1, 0.1]),
+    }
+    robot._check_force_limits(ForceModeCommand(**fields))  # the finite command passes
+    fields[field_name] = fields[field_name].copy()
+    fields[field_name].flat[0] = bad
+    with pytest.raises(ForceLimitError, match="finite"):
+        robot._check_force_limits(ForceModeCommand(**fields))

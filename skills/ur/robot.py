@@ -621,6 +621,14 @@ class URRobot:
         return self.servo_joints(self._kin.ik(np.asarray(base_T_tcp, float), seed))
 
     def _check_force_limits(self, command: ForceModeCommand) -> None:
+        # a NaN compares False with every limit below: refused first, limits enforced or not
+        for name in ("task_frame", "selection", "wrench", "limits"):
+            if not np.all(np.isfinite(np.asarray(getattr(command, name), float))):
+                raise ForceLimitError(
+                    f"force-mode {name} must be finite, got {getattr(command, name)!r}"
+                )
+        if not (math.isfinite(command.damping) and math.isfinite(command.gain_scaling)):
+            raise ForceLimitError("force-mode damping and gain scaling must be finite")
         lim = self.config.limits
         if not lim.enforce:
             return
