@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tendtree.skills.config_io import Config, field
-from tendtree.skills.errors import ConfigError
+from tendtree.skills.errors import ConfigError, SensorError
 from tendtree.skills.spiral import Spiral, SpiralConfig
 
 
@@ -127,9 +127,16 @@ class ForceBoundedSpiral:
             t: robot time [s].
             tcp_xy: the TCP's offset from the search's start in the task frame's xy plane [m].
             depth_m: the TCP's depth now [m].
+
+        Raises:
+            SensorError: a non-finite time, TCP offset or depth (it would command a NaN force).
         """
         b = self.bound
         xy = np.asarray(tcp_xy, dtype=np.float64)[:2]
+        if not (math.isfinite(t) and math.isfinite(depth_m) and np.all(np.isfinite(xy))):
+            raise SensorError(
+                f"gentle spiral: non-finite t {t!r}, TCP xy {xy!r} or depth {depth_m!r}"
+            )
         if float(t) - self.t_start <= b.settle_time_s:
             self.search_depth_m = max(self.search_depth_m, float(depth_m))
         elif float(depth_m) >= self.search_depth_m + b.drop_m:

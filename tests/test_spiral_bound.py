@@ -19,7 +19,7 @@ from tendtree.sim.cell import SimCell
 from tendtree.sim.config import BaseErrorConfig, CellConfig
 from tendtree.sim.oracle import oracle_skill
 from tendtree.sim.population import draw_cells
-from tendtree.skills.errors import ConfigError
+from tendtree.skills.errors import ConfigError, SensorError
 from tendtree.skills.spiral import SpiralConfig
 from tendtree.skills.spiral_bound import ForceBoundedSpiral, SpiralForceBound
 
@@ -55,6 +55,20 @@ def test_a_drop_below_the_searched_depth_stops_the_lateral_force_and_seats():
     np.testing.assert_allclose(w, [0.0, 0.0, 10.0, 0.0, 0.0, 0.0])
     # once in, it stays so: no lateral force even far from the set point
     np.testing.assert_allclose(search.step(2.0, np.array([-0.004, 0.0]), 0.002), w)
+
+
+@pytest.mark.parametrize(
+    ("t", "xy", "depth"),
+    [
+        (float("nan"), (0.0, 0.0), 0.0),
+        (1.0, (float("nan"), 0.0), 0.0),
+        (1.0, (0.0, 0.0), float("inf")),
+    ],
+)
+def test_a_non_finite_reading_is_refused_not_commanded(t, xy, depth):
+    search = ForceBoundedSpiral(SpiralConfig(), SpiralForceBound(), t_start=0.0, depth_m=0.0)
+    with pytest.raises(SensorError, match="non-finite"):
+        search.step(t, np.array(xy), depth)
 
 
 def test_bad_bounds_and_times_are_refused():
