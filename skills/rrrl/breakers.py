@@ -159,7 +159,7 @@ class ExitTabu:
         self.n_actions = int(n_actions)
         self._until = np.zeros(self.n_actions, dtype=np.int64)  # barred while k < _until[a]
         self._last_rl: int | None = None
-        self.overrides = 0  # decisions whose action the tabu changed
+        self.overrides = 0  # decisions whose action a bar (exit or cycle tabu) changed
 
     def bar(self, actions: tuple[int, ...], until: int) -> None:
         """Bar ``actions`` while the decision's number is below ``until`` (the cycle tabu)."""

@@ -443,7 +443,8 @@ class RRRLInsertion:
 
     @property
     def tabu_overrides(self) -> int:
-        """Decisions whose action the exit tabu changed."""
+        """Decisions whose action a tabu changed (the exit tabu or the cycle tabu: both bar
+        actions in the same :class:`~tendtree.skills.rrrl.breakers.ExitTabu`)."""
         return self._tabu.overrides
 
     # --- geometry --------------------------------------------------------------------------
