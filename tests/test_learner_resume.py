@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from tendtree.experiments.train import default_dqn_config
-from tendtree.skills.errors import ArtefactError
+from tendtree.skills.errors import ArtefactError, ConfigError
 from tendtree.skills.rrrl import load_checkpoint
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.session import LearningSession, learner_path
@@ -124,7 +124,7 @@ def test_the_state_is_saved_between_episodes_only(tmp_path):
     )
     obs = s.state(np.zeros(6))
     s.learner.observe(obs, 1, -0.1, obs, False)
-    with pytest.raises(Exception, match="between episodes"):
+    with pytest.raises(ConfigError, match="between episodes"):
         s.learner.state_dict()
     s.end_episode(False, -0.1)  # flushes the chain, then saves
     assert learner_path(tmp_path / "n.pt").exists()
