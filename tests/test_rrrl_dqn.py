@@ -248,6 +248,17 @@ def test_updates_give_the_stock_torch_steps_weights_bit_for_bit() -> None:
         assert torch.equal(p, q)
 
 
+def test_a_loaded_training_state_keeps_the_configs_learning_rate() -> None:
+    """torch's optimiser state carries its lr: a run resumed with another --lr must use it."""
+    saved = DoubleDQN(6, 4, DQNConfig(lr=1e-3), seed=0)
+    resumed = DoubleDQN(6, 4, DQNConfig(lr=3e-4), seed=0)
+    resumed.load_training_state(saved.training_state())
+    assert [g["lr"] for g in resumed.optimizer.param_groups] == [3e-4]
+    same = DoubleDQN(6, 4, DQNConfig(lr=1e-3), seed=0)
+    same.load_training_state(saved.training_state())  # the same config: the same optimiser
+    assert same.optimizer.state_dict() == saved.optimizer.state_dict()
+
+
 def test_sync_target_copies_the_online_network() -> None:
     agent = _tiny_agent()
     x = torch.tensor([[1.0, 2.0]])

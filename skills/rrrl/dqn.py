@@ -333,6 +333,8 @@ class DoubleDQN:
             self.optimizer.load_state_dict(dict(state["optimizer"]))
         except (KeyError, RuntimeError, ValueError) as e:
             raise ConfigError(f"the saved learner state does not fit this agent: {e}") from e
+        for group in self.optimizer.param_groups:  # the config's rate, not the saved one
+            group["lr"] = self.config.lr
         self.n_updates = int(state["n_updates"])
 
     def sync_target(self) -> None:
