@@ -21,10 +21,13 @@ part is in the bore's mouth: the lateral force goes to zero (the bore's wall cen
 nothing drags it) and the press rises to ``seat_force_n`` to seat it. The holder then carries
 about the press force and the saturated lateral force, not the cup's spring at full lag.
 
-Measured (tree level, the same trials): alone on 25 trials of those cells 25/25 seated, holder
-force max 10.2 N, mean 14.4 s (plain spiral 25/25, max 31.0 N, 17.1 s); as RRRL's fallback
-(``rrrl+gentle-spiral``) on the 15 cells of population 8181 where RRRL had failed, 75/75, max
-12.5 N (RRRL's own), the 15 rescued searches 18-31 s.
+Measured (tree level, population bench trials). With a 5 N press and 7 N lateral: alone on
+25 trials of those cells 25/25 seated, holder force max 10.2 N, mean 14.4 s (plain spiral
+25/25, max 31.0 N, 17.1 s); as RRRL's fallback (``rrrl+gentle-spiral``) it rescued 15 of 15
+failed RRRL searches on population 8181, 8 of 9 on 5151, 7 of 10 on 9797: on high-friction
+cells (0.97) the part, 2 mm behind the TCP by the cup's bending, could not follow the set
+point. With the defaults, 4 N and 8 N (friction at most half the pull): 15/15, 9/9 and 10/10,
+every rescued search <= 11.9 N, 17-37 s.
 """
 
 from __future__ import annotations
@@ -45,16 +48,16 @@ class SpiralForceBound(Config):
     :class:`~tendtree.skills.spiral.SpiralConfig`)."""
 
     press_force_n: float = field(
-        5.0,
-        "press along the tool axis while searching [N]. 5 N: the friction it causes on the "
-        "holder's top (friction coefficients up to 1.0 in the population) stays below "
+        4.0,
+        "press along the tool axis while searching [N]. 4 N: the friction it causes on the "
+        "holder's top (friction coefficients up to 1.0 in the population) stays at half "
         "lateral_force_n, so the part can still slide.",
         unit="N",
         positive=True,
         bounds=(0.0, 30.0),
     )
     lateral_force_n: float = field(
-        7.0,
+        8.0,
         "saturation of the lateral force toward the spiral's set point [N].",
         unit="N",
         positive=True,
@@ -62,7 +65,7 @@ class SpiralForceBound(Config):
     )
     lateral_gain_n_m: float = field(
         8000.0,
-        "stiffness of the lateral spring toward the set point [N/m] (7 N at 0.9 mm of lag).",
+        "stiffness of the lateral spring toward the set point [N/m] (8 N at 1 mm of lag).",
         unit="N/m",
         positive=True,
         bounds=(0.0, 1e5),
