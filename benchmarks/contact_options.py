@@ -16,7 +16,7 @@ pressing the seated part with 10 N, ``--seconds`` of it). This script prints, it
 Usage::
 
     python benchmarks/contact_options.py [--seed 5] [--decisions 12] [--steps 100]
-        [--part-sides 48,24,16] [--seconds 2]
+        [--part-sides 48,24,16 [--only-part-sides]] [--seconds 2]
 """
 
 from __future__ import annotations
@@ -150,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=2.0, help="contact scenario length [s]")
     ap.add_argument("--only-part-sides", action="store_true", help="skip the settings table")
     args = ap.parse_args(argv)
+    if args.only_part_sides and not args.part_sides:
+        ap.error("--only-part-sides needs --part-sides, e.g. --part-sides 48,24")
     if args.part_sides and args.only_part_sides:
         part_mesh_rows(args)
         return 0
