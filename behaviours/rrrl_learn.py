@@ -103,6 +103,9 @@ class RRRLLearn(RobotLeaf):
 
     def _end(self, success: bool, reason: str) -> None:
         assert self._ctrl is not None
+        # force mode off before the checkpoint and learner file are written: no pressing while
+        # the tick blocks on file I/O (nor after a write that fails)
+        self._ctrl.stop(self.robot)
         path = self.session.end_episode(success, self._return)
         self.bb.set(
             keys.TRAINING,
@@ -118,7 +121,6 @@ class RRRLLearn(RobotLeaf):
                 "checkpoint": str(path),
             },
         )
-        self._ctrl.stop(self.robot)
 
     def step(self) -> Status:
         robot, ctrl, session = self.robot, self._ctrl, self.session

@@ -36,6 +36,37 @@ def test_training_tree_learns_checkpoints_every_episode_and_resumes(tmp_path):
     assert any(not np.array_equal(w0[k].numpy(), w1[k].numpy()) for k in w0)  # it learned
 
 
+def test_force_mode_is_off_before_each_episode_is_written(tmp_path, monkeypatch):
+    """The search's force mode ends before the checkpoint and learner file are written (file
+    I/O blocks the tick: the robot must not press meanwhile)."""
+    from tendtree.sim.sim_robot import SimRobot
+    from tendtree.skills.rrrl.session import LearningSession
+
+    events: list[str] = []
+    for cls, name, tag in (
+        (SimRobot, "force_mode", "on"),
+        (SimRobot, "force_mode_stop", "off"),
+        (LearningSession, "end_episode", "write"),
+    ):
+        original = getattr(cls, name)
+
+        def spy(self, *args, _original=original, _tag=tag, **kwargs):
+            events.append(_tag)
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, name, spy)
+    dqn = default_dqn_config().replace(learning_starts=8, batch_size=8)
+    res = explore_in_sim(
+        CellConfig(), tmp_path / "e.pt", ExplorationConfig(episodes=2, seed=1), dqn=dqn
+    )
+    assert res.status == "SUCCESS", res.reason
+    writes = [i for i, e in enumerate(events) if e == "write"]
+    assert len(writes) == 2
+    for i in writes:
+        last = next(e for e in reversed(events[:i]) if e in ("on", "off"))
+        assert last == "off", "force mode was still on when the episode was written"
+
+
 def test_offsets_beyond_the_alpha_region_are_refused(tmp_path):
     from tendtree.experiments.explore import make_session
     from tendtree.sim.cell import SimCell
