@@ -13,6 +13,7 @@ keep being replayed, and a batch says which of its samples are demonstrations.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
@@ -280,6 +281,11 @@ class PrioritizedReplayBuffer:
         leaves = np.asarray(state["leaves"], dtype=np.float64)
         if not np.all(np.isfinite(leaves)) or np.any(leaves < 0):
             raise ConfigError("replay state priorities must be finite and >= 0")
+        max_priority = float(state["max_priority"])
+        if not (math.isfinite(max_priority) and max_priority > 0.0):
+            raise ConfigError(
+                f"replay state max_priority must be finite and > 0, got {max_priority}"
+            )
         for key, (dest, _) in arrays.items():
             if dest is not None:
                 dest[:] = 0 if key != "steps" else 1
@@ -288,7 +294,7 @@ class PrioritizedReplayBuffer:
         if n:  # parents are sums of their children: the same tree as the one saved
             self._tree.update(np.arange(n, dtype=np.int64), leaves)
         self._len, self._next, self.n_demo = n, nxt, n_demo
-        self._max_priority = float(state["max_priority"])
+        self._max_priority = max_priority
         self._rng.bit_generator.state = state["rng"]
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
