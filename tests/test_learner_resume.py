@@ -118,6 +118,15 @@ def test_a_damaged_learner_file_is_an_error_that_names_it(tmp_path, content):
     assert path.read_bytes() == before  # nothing is overwritten or lost
 
 
+def test_a_learner_file_of_other_learner_settings_says_how_to_go_on(tmp_path):
+    cut = tmp_path / "cut.pt"
+    _run(cut, 1)
+    other = DQN.replace(buffer_size=DQN.buffer_size + 1)
+    with pytest.raises(ArtefactError, match="remove the file") as err:
+        LearningSession(RRRLConfig(), other, cut, seed=4, episodes_planned=6)
+    assert str(learner_path(cut)) in str(err.value) and "capacity" in str(err.value)
+
+
 def test_the_state_is_saved_between_episodes_only(tmp_path):
     s = LearningSession(
         RRRLConfig(), DQN.replace(n_step=3), tmp_path / "n.pt", seed=1, episodes_planned=2

@@ -213,7 +213,10 @@ class LearningSession:
         try:
             self.learner.load_state_dict(_arrays(raw["state"]))
         except (ConfigError, KeyError, TypeError, ValueError) as e:
-            raise ArtefactError(f"{path}: does not fit this learner: {e}") from e
+            raise ArtefactError(
+                f"{path}: does not fit this learner ({e}); resume with the run's learner settings, "
+                "or remove the file to resume from the checkpoint with an empty replay buffer"
+            ) from e
         return True
 
 
