@@ -137,3 +137,30 @@ def test_the_state_is_saved_between_episodes_only(tmp_path):
         s.learner.state_dict()
     s.end_episode(False, -0.1)  # flushes the chain, then saves
     assert learner_path(tmp_path / "n.pt").exists()
+
+
+def test_resuming_with_other_learner_settings_is_said_and_not_called_exact(tmp_path, caplog):
+    cut = tmp_path / "cut.pt"
+    _run(cut, 2)
+    with caplog.at_level(logging.WARNING):
+        other = LearningSession(
+            RRRLConfig(), DQN.replace(gamma=0.9), cut, seed=4, episodes_planned=6
+        )
+    assert not other.resumed_exactly and "gamma" in caplog.text
+    assert len(other.learner.buffer) > 0  # the buffer still came back
+    # the planned episodes set beta's schedule: they count under prioritized replay only
+    per = tmp_path / "per.pt"
+    LearningSession(RRRLConfig(), DQN.replace(per_alpha=0.6), per, seed=4, episodes_planned=6)
+    s = LearningSession(RRRLConfig(), DQN.replace(per_alpha=0.6), per, seed=4, episodes_planned=6)
+    _episode(s)
+    again = LearningSession(
+        RRRLConfig(), DQN.replace(per_alpha=0.6), per, seed=4, episodes_planned=6
+    )
+    assert again.resumed_exactly
+    longer = LearningSession(
+        RRRLConfig(), DQN.replace(per_alpha=0.6), per, seed=4, episodes_planned=9
+    )
+    assert not longer.resumed_exactly
+    assert _session(cut).resumed_exactly  # uniform replay: a longer plan is still exact
+    plan = LearningSession(RRRLConfig(), DQN, cut, seed=4, episodes_planned=9)
+    assert plan.resumed_exactly

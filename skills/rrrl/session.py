@@ -10,7 +10,9 @@ along their schedules) and the record continue.
 Beside the checkpoint, ``<checkpoint>.learner`` holds the rest of the learner after every
 episode: the replay buffer (transitions, priorities, FIFO position), the target network, the
 optimiser's moments and the random streams. A run resumed with it goes on exactly as if it had
-never stopped: the same actions, samples and weights. Without it (deleted, or out of step with
+never stopped: the same actions, samples and weights (with the run's learner settings and
+planned episodes; other ones are used, logged, and the record says ``resumed_exactly`` False).
+Without it (deleted, or out of step with
 the checkpoint after a crash between the two writes) a resumed run starts from the checkpoint's
 network and step counter with an empty buffer (``learning_starts`` transitions before its first
 update) and says so (``resumed_exactly`` False in the record, a logged warning). A learner file
@@ -79,6 +81,7 @@ class LearningSession:
         self.returns: list[float] = []
         start_step = 0
         init_network = None
+        recorded: dict[str, Any] = {}
         source = self.path if self.path.exists() else (Path(init) if init is not None else None)
         if source is not None:
             ckpt = Policy.from_file(source, expected_action_set=rrrl.actions).checkpoint
@@ -89,6 +92,10 @@ class LearningSession:
                 self.success = [bool(x) for x in online.get("success", [])]
                 self.returns = [float(x) for x in online.get("returns", [])]
                 start_step = int(online.get("env_steps", 0))
+                recorded = {
+                    "dqn_config": ckpt.training.get("dqn_config"),
+                    "episodes_planned": online.get("episodes_planned"),
+                }
         beta_steps = max(1, episodes_planned * rrrl.k_max)
         self.learner = Learner(
             len(self.normaliser.scale),
@@ -99,10 +106,20 @@ class LearningSession:
             init_network=init_network,
             start_step=start_step,
         )
+        self.episodes_planned = int(episodes_planned)
         self.resumed_from = len(self.success)
         self.resumed_exactly = False
         if source == self.path:
-            self.resumed_exactly = self._load_learner(start_step)
+            restored = self._load_learner(start_step)
+            changed = self._changed_settings(recorded)
+            if restored and changed:
+                log.warning(
+                    "%s: resumed with other settings than the run's (%s): the buffer and "
+                    "optimiser go on, but not exactly as the run would have",
+                    self.path,
+                    ", ".join(changed),
+                )
+            self.resumed_exactly = restored and not changed
 
     @property
     def episodes(self) -> int:
@@ -151,10 +168,26 @@ class LearningSession:
                 "returns": list(self.returns),
                 "resumed_from": self.resumed_from,
                 "resumed_exactly": self.resumed_exactly,
+                "episodes_planned": self.episodes_planned,
             },
             "dqn_config": to_dict(self.dqn),
             "rrrl": to_dict(self.rrrl),
         }
+
+    def _changed_settings(self, recorded: dict[str, Any]) -> list[str]:
+        """The learner settings (DQN fields, planned episodes: β's schedule) that differ from
+        those the checkpoint recorded (the planned episodes only under prioritized replay);
+        entries it did not record are not compared."""
+        changed = []
+        saved = recorded.get("dqn_config")
+        if isinstance(saved, dict):
+            now = to_dict(self.dqn)
+            changed += [k for k in sorted(now) if k in saved and saved[k] != now[k]]
+        planned = recorded.get("episodes_planned")
+        # the planned episodes set β's annealing, which weighs nothing under uniform replay
+        if planned is not None and int(planned) != self.episodes_planned and self.dqn.per_alpha:
+            changed.append("episodes_planned")
+        return changed
 
     def _save_learner(self) -> None:
         """Write the learner file atomically (temporary file, then rename)."""
