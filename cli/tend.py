@@ -23,6 +23,11 @@ TIMEOUT_S = 120.0
 NAMESPACE = "/tend"
 
 
+#: What ``tendtree tend`` inserts with unless told: RRRL, then the force-bounded spiral if it
+#: fails (on population 9797: 497/500 against RRRL's 490/500, both at most 12.3 N).
+DEFAULT_INSERTION = "rrrl+gentle-spiral"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "tend",
@@ -35,12 +40,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--skill", required=True, metavar="DIR", help="taught-skill directory")
     p.add_argument(
         "--insertion",
-        default="rrrl",
+        default=DEFAULT_INSERTION,
         type=options.checked(insertion_chain),
         metavar="LEAF[+LEAF]",
-        help=f"insertion leaf ({', '.join(insertion_names())}; default: rrrl), or a chain "
-        "tried in turn: 'rrrl+spiral' searches with RRRL and, if it fails, backs off and "
-        "searches with the spiral",
+        help=f"insertion leaf ({', '.join(insertion_names())}), or a chain tried in turn "
+        f"(default: {DEFAULT_INSERTION}: RRRL and, if it fails, back off and search with the "
+        "force-bounded spiral; 'rrrl' alone is the paper's leaf, 'rrrl+spiral' falls back to "
+        "the paper's spiral)",
     )
     p.add_argument(
         "--offset-mm",

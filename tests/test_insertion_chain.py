@@ -84,3 +84,11 @@ def test_a_failed_press_is_recovered_by_the_spiral(skill) -> None:
     assert spiral_only.success
     assert res.insert_time_s > spiral_only.insert_time_s + 0.5
     assert res.episode_time_s > spiral_only.episode_time_s + 1.0
+
+
+def test_tend_inserts_with_rrrl_then_the_gentle_spiral_unless_told():
+    from tendtree.cli.main import build_parser
+
+    parse = build_parser().parse_args
+    assert insertion_chain(parse(["tend", "--skill", "s"]).insertion) == ("rrrl", "gentle-spiral")
+    assert parse(["tend", "--skill", "s", "--insertion", "rrrl"]).insertion == "rrrl"
