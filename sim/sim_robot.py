@@ -31,7 +31,7 @@ import numpy as np
 from tendtree.sim.cell import SimCell
 from tendtree.sim.pixel_noise import PixelNoise
 from tendtree.sim.scene import SERVO_KP, SERVO_KV
-from tendtree.skills.errors import SensorError
+from tendtree.skills.errors import ForceLimitError, SensorError
 from tendtree.skills.filters import FT_CUTOFF_HZ, LowPass
 from tendtree.skills.kinematics import Kinematics
 from tendtree.skills.robot import CameraIntrinsics, Fault, ForceModeCommand
@@ -352,14 +352,7 @@ class SimRobot:
         if self._fault is not Fault.NONE:
             return
         sel = np.asarray(command.selection, float)
-        if self._fm is None:
-            self._fm_program = self._kin.fk(self._q_cmd)
-            self._fm_offset = [0.0] * 6
-            self._fm_v = [0.0] * 6
-        elif not np.array_equal(sel, self._fm.selection):
-            # axes that stop being compliant drop their offset
-            self._fm_offset = [o * s for o, s in zip(self._fm_offset, sel.tolist(), strict=True)]
-        self._fm = fm = ForceModeCommand(
+        fm = ForceModeCommand(
             np.array(command.task_frame, float),
             sel,
             np.array(command.wrench, float),
@@ -367,6 +360,23 @@ class SimRobot:
             float(command.damping),
             float(command.gain_scaling),
         )
+        # one sum: finite only if every entry is (a NaN would compare False with every limit
+        # and drive the admittance); refused before anything of the running command changes
+        total = fm.task_frame.sum() + sel.sum() + fm.wrench.sum() + fm.limits.sum()
+        if not math.isfinite(float(total) + fm.damping + fm.gain_scaling):
+            raise ForceLimitError(
+                f"force-mode command must be finite: task frame {fm.task_frame.tolist()}, "
+                f"selection {sel.tolist()}, wrench {fm.wrench.tolist()}, limits "
+                f"{fm.limits.tolist()}, damping {fm.damping}, gain scaling {fm.gain_scaling}"
+            )
+        if self._fm is None:
+            self._fm_program = self._kin.fk(self._q_cmd)
+            self._fm_offset = [0.0] * 6
+            self._fm_v = [0.0] * 6
+        elif not np.array_equal(sel, self._fm.selection):
+            # axes that stop being compliant drop their offset
+            self._fm_offset = [o * s for o, s in zip(self._fm_offset, sel.tolist(), strict=True)]
+        self._fm = fm
         # what the controller derives from the command once, not every period
         self._fm_R = fm.task_frame[:3, :3].copy()
         self._fm_Rt = self._fm_R.T.copy()

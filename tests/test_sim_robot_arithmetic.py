@@ -4,13 +4,15 @@ tare mean), each checked against the numpy expressions it replaced."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from tendtree.sim.cell import SimCell
 from tendtree.sim.config import CellConfig, FTConfig
 from tendtree.sim.sim_robot import SimRobot
-from tendtree.skills.errors import KinematicsError
+from tendtree.skills.errors import ForceLimitError, KinematicsError
 from tendtree.skills.robot import ForceModeCommand
 
 
@@ -166,3 +168,28 @@ def test_a_bad_pose_in_force_mode_is_refused_and_leaves_the_program_pose():
         moved[0, 3] += 0.001
         r.servo_tcp(moved)  # a finite pose in force mode moves the program pose
         assert np.array_equal(r._fm_program, moved)
+
+
+@pytest.mark.parametrize("field", ["task_frame", "selection", "wrench", "limits", "damping"])
+def test_a_non_finite_force_mode_command_is_refused_and_the_running_one_kept(robot, field):
+    good = ForceModeCommand(
+        task_frame=robot.tcp_pose(),
+        selection=np.array([0, 0, 1, 0, 0, 0.0]),
+        wrench=np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0]),
+        limits=np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.1]),
+        damping=0.05,
+        gain_scaling=1.0,
+    )
+    robot.force_mode(good)
+    running = robot._fm
+    if field == "damping":
+        bad: object = float("nan")
+    else:
+        bad = np.array(getattr(good, field), float)
+        bad.flat[1] = np.inf if field == "limits" else np.nan
+    with pytest.raises(ForceLimitError, match="must be finite"):
+        robot.force_mode(dataclasses.replace(good, **{field: bad}))
+    assert robot._fm is running  # the running command is untouched
+    robot.sync()
+    assert np.all(np.isfinite(robot.joint_positions())) and np.all(np.isfinite(robot.tcp_pose()))
+    robot.force_mode_stop()
