@@ -157,6 +157,12 @@ def save_checkpoint(
     }
     if payload["k_max"] < 1:
         raise ArtefactError(f"k_max must be >= 1, got {k_max}")
+    return save_atomically(payload, path)
+
+
+def save_atomically(payload: Any, path: str | os.PathLike[str]) -> Path:
+    """``torch.save`` to a temporary file beside ``path``, then rename it over ``path``: a crash
+    never leaves half a file. Parent directories are created; returns the path."""
     dest = Path(path)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_name(f".{dest.name}.tmp{os.getpid()}")

@@ -31,7 +31,7 @@ import torch
 
 from tendtree.skills.config_io import to_dict
 from tendtree.skills.errors import ArtefactError, ConfigError
-from tendtree.skills.rrrl.checkpoint import Policy, save_checkpoint
+from tendtree.skills.rrrl.checkpoint import Policy, save_atomically, save_checkpoint
 from tendtree.skills.rrrl.dqn import DQNConfig
 from tendtree.skills.rrrl.insertion import RRRLConfig
 from tendtree.skills.rrrl.learner import Learner
@@ -198,14 +198,7 @@ class LearningSession:
             "env_steps": self.learner.step,
             "state": _tensors(self.learner.state_dict()),
         }
-        dest = learner_path(self.path)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = dest.with_name(f".{dest.name}.tmp{os.getpid()}")
-        try:
-            torch.save(payload, tmp)
-            os.replace(tmp, dest)
-        finally:
-            tmp.unlink(missing_ok=True)
+        save_atomically(payload, learner_path(self.path))
 
     def _load_learner(self, env_steps: int) -> bool:
         """Restore the learner file if it belongs to the checkpoint; False if there is none or
