@@ -28,6 +28,7 @@ mouth it is pressed with ``bound.seat_force_n`` and no lateral force
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -77,6 +78,8 @@ class InsertSpiral(InsertionLeaf):
         self.bound = bound
         self.spiral: Spiral | None = None
         self.bounded: ForceBoundedSpiral | None = None
+        self._bounded_cmd: ForceModeCommand | None = None
+        self._pre_inv = np.eye(4)
 
     @property
     def press_force_n(self) -> float:
@@ -86,6 +89,7 @@ class InsertSpiral(InsertionLeaf):
     def start(self) -> None:
         self.spiral = None
         self.bounded = None
+        self._bounded_cmd = None
         super().start()
 
     def begin(self) -> None:
@@ -127,22 +131,23 @@ class InsertSpiral(InsertionLeaf):
     def _bounded_control(self, search: ForceBoundedSpiral) -> None:
         """Force mode on x, y and z with the bounded search's wrench for this period."""
         r = self.robot
-        xy = (inv_T(self.pre) @ r.tcp_pose())[:2, 3]
-        w = search.step(r.time, xy, self.depth())
-        c, b = self.cfg, search.bound
-        rot = c.rotation_limit_rad
-        r.force_mode(
-            ForceModeCommand(
+        if self._bounded_cmd is None:  # what stays the same for the whole search, built once
+            c, b = self.cfg, search.bound
+            rot = c.rotation_limit_rad
+            self._pre_inv = inv_T(self.pre)
+            self._bounded_cmd = ForceModeCommand(
                 task_frame=self.pre,
                 selection=np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]),
-                wrench=w,
+                wrench=np.zeros(6),
                 limits=np.array(
                     [b.lateral_speed_m_s, b.lateral_speed_m_s, c.approach_speed, rot, rot, rot]
                 ),
                 damping=c.damping,
                 gain_scaling=c.gain_scaling,
             )
-        )
+        xy = (self._pre_inv @ r.tcp_pose())[:2, 3]
+        w = search.step(r.time, xy, self.depth())
+        r.force_mode(dataclasses.replace(self._bounded_cmd, wrench=w))
 
     def _record(self, success: bool, reason: str) -> dict[str, Any]:
         rec = super()._record(success, reason)
@@ -165,17 +170,9 @@ class InsertGentleSpiral(InsertSpiral):
         self,
         config: InsertionConfig | None = None,
         *,
-        spiral: SpiralConfig | None = None,
         bound: SpiralForceBound | None = None,
-        contact_fraction: float = 0.5,
         name: str = "Insert with gentle spiral search",
-        namespace: str = DEFAULT_NAMESPACE,
+        **options: Any,
     ) -> None:
-        super().__init__(
-            config,
-            spiral=spiral,
-            bound=bound if bound is not None else SpiralForceBound(),
-            contact_fraction=contact_fraction,
-            name=name,
-            namespace=namespace,
-        )
+        bound = bound if bound is not None else SpiralForceBound()
+        super().__init__(config, bound=bound, name=name, **options)
