@@ -12,7 +12,8 @@ Each tick is one control period of :class:`~tendtree.skills.rrrl.insertion.RRRLI
 100 ms of robot time the greedy policy picks an action for the sampled wrench and the α guard
 lets it act (inside the region of radius D around the DFP) or runs π_H (outside it). The search
 succeeds as soon as the depth threshold is reached, as in training (no settle time: further
-decisions would push the part against the bore's wall), and fails after k_max decisions.
+decisions would push the part against the bore's wall), and fails once its decision budget is
+spent (:data:`MAX_DECISIONS`, more than training's k_max; see below).
 
 **The force ceiling.** Once the part has dropped into the bore the paper's actions keep
 pressing 10 N on each lateral axis against the bore's wall: force mode drifts the TCP sideways,
@@ -26,7 +27,11 @@ search on the holder's top, where the force stays lower, runs as trained.
 **The limit-cycle breakers** (:mod:`tendtree.skills.rrrl.breakers`, :func:`leaf_search_config`):
 the leaf also runs with stall relief, the exit tabu, the cycle tabu, the exit rotation and π_H's
 return to the DFP's axis, execution settings that end the searches a greedy policy would loop in
-until k_max.
+until k_max. With them a search keeps moving after k_max = 50 decisions (the training search's
+length), so the leaf gives it :data:`MAX_DECISIONS` (``RRRLConfig.max_decisions``): on the 19
+drawn cells of populations 24680 and 9797 where RRRL had failed a trial (tree level, 5 trials
+each), 23 of the 24 searches cut at k_max seated within 150 decisions (5.4-13.6 s, at most
+12.3 N; 18 within 100), the trials seated within 50 unchanged to the last digit.
 """
 
 from __future__ import annotations
@@ -64,6 +69,9 @@ HOME_RETURN_M = 0.0005
 EXIT_ROTATION = True
 #: ... and the cycle tabu's longest period (``RRRLConfig.cycle_period``).
 CYCLE_PERIOD = 4
+#: The leaf's decision budget (``RRRLConfig.max_decisions``): the paper's k_max = 50 is the
+#: training search's length; at execution the breakers keep a long search moving (see above).
+MAX_DECISIONS = 150
 
 
 def leaf_search_config(**overrides: Any) -> RRRLConfig:
@@ -77,6 +85,7 @@ def leaf_search_config(**overrides: Any) -> RRRLConfig:
         "home_return_m": HOME_RETURN_M,
         "exit_rotation": EXIT_ROTATION,
         "cycle_period": CYCLE_PERIOD,
+        "max_decisions": MAX_DECISIONS,
     }
     return RRRLConfig(**{**fields, **overrides})
 
@@ -174,14 +183,15 @@ class RRRLInsert(InsertionLeaf):
         return 0.0
 
     def budget_s(self) -> float:
-        return math.inf  # the search ends after k_max decisions
+        return math.inf  # the search ends after its decision budget
 
     def control(self) -> str | None:
         robot, ctrl, policy = self.robot, self._ctrl, self.policy
         assert ctrl is not None and policy is not None
         if ctrl.decision_due(robot):
             if ctrl.exhausted:
-                return f"no insertion after k_max = {ctrl.config.k_max} decisions"
+                c = ctrl.config
+                return f"no insertion after {c.decision_budget} decisions (k_max = {c.k_max})"
             state = ctrl.state(robot)
             q = ctrl.q_values(policy, state)
             decision = ctrl.decide(robot, int(np.argmax(q)), state, q_values=q)

@@ -189,6 +189,7 @@ class InsertionEnv(gym.Env[np.ndarray, np.int64]):
         self.episodes = 0  # episodes started (counts the drawn cells' turns)
         self.cells_drawn = 0
         self.rrrl = rrrl if rrrl is not None else RRRLConfig()
+        self.rrrl.check_training_length("the insertion env")
         self.env_config = env if env is not None else InsertionEnvConfig()
         self.k_max = self.rrrl.k_max
         n = self.rrrl.actions.n_actions

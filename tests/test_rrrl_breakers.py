@@ -10,6 +10,7 @@ from tendtree.behaviours.rrrl_insert import (
     CYCLE_PERIOD,
     EXIT_ROTATION,
     HOME_RETURN_M,
+    MAX_DECISIONS,
     STALL_WINDOW,
     TABU_DECISIONS,
     RRRLInsert,
@@ -257,6 +258,7 @@ def test_the_leaf_runs_with_the_breakers_on_and_bad_values_are_refused():
     assert leaf.search.home_return_m == HOME_RETURN_M > 0
     assert leaf.search.exit_rotation is EXIT_ROTATION is True
     assert leaf.search.cycle_period == CYCLE_PERIOD >= 2
+    assert leaf.search.decision_budget == MAX_DECISIONS > leaf.search.k_max
     assert leaf_search_config(stall_window=0).stall_window == 0
     assert RRRLInsert(rrrl=RRRLConfig(radius_d_m=0.007)).search.stall_window == 0
     with pytest.raises(ConfigError, match="relief_fraction"):

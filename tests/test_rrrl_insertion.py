@@ -157,6 +157,27 @@ def test_decisions_stop_at_k_max_and_config_is_validated():
         RRRLConfig(k_max=0)
 
 
+def test_an_execution_budget_beyond_k_max_lets_the_search_go_on_but_not_training():
+    robot = _robot_at((0.0, 0.0))
+    ctrl = RRRLInsertion(RRRLConfig(k_max=2, max_decisions=4), DFP)
+    ctrl.start(robot)
+    for k in range(4):
+        assert not ctrl.exhausted
+        ctrl.decide(robot, k % 4)
+    assert ctrl.exhausted and ctrl.k == 4
+    with pytest.raises(ConfigError, match="all 4 decisions"):
+        ctrl.decide(robot, 0)
+    assert RRRLConfig(k_max=7).decision_budget == 7  # 0: the trained length
+    with pytest.raises(ConfigError, match="max_decisions"):
+        RRRLConfig(max_decisions=-1)
+    with pytest.raises(ConfigError, match="max_decisions"):
+        RRRLConfig(max_decisions=1001)
+    # training scores a search by 1 - k/k_max: its episodes stay k_max long
+    with pytest.raises(ConfigError, match="max_decisions"):
+        InsertionEnv(rrrl=RRRLConfig(max_decisions=100))
+    RRRLConfig(max_decisions=50).check_training_length("x")  # = k_max: the same search
+
+
 # --- through the simulated cell -------------------------------------------------------------
 
 

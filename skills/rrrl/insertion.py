@@ -90,6 +90,14 @@ class RRRLConfig(Config):
     k_max: int = field(
         DEFAULT_K_MAX, "policy: maximum decisions of one search (paper: 50).", positive=True
     )
+    max_decisions: int = field(
+        0,
+        "execution: decisions one search may take, 0 = k_max (the trained search length, the "
+        "law of training and of eq. 9's reward); more gives the policy and the limit-cycle "
+        "breakers a longer search at execution (the RRRL leaf sets one, "
+        "tendtree.behaviours.rrrl_insert). Not a policy field.",
+        bounds=(0, 1000),
+    )
     force_scale_n: float = field(
         10.0, "policy: state normalisation of the forces [N].", unit="N", positive=True
     )
@@ -239,6 +247,21 @@ class RRRLConfig(Config):
         if self.cycle_period == 1:
             # a period of 1 is one action repeated: a push, not a dither (stall relief's case)
             raise self.error("cycle_period", "must be 0 (off) or >= 2, got 1")
+
+    @property
+    def decision_budget(self) -> int:
+        """Decisions one search may take: :attr:`max_decisions`, or :attr:`k_max` when 0."""
+        return self.max_decisions or self.k_max
+
+    def check_training_length(self, user: str) -> None:
+        """Raise ConfigError if the search is longer than k_max: training (``user``) scores a
+        search by eq. (9)'s ``1 - k/k_max``, so its episodes are k_max decisions long."""
+        if self.decision_budget != self.k_max:
+            raise self.error(
+                "max_decisions",
+                f"{user} runs searches of k_max = {self.k_max} decisions (eq. 9's reward); "
+                f"max_decisions = {self.max_decisions} is an execution setting, leave it 0",
+            )
 
     @property
     def actions(self) -> ActionSet:
@@ -511,8 +534,9 @@ class RRRLInsertion:
 
     @property
     def exhausted(self) -> bool:
-        """Whether all ``k_max`` decisions have been taken."""
-        return self.k >= self.config.k_max
+        """Whether the search's decision budget (``config.decision_budget``: k_max unless
+        ``max_decisions`` says more) is spent."""
+        return self.k >= self.config.decision_budget
 
     def state(self, robot: Robot) -> np.ndarray:
         """The raw RRRL state of the config's layout (:mod:`tendtree.skills.rrrl.state`).
@@ -557,12 +581,13 @@ class RRRLInsertion:
 
         Raises:
             RobotFaultError: the robot is in a fault state.
-            ConfigError: called before :meth:`start` or after all k_max decisions.
+            ConfigError: called before :meth:`start` or after the decision budget.
         """
         if not self.started:
             raise ConfigError("RRRLInsertion.decide called before start()")
         if self.exhausted:
-            raise ConfigError(f"all k_max = {self.config.k_max} decisions were taken")
+            c = self.config
+            raise ConfigError(f"all {c.decision_budget} decisions were taken (k_max = {c.k_max})")
         _check_fault(robot)
         self.approaching = False  # deciding ends the approach
         if self.k == 0:

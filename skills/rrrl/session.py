@@ -72,6 +72,7 @@ class LearningSession:
         episodes_planned: int = 50,
         init: str | os.PathLike[str] | None = None,
     ) -> None:
+        rrrl.check_training_length("a learning session")
         self.rrrl = rrrl
         self.dqn = dqn
         self.path = Path(checkpoint)
