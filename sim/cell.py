@@ -9,7 +9,9 @@ are for tests, benches and training rewards only; a leaf never sees them.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from operator import add, sub
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -28,6 +30,8 @@ from tendtree.skills.transforms import inv_T, make_T, rot_x
 #: Seal geometry tolerances: the lip must sit on the part's top face.
 _SEAL_GAP = 0.0005  # [m] lip-to-face distance (the lip touches the face)
 _SEAL_LATERAL = 0.004  # [m] lip centre to face centre
+#: Control periods of holder-sensor noise drawn at once (see :attr:`SimCell.rng`).
+HOLDER_NOISE_BLOCK = 512
 
 
 def _span(index: list[int]) -> slice | np.ndarray:
@@ -68,7 +72,11 @@ class SimCell:
             for st in self.geometry.stations[1:]
         ]
         self.dt = float(self.model.opt.timestep)
-        self.rng = np.random.default_rng(self.cfg.seed)
+        self._rng = np.random.default_rng(self.cfg.seed)
+        self._holder_block: list[list[float]] = []  # noise rows drawn ahead (see rng)
+        self._holder_row = 0  # the next unused row of the block
+        # the generator's state before the block
+        self._holder_block_state: Mapping[str, Any] | None = None
         m = self.model
         self._jnt_qpos = _span([m.jnt_qposadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
         self._jnt_dof = _span([m.jnt_dofadr[m.joint(n).id] for n in ur5e.JOINT_NAMES])
@@ -100,6 +108,9 @@ class SimCell:
         self._holder_bias = [0.0] * 6  # the holder's own weight, tared at the reset
         self._holder_noise = self.cfg.ft.holder_noise_n * np.array([1, 1, 1, 0.01, 0.01, 0.01])
         self._holder_noisy = self.cfg.ft.holder_noise_n > 0
+        # another station's noise is drawn from the same stream in the same period: rows
+        # drawn ahead would interleave differently, so only a one-holder cell draws blocks
+        self._holder_blocks = self._holder_noisy and not self._extra
         self._holder_filtered = [0.0] * 6
         self.max_holder_force = 0.0
         k = len(self._extra)
@@ -195,8 +206,13 @@ class SimCell:
         # dispatch per 6-vector (this runs every period)
         raw = self.data.sensordata[self._s_holder].tolist()
         w = list(map(sub, raw, self._holder_bias))  # 6 − 6: map(sub) is half a zip's cost
-        if self._holder_noisy:
-            w = list(map(add, w, (self.rng.standard_normal(6) * self._holder_noise).tolist()))
+        if self._holder_blocks:
+            if self._holder_row == len(self._holder_block):
+                self._draw_holder_block()
+            w = list(map(add, w, self._holder_block[self._holder_row]))
+            self._holder_row += 1
+        elif self._holder_noisy:
+            w = list(map(add, w, (self._rng.standard_normal(6) * self._holder_noise).tolist()))
         self._holder_filtered = fw = self._holder_lp.step(w)
         f = math.sqrt(fw[0] * fw[0] + fw[1] * fw[1] + fw[2] * fw[2])  # what np.linalg.norm gives
         if f > self.max_holder_force:
@@ -205,6 +221,39 @@ class SimCell:
             self._max_primary = f
         if self._extra_lp is not None:
             self._step_extra_holders()
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The cell's random stream (holder-sensor noise, the demonstrator's tremor).
+
+        The holder's noise is drawn :data:`HOLDER_NOISE_BLOCK` periods at a time (one numpy
+        call instead of one per period); whoever asks for the stream gets it as if every period
+        had drawn its own six values: the generator goes back to its state before the block and
+        draws only the rows used (numpy's normals of one (k, 6) draw are those of k draws of 6,
+        in order), so the stream and every value drawn from it are the per-period ones. Draw
+        from it at once: a generator kept across periods would skip the rows drawn ahead.
+        """
+        self._rewind_holder_block()
+        return self._rng
+
+    @rng.setter
+    def rng(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._holder_block, self._holder_row, self._holder_block_state = [], 0, None
+
+    def _draw_holder_block(self) -> None:
+        self._holder_block_state = self._rng.bit_generator.state
+        block = self._rng.standard_normal((HOLDER_NOISE_BLOCK, 6)) * self._holder_noise
+        self._holder_block, self._holder_row = block.tolist(), 0
+
+    def _rewind_holder_block(self) -> None:
+        if self._holder_block_state is None:
+            return
+        used = self._holder_row
+        if used < len(self._holder_block):
+            self._rng.bit_generator.state = self._holder_block_state
+            self._rng.standard_normal((used, 6))  # the used rows' draws, discarded
+        self._holder_block, self._holder_row, self._holder_block_state = [], 0, None
 
     @property
     def holder_wrench_filtered(self) -> np.ndarray:
@@ -230,7 +279,8 @@ class SimCell:
         assert self._extra_lp is not None
         w = self._extra_raw() - self._extra_bias
         if self._holder_noisy:
-            w = w + self.rng.standard_normal(len(w)) * np.tile(self._holder_noise, len(self._extra))
+            noise = np.tile(self._holder_noise, len(self._extra))
+            w = w + self._rng.standard_normal(len(w)) * noise
         self._extra_filtered = self._extra_lp(w)
         for i, (st, _, _) in enumerate(self._extra):
             f = float(np.linalg.norm(self._extra_filtered[6 * i : 6 * i + 3]))
