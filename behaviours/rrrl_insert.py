@@ -30,8 +30,8 @@ return to the DFP's axis, execution settings that end the searches a greedy poli
 until k_max. With them a search keeps moving after k_max = 50 decisions (the training search's
 length), so the leaf gives it :data:`MAX_DECISIONS` (``RRRLConfig.max_decisions``): on the 19
 drawn cells of populations 24680 and 9797 where RRRL had failed a trial (tree level, 5 trials
-each), 23 of the 24 searches cut at k_max seated within 150 decisions (5.4-13.6 s, at most
-12.3 N; 18 within 100), the trials seated within 50 unchanged to the last digit.
+each), all 24 searches cut at k_max seated within 200 decisions (5.4-17.1 s, at most 12.3 N;
+23 within 150, 18 within 100), the trials seated within 50 unchanged to the last digit.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ EXIT_ROTATION = True
 CYCLE_PERIOD = 4
 #: The leaf's decision budget (``RRRLConfig.max_decisions``): the paper's k_max = 50 is the
 #: training search's length; at execution the breakers keep a long search moving (see above).
-MAX_DECISIONS = 150
+MAX_DECISIONS = 200
 
 
 def leaf_search_config(**overrides: Any) -> RRRLConfig:

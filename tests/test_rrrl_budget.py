@@ -1,39 +1,50 @@
-"""The RRRL leaf's execution budget (``RRRLConfig.max_decisions``) in the simulated cell: a
-search the breakers keep moving seats after the training length k_max = 50."""
+"""The RRRL leaf's execution budget (``RRRLConfig.max_decisions``) on drawn cells, tree level in
+MuJoCo: searches the breakers keep moving seat after the training length k_max = 50."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import pytest
 
 from tendtree.behaviours.rrrl_insert import MAX_DECISIONS, leaf_search_config
 from tendtree.experiments.bench import trial_cell
-from tendtree.experiments.tend_sim import tend_in_sim
+from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
 from tendtree.sim.cell import SimCell
 from tendtree.sim.oracle import oracle_skill
 from tendtree.sim.population import draw_cells
 from tendtree.skills.rrrl.shipped import load_default_policy
 
 
-def _trial(max_decisions: int):
-    """Trial 4 of drawn cell 97 of population 24680 (bench seed 0, uncertainty group)."""
-    cell = draw_cells(98, 24680)[97]
-    rrrl = leaf_search_config(
-        max_decisions=max_decisions, bore_depth_m=cell.hole.depth_mm * 1e-3
-    ).with_policy_of(load_default_policy().checkpoint)
-    tc = trial_cell(cell, "uncertainty", 0, 97 * 5 + 4)
+def _trial(population: int, cell_index: int, trial: int, **overrides: Any) -> TrialResult:
+    """Trial ``trial`` of drawn cell ``cell_index`` (bench seed 0, uncertainty group), as
+    ``tendtree bench --population-seed population`` runs it, with the leaf's settings changed."""
+    cell = draw_cells(cell_index + 1, population)[cell_index]
+    rrrl = leaf_search_config(bore_depth_m=cell.hole.depth_mm * 1e-3, **overrides)
+    rrrl = rrrl.with_policy_of(load_default_policy().checkpoint)
+    tc = trial_cell(cell, "uncertainty", 0, cell_index * 5 + trial)
+    namespace = f"/budget{population}_{cell_index}_{trial}_{len(overrides)}"
     return tend_in_sim(
-        oracle_skill(SimCell(cell)),
-        tc,
-        "rrrl",
-        namespace=f"/budget{max_decisions}",
-        leaf={"rrrl": rrrl},
+        oracle_skill(SimCell(cell)), tc, "rrrl", namespace=namespace, leaf={"rrrl": rrrl}
     )
 
 
 @pytest.mark.slow
 def test_the_leafs_budget_seats_a_search_the_training_length_does_not():
-    cut = _trial(50)
+    cut = _trial(24680, 97, 4, max_decisions=50)
     assert not cut.success and "no insertion after 50 decisions" in cut.reason
-    seated = _trial(MAX_DECISIONS)
+    seated = _trial(24680, 97, 4)
     assert seated.success and seated.insert_time_s > 5.0  # more than 50 decisions of 0.1 s
+    assert seated.max_holder_force_n < 15.0
+    assert MAX_DECISIONS > 50
+
+
+@pytest.mark.slow
+def test_a_long_search_seats_within_the_leafs_budget():
+    # part 15.1 mm, friction 0.88: the part creeps on the holder's top under stall relief for
+    # ~120 decisions, then drops in (at decision ~170)
+    cut = _trial(24680, 6, 4, max_decisions=150)
+    assert not cut.success and "no insertion after 150 decisions" in cut.reason
+    seated = _trial(24680, 6, 4)
+    assert seated.success and seated.insert_time_s > 15.0
     assert seated.max_holder_force_n < 15.0
