@@ -108,6 +108,14 @@ def leaf_options(spec: str, name: str, options: dict[str, Any]) -> dict[str, Any
     return dict(options) if len(chain) == 1 else {name: dict(options)}
 
 
+def policy_options(spec: str, policy: str | None) -> dict[str, Any]:
+    """The tending tree's keyword arguments that give the rrrl leaf of ``spec`` the policy
+    checkpoint ``policy``: ``{"leaf": ...}``, or ``{}`` when there is no policy or ``spec``
+    has no rrrl leaf."""
+    leaf = leaf_options(spec, "rrrl", {"policy_path": policy}) if policy else {}
+    return {"leaf": leaf} if leaf else {}
+
+
 def check_insertions(specs: Iterable[str]) -> None:
     """Raise ConfigError for the first spec :func:`insertion_chain` refuses."""
     for spec in specs:

@@ -19,7 +19,14 @@ from tendtree.behaviours.insertion_leaves import (
     insertion_names,
 )
 from tendtree.cli import options
-from tendtree.cli.common import Progress, add_json_arg, load_cell, write_json
+from tendtree.cli.common import (
+    Progress,
+    add_json_arg,
+    add_policy_arg,
+    checked_policy,
+    load_cell,
+    write_json,
+)
 from tendtree.cli.scale import TrialProgress, add_engine_args, add_resume_arg, engine_of
 from tendtree.view.live import add_host_port_args
 
@@ -119,11 +126,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="write one episode log per trial into DIR ('tendtree log replay' re-runs one)",
     )
-    p.add_argument(
-        "--policy",
-        metavar="CHECKPOINT",
-        help="the rrrl leaf's policy checkpoint (default: the shipped policy)",
-    )
+    add_policy_arg(p)
     p.add_argument(
         "--view-trial",
         metavar="LABEL",
@@ -298,16 +301,6 @@ def run_machine_tending(args: argparse.Namespace) -> int:
     return 0
 
 
-def _policy(args: argparse.Namespace) -> str:
-    """``--policy``, checked once here (a clear error before any trial), as an absolute path."""
-    if not args.policy:
-        return ""
-    from tendtree.skills.rrrl.checkpoint import Policy
-
-    Policy.from_file(args.policy)  # ArtefactError names the file and what is wrong
-    return str(Path(args.policy).resolve())
-
-
 def run_population(args: argparse.Namespace) -> int:
     """``--population N``: every leaf on N drawn cells, oracle skill per cell."""
     from tendtree.experiments.bench_report import write_outputs
@@ -339,7 +332,7 @@ def run_population(args: argparse.Namespace) -> int:
         raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
     cells = draw_cells(args.population, args.population_seed, base)
     offsets = _offset_range(args)
-    policy = _policy(args)
+    policy = checked_policy(args.policy)
     out = Path(args.resume or args.out)
     store = TrialStore(
         out,
@@ -555,7 +548,7 @@ def run_execution(args: argparse.Namespace) -> int:
         raise TendtreeError(
             f"{n_trials} trials in all (--trials {trials} per row); at most {options.MAX_TRIALS}"
         )
-    policy = _policy(args)
+    policy = checked_policy(args.policy)
     store = TrialStore(
         out,
         "bench",

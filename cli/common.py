@@ -10,7 +10,15 @@ from tendtree.cli import options
 from tendtree.sim.config import CellConfig
 from tendtree.skills.jsonio import write_json
 
-__all__ = ["Progress", "add_cell_args", "add_json_arg", "load_cell", "write_json"]
+__all__ = [
+    "Progress",
+    "add_cell_args",
+    "add_json_arg",
+    "add_policy_arg",
+    "checked_policy",
+    "load_cell",
+    "write_json",
+]
 
 
 def add_cell_args(p: Any) -> None:
@@ -37,6 +45,28 @@ def load_cell(args: Any) -> CellConfig:
     if getattr(args, "seed", None) is not None:
         cfg = cfg.replace(seed=int(args.seed))
     return cfg
+
+
+def add_policy_arg(p: Any) -> None:
+    """``--policy CHECKPOINT``: the rrrl leaf's policy."""
+    p.add_argument(
+        "--policy",
+        metavar="CHECKPOINT",
+        help="the rrrl leaf's policy checkpoint (default: the shipped policy)",
+    )
+
+
+def checked_policy(path: str | None) -> str:
+    """``--policy``, checked once (a clear error before anything runs), as an absolute path;
+    "" for none (the shipped policy)."""
+    if not path:
+        return ""
+    from pathlib import Path
+
+    from tendtree.skills.rrrl.checkpoint import Policy
+
+    Policy.from_file(path)  # ArtefactError names the file and what is wrong
+    return str(Path(path).resolve())
 
 
 def load_cell_for_skill(args: Any, metadata: dict[str, Any], skill_dir: str) -> CellConfig:

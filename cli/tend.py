@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tendtree.behaviours.insertion_leaves import insertion_chain, insertion_names
+from tendtree.behaviours.insertion_leaves import insertion_chain, insertion_names, policy_options
 from tendtree.cli import options
 from tendtree.cli.common import (
     Progress,
     add_cell_args,
     add_json_arg,
+    add_policy_arg,
+    checked_policy,
     load_cell_for_skill,
     write_json,
 )
@@ -56,6 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="displace the holder from where the robot believes it (x, y in the robot base "
         "frame, whatever the holder's yaw) [mm]",
     )
+    add_policy_arg(p)
     add_cell_args(p)
     add_json_arg(p)
     add_observe_args(p)
@@ -73,8 +76,14 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_cell_for_skill(args, skill.metadata, args.skill)
     if args.offset_mm:
         cfg = cfg.replace(base_error=BaseErrorConfig(offset_mm=tuple(args.offset_mm)))
+    policy = checked_policy(args.policy)
     spec = tend_run_spec(
-        cfg, args.skill, insertion=args.insertion, timeout_s=TIMEOUT_S, namespace=NAMESPACE
+        cfg,
+        args.skill,
+        insertion=args.insertion,
+        timeout_s=TIMEOUT_S,
+        namespace=NAMESPACE,
+        **({"policy": policy} if policy else {}),
     )
     bar = Progress("tend", 1.0)
     tick = bar.tick_hook()
@@ -91,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
             namespace=NAMESPACE,
             timeout_s=TIMEOUT_S,
             post_tick=[tick, *obs.hooks, *view.hooks],
+            **policy_options(args.insertion, policy),
         )
         bar.close("ok" if res.success else "FAILED")
         obs.close(res, res.summary())

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from tendtree.behaviours.ibvs_follow import LAWS, IbvsFollowConfig
-from tendtree.behaviours.insertion_leaves import insertion_names
+from tendtree.behaviours.insertion_leaves import insertion_names, policy_options
 from tendtree.behaviours.namespace import clear_namespace
 from tendtree.episodes.reader import EpisodeLog
 from tendtree.episodes.writer import EpisodeLogger
@@ -163,6 +163,14 @@ def _insertion(name: str, v: Any) -> str:
     return str(v)
 
 
+def _policy(name: str, v: Any) -> str:
+    if not isinstance(v, str) or not v or len(v) > 4096:
+        raise ArtefactError(f"{name} must be a policy checkpoint's path, got {v!r:.80}")
+    if not Path(v).is_file():
+        raise ArtefactError(f"{name}: the policy checkpoint {v} is not there to replay with")
+    return v
+
+
 def _force_every(name: str, v: Any) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 1000:
         raise ArtefactError(f"{name} must be an integer in [1, 1000], got {v!r:.80}")
@@ -209,13 +217,20 @@ def _replay_teach(run: dict[str, Any], hook: TickHook) -> Any:
 def _replay_tend(run: dict[str, Any], hook: TickHook) -> Any:
     cfg = _cell(run)
     opts = _options(
-        run, {"insertion": _insertion, "timeout_s": _timeout, "force_every": _force_every}
+        run,
+        {
+            "insertion": _insertion,
+            "timeout_s": _timeout,
+            "force_every": _force_every,
+            "policy": _policy,
+        },
     )
     skill_dir = run.get("skill_dir")
     if not skill_dir or not isinstance(skill_dir, str):
         raise ArtefactError("the log's run has no skill_dir: cannot rebuild the tending episode")
     skill, _, _ = taught_skill.load(skill_dir)
     insertion = opts.pop("insertion", "rrrl")
+    opts |= policy_options(insertion, opts.pop("policy", None))
     # a TrialResult reads as a run result: status, ticks, duration_s, reason
     return tend_in_sim(
         skill, cfg, insertion, namespace=_namespace(run, "/tend"), post_tick=[hook], **opts

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tendtree.behaviours.insertion_leaves import leaf_options
+from tendtree.behaviours.insertion_leaves import policy_options
 from tendtree.experiments.engine import Row, Spec
 from tendtree.experiments.table2 import LOADED_SKILL
 from tendtree.experiments.tend_sim import TrialResult, tend_in_sim
@@ -167,11 +167,6 @@ class BenchTrials:
     def __call__(self, prepared: Prepared, spec: Spec) -> Row:
         task = task_of(spec)
         skill = _task_skill(task, prepared)
-        leaf = (
-            leaf_options(task.insertion, "rrrl", {"policy_path": task.policy})
-            if task.policy
-            else {}
-        )
 
         def tend(post_tick: Any = ()) -> TrialResult:
             return tend_in_sim(
@@ -181,7 +176,7 @@ class BenchTrials:
                 namespace=task.namespace,
                 timeout_s=task.timeout_s,
                 post_tick=post_tick,
-                **({"leaf": leaf} if leaf else {}),
+                **policy_options(task.insertion, task.policy),
             )
 
         if self.observe is None:

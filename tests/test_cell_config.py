@@ -173,3 +173,30 @@ def test_cell_command_reports_a_bad_file(tmp_path, capsys):
     assert main(["cell", "--cell", str(p)]) == 2
     err = capsys.readouterr().err
     assert "tendtree cell: error:" in err and "hole.clearance_mm = 9.0" in err
+
+
+def test_cell_command_prints_a_population_cell(tmp_path, capsys):
+    from tendtree.sim.population import cell_parameters, draw_cells
+
+    drawn = draw_cells(12, 4242)
+    assert main(["cell", "--population-cell", "7", "--population-seed", "4242"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("# cell 7 of the population drawn with population seed 4242")
+    back = CellConfig.load(_write(tmp_path, out))
+    assert back == drawn[7] and back != drawn[6]
+    assert cell_parameters(back) == cell_parameters(drawn[7])
+
+    cfg = _non_default()
+    src = tmp_path / "base.toml"
+    src.write_text(cfg.to_toml())
+    args = ["cell", "--cell", str(src), "--population-cell", "3", "--population-seed", "9"]
+    assert main([*args, "--seed", "5"]) == 0
+    back = CellConfig.load(_write(tmp_path, capsys.readouterr().out))
+    assert back == draw_cells(4, 9, cfg)[3].replace(seed=5)
+
+
+def test_cell_command_refuses_a_negative_population_cell(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["cell", "--population-cell", "-1"])
+    assert stop.value.code == 2
+    assert "--population-cell: -1 is outside" in capsys.readouterr().err

@@ -261,3 +261,47 @@ def test_demo_runs_end_to_end(
         assert (out / name).stat().st_size > 0
     assert "| IBVS + RRRL (ours) | 1/1 |" in printed
     assert f"Outputs in {out}/" in printed
+
+
+def test_tend_with_another_policy_logs_it_and_replays_with_it(
+    skill_dir: Path, cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import torch
+
+    from tendtree.skills.rrrl.shipped import default_policy_file
+
+    payload = torch.load(str(default_policy_file()), weights_only=True)
+    for k in ("net.4.weight", "net.4.bias"):  # the same network with two actions swapped
+        payload["state_dict"][k] = payload["state_dict"][k][[1, 0, 2, 3]].clone()
+    other = tmp_path / "other.pt"
+    torch.save(payload, other)
+    base = ["tend", "--skill", str(skill_dir), "--cell", str(cell_toml), "--insertion", "rrrl"]
+    base += ["--offset-mm", "2.5", "1.0"]
+    runs = {}
+    for name, extra in (("shipped", []), ("other", ["--policy", str(other)])):
+        js, logs = tmp_path / f"{name}.json", tmp_path / f"logs-{name}"
+        main([*base, *extra, "--json", str(js), "--log", str(logs)])
+        runs[name] = (json.loads(js.read_text()), find_episodes(logs)[0])
+    (shipped, _), (doc, ep_dir) = runs["shipped"], runs["other"]
+    assert (doc["insert_time_s"], doc["max_wrist_force_n"]) != (
+        shipped["insert_time_s"],
+        shipped["max_wrist_force_n"],
+    )
+    assert EpisodeLog.open(ep_dir).run["options"]["policy"] == str(other.resolve())
+    capsys.readouterr()
+    assert main(["log", "replay", str(ep_dir)]) == 0  # with the logged policy, not the shipped
+    assert capsys.readouterr().out.startswith(f"REPRODUCED: {ep_dir}")
+    other.unlink()
+    assert main(["log", "replay", str(ep_dir)]) == 2
+    assert "the policy checkpoint" in capsys.readouterr().err
+
+
+def test_tend_refuses_a_bad_policy_before_running(
+    skill_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    logs = tmp_path / "logs"
+    rc = main(["tend", "--skill", str(skill_dir), "--policy", str(bad), "--log", str(logs)])
+    assert rc == 2 and "bad.pt" in capsys.readouterr().err
+    assert not logs.exists() or not find_episodes(logs)
