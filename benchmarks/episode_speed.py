@@ -12,9 +12,11 @@ and the share of the wall time spent ticking.
 resolution, ``--camera WxH``) timed as a whole: rendering and marker detection happen inside
 the ticks there.
 
-The real-time factor ``rtf`` is robot time per wall-clock second. The process is pinned to one
-CPU (``--no-pin`` to leave it free) and the load average is printed: on a shared machine compare
-ratios measured in one run. ``--profile`` runs one more tending episode per leaf under
+The real-time factor ``rtf`` is robot time per wall-clock second; ``rtf_cpu`` is robot time per
+second of the process's CPU time (``time.process_time``, all its threads: the renderer's too),
+which another process's load barely moves. The process is pinned to one CPU (``--no-pin`` to
+leave it free) and the load average is printed: on a shared machine compare ratios measured in
+one run. ``--profile`` runs one more tending episode per leaf under
 ``cProfile`` and prints where the time goes. This script prints, it never asserts.
 
 Usage::
@@ -25,7 +27,8 @@ Usage::
 ``--cell F``: the tending episodes' cell configuration TOML (its seed and base error are this
 script's), e.g. ``[part] mesh_sides = 24``; the teaching episode keeps the default cell.
 
-JSON (``--json F``): ``{"rows": [{"insertion", "rtf", "periods", "robot_s", "wall_s",
+JSON (``--json F``): ``{"rows": [{"insertion", "rtf", "rtf_cpu", "periods", "robot_s", "wall_s",
+"cpu_s",
 "tick_median_us", "tick_p95_us", "tick_max_us", "sync_median_us", "sync_p95_us",
 "tick_share", "status"}, ...], "teaching": {...} | null, "cpus", "loadavg", "goal_rtf"}``.
 """
@@ -80,9 +83,11 @@ class Row:
     Attributes:
         insertion: the insertion leaf.
         rtf: robot time per wall-clock second.
+        rtf_cpu: robot time per second of the process's CPU time.
         periods: control periods (ticks) of the episode.
         robot_s: robot-clock duration [s].
         wall_s: wall-clock duration of the ticking loop [s].
+        cpu_s: the process's CPU time during the ticking loop [s].
         tick_median_us, tick_p95_us, tick_max_us: ``tree.tick()`` per period [µs].
         sync_median_us, sync_p95_us: ``robot.sync()`` per period [µs].
         tick_share: fraction of the wall time spent in ``tree.tick()``.
@@ -91,9 +96,11 @@ class Row:
 
     insertion: str
     rtf: float
+    rtf_cpu: float
     periods: int
     robot_s: float
     wall_s: float
+    cpu_s: float
     tick_median_us: float
     tick_p95_us: float
     tick_max_us: float
@@ -133,11 +140,11 @@ def tending_episode(
 
     if profile is not None:
         profile.enable()
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     try:
         run = run_tree(root, robot, timeout_s=TIMEOUT_S, namespace=ns, post_tick=[stamp])
     finally:
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         if profile is not None:
             profile.disable()
         clear_namespace(ns)
@@ -149,9 +156,11 @@ def tending_episode(
     return Row(
         insertion=insertion,
         rtf=run.duration_s / wall,
+        rtf_cpu=run.duration_s / cpu,
         periods=run.ticks,
         robot_s=run.duration_s,
         wall_s=wall,
+        cpu_s=cpu,
         tick_median_us=float(np.median(tick)),
         tick_p95_us=float(np.percentile(tick, 95)),
         tick_max_us=float(np.max(tick)),
@@ -167,28 +176,32 @@ def teaching_episode(seed: int, size: tuple[int, int]) -> dict[str, Any]:
     from tendtree.experiments.teach_sim import teach_in_sim
 
     cfg = CellConfig(seed=seed, camera=CameraConfig(width=size[0], height=size[1]))
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     res = teach_in_sim(cfg, "ibvs", namespace="/episode_speed/teach")
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     clear_namespace("/episode_speed/teach")
     return {
         "camera": f"{size[0]}x{size[1]}",
         "rtf": res.run.duration_s / wall,
+        "rtf_cpu": res.run.duration_s / cpu,
         "robot_s": res.run.duration_s,
         "wall_s": wall,
+        "cpu_s": cpu,
         "status": res.run.status.name,
     }
 
 
 def table(rows: list[Row]) -> str:
     lines = [
-        f"{'insertion':<10} {'x real time':>11} {'periods':>8} {'tick med':>9} {'tick p95':>9} "
-        f"{'tick max':>9} {'sync med':>9} {'sync p95':>9} {'tick share':>10}  status"
+        f"{'insertion':<10} {'x real time':>11} {'x CPU':>6} {'periods':>8} {'tick med':>9} "
+        f"{'tick p95':>9} {'tick max':>9} {'sync med':>9} {'sync p95':>9} "
+        f"{'tick share':>10}  status"
     ]
     for r in rows:
         lines.append(
-            f"{r.insertion:<10} {r.rtf:>11.1f} {r.periods:>8d} {r.tick_median_us:>7.0f}µs "
-            f"{r.tick_p95_us:>7.0f}µs {r.tick_max_us:>7.0f}µs {r.sync_median_us:>7.0f}µs "
+            f"{r.insertion:<10} {r.rtf:>11.1f} {r.rtf_cpu:>6.1f} {r.periods:>8d} "
+            f"{r.tick_median_us:>7.0f}µs {r.tick_p95_us:>7.0f}µs {r.tick_max_us:>7.0f}µs "
+            f"{r.sync_median_us:>7.0f}µs "
             f"{r.sync_p95_us:>7.0f}µs {r.tick_share:>10.0%}  {r.status}"
         )
     return "\n".join(lines)
@@ -215,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     report = ""
     for name in [n for n in args.insertion.split(",") if n]:
         rows.append(tending_episode(name, cell_cfg))
-        print(f"  {name:<8} {rows[-1].rtf:6.1f}x", file=sys.stderr)
+        print(f"  {name:<8} {rows[-1].rtf:6.1f}x ({rows[-1].rtf_cpu:.1f}x CPU)", file=sys.stderr)
         if args.profile:
             prof = cProfile.Profile()
             r = tending_episode(name, cell_cfg, prof)
@@ -231,8 +244,9 @@ def main(argv: list[str] | None = None) -> int:
     print(table(rows))
     if teach is not None:
         print(
-            f"teaching (ibvs, {teach['camera']}): {teach['rtf']:.2f}x real time, "
-            f"{teach['robot_s']:.1f} s robot time in {teach['wall_s']:.1f} s, {teach['status']}"
+            f"teaching (ibvs, {teach['camera']}): {teach['rtf']:.2f}x real time "
+            f"({teach['rtf_cpu']:.2f}x CPU), {teach['robot_s']:.1f} s robot time in "
+            f"{teach['wall_s']:.1f} s ({teach['cpu_s']:.1f} s CPU), {teach['status']}"
         )
     if report:
         print(report)

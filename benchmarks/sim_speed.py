@@ -14,7 +14,9 @@ most once per frame period, 30 Hz) at 320×240 and 640×480:
 The set-up (grasp, carry, seat) is not timed. The real-time factor is simulated seconds per
 wall-clock second. The project's goal is >= 20× real time without the camera on one core: by
 default the process is pinned to one CPU (``--no-pin`` to leave it free). The machine may be
-shared: the load average is printed with the table. ``--profile`` runs ``cProfile`` over
+shared: the load average is printed with the table, and every row also gives ``x CPU``, simulated
+seconds per second of the process's CPU time (``time.process_time``, all its threads: the
+renderer's too), which another process's load barely moves. ``--profile`` runs ``cProfile`` over
 ``SimRobot.sync`` in the free and contact scenarios without the camera and prints where the time
 goes. This script prints, it never asserts.
 
@@ -26,7 +28,7 @@ Usage::
 ``--cell F``: the cell's configuration TOML (default: the default cell; the camera is this
 script's), e.g. ``[part] mesh_sides = 24`` to time the opt-in coarser part mesh.
 
-JSON (``--json F``): ``{"rows": [{"scenario", "camera", "rtf", "periods_per_s",
+JSON (``--json F``): ``{"rows": [{"scenario", "camera", "rtf", "rtf_cpu", "periods_per_s",
 "ms_per_period", "frames"}, ...], "seconds": float, "cpus": [int], "loadavg": [float, float,
 float], "goal_rtf": 20.0}``.
 """
@@ -71,6 +73,7 @@ class Row:
             contact.
         camera: camera setting (none or WxH@30Hz).
         rtf: real-time factor (simulated [s] per wall-clock [s]).
+        rtf_cpu: simulated [s] per [s] of the process's CPU time.
         periods_per_s: control periods per wall-clock second.
         ms_per_period: wall-clock time per control period [ms].
         frames: camera frames rendered during the measurement.
@@ -79,6 +82,7 @@ class Row:
     scenario: str
     camera: str
     rtf: float
+    rtf_cpu: float
     periods_per_s: float
     ms_per_period: float
     frames: int
@@ -147,14 +151,15 @@ def measure(
     camera: bool,
     profile: cProfile.Profile | None = None,
     start: int = 0,
-) -> tuple[float, int]:
+) -> tuple[float, float, int]:
     """Run ``step`` for ``seconds`` of simulated time from period ``start``; returns (wall time
-    [s], frames rendered). With ``profile``, the run is profiled (and its timing inflated)."""
+    [s], the process's CPU time [s], frames rendered). With ``profile``, the run is profiled
+    (and its timing inflated)."""
     n = int(round(seconds / robot.period))
     frames, last = 0, None
     if profile is not None:
         profile.enable()
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     for i in range(start, start + n):
         step(i)
         if camera:
@@ -163,10 +168,10 @@ def measure(
                 frames += 1
                 last = robot._frame_index
             del img
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if profile is not None:
         profile.disable()
-    return wall, frames
+    return wall, cpu, frames
 
 
 def run(seconds: float, do_profile: bool, base: CellConfig | None = None) -> tuple[list[Row], str]:
@@ -190,16 +195,21 @@ def run(seconds: float, do_profile: bool, base: CellConfig | None = None) -> tup
                 step = _contact_setup(robot)
                 if camera:
                     robot.camera_image()
-            wall, frames = measure(robot, step, seconds, camera)
+            wall, cpu, frames = measure(robot, step, seconds, camera)
             n = int(round(seconds / robot.period))
+            sim_s = n * robot.period
             rows.append(
-                Row(scenario, cam_name, n * robot.period / wall, n / wall, wall / n * 1e3, frames)
+                Row(scenario, cam_name, sim_s / wall, sim_s / cpu, n / wall, wall / n * 1e3, frames)
             )
-            print(f"  {scenario:<8} {cam_name:<13} {rows[-1].rtf:6.1f}x", file=sys.stderr)
+            r = rows[-1]
+            print(
+                f"  {scenario:<8} {cam_name:<13} {r.rtf:6.1f}x ({r.rtf_cpu:.1f}x CPU)",
+                file=sys.stderr,
+            )
             if do_profile and not camera and scenario != "hold":
                 # a separate pass: the profiler's overhead must not reach the table
                 prof = cProfile.Profile()
-                wall, _ = measure(robot, step, seconds, camera, prof, start=n)
+                wall, _, _ = measure(robot, step, seconds, camera, prof, start=n)
                 title = f"{scenario}, no camera, {n} periods, {wall:.2f} s profiled"
                 report += profile_report(prof, title, 20)
         robot.close()
@@ -208,13 +218,13 @@ def run(seconds: float, do_profile: bool, base: CellConfig | None = None) -> tup
 
 def table(rows: list[Row]) -> str:
     lines = [
-        f"{'scenario':<9} {'camera':<13} {'x real time':>11} {'periods/s':>10} "
+        f"{'scenario':<9} {'camera':<13} {'x real time':>11} {'x CPU':>7} {'periods/s':>10} "
         f"{'ms/period':>10} {'frames':>7}"
     ]
     for r in rows:
         lines.append(
-            f"{r.scenario:<9} {r.camera:<13} {r.rtf:>11.1f} {r.periods_per_s:>10.0f} "
-            f"{r.ms_per_period:>10.3f} {r.frames:>7d}"
+            f"{r.scenario:<9} {r.camera:<13} {r.rtf:>11.1f} {r.rtf_cpu:>7.1f} "
+            f"{r.periods_per_s:>10.0f} {r.ms_per_period:>10.3f} {r.frames:>7d}"
         )
     return "\n".join(lines)
 
