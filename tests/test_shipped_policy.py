@@ -60,8 +60,10 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     recorded = training["rrrl"]
     ceiling = args.force_limit_n or default.force_limit_n
     expected = to_dict(default.with_policy_of(ckpt).replace(force_limit_n=ceiling))
-    # ... and the limit-cycle breakers' execution fields (off by default: the trained law)
+    # ... the limit-cycle breakers' execution fields (off by default: the trained law) and the
+    # execution decision budget (0: k_max, the trained search's length)
     breakers = {
+        "max_decisions",
         "stall_window",
         "stall_move_m",
         "relief_fraction",
@@ -76,4 +78,5 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     off = ("stall_window", "tabu_decisions", "cycle_period", "exit_rotation")
     assert not any(expected[k] for k in off)
     assert expected["home_return_m"] == 0.0
+    assert expected["max_decisions"] == 0
     assert recorded == {k: v for k, v in expected.items() if k in recorded}
