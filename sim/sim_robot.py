@@ -153,7 +153,9 @@ class SimRobot:
                 strict=True,
             )
         )
-        self._ff_gain_list = (self._kv_over_kp / self._dt).tolist()
+        self._ff_gain = self._kv_over_kp / self._dt  # (6,) [s]
+        self._ff_gain_list = self._ff_gain.tolist()
+        self._ctrl_tmp = np.empty(6)  # sync's scratch: the feed-forward term
         self._fault = Fault.NONE
         self._fault_reason = ""
         self._raw_tcp = [0.0] * 6  # the compensated reading at the TCP, before noise
@@ -192,18 +194,27 @@ class SimRobot:
         # (on floats: the array expression's operations, joint by joint; this period's zips over
         # six joints or axes have their lengths fixed by construction, so they run with
         # strict=False: the check costs a third of such a loop)
-        ctrl = [
-            q + k * (q - p)
-            for q, p, k in zip(
-                self._q_cmd.tolist(), self._q_cmd_prev.tolist(), self._ff_gain_list, strict=False
-            )
-        ]
         if self._ctrl_delay:
+            ctrl = [
+                q + k * (q - p)
+                for q, p, k in zip(
+                    self._q_cmd.tolist(),
+                    self._q_cmd_prev.tolist(),
+                    self._ff_gain_list,
+                    strict=False,
+                )
+            ]
             if not self._ctrl_fifo:  # the servo held the start pose before the first command
                 self._ctrl_fifo.extend([self.cell.data.ctrl.tolist()] * self._ctrl_delay)
             self._ctrl_fifo.append(ctrl)
-            ctrl = self._ctrl_fifo.popleft()
-        self.cell.data.ctrl[:] = ctrl
+            self.cell.data.ctrl[:] = self._ctrl_fifo.popleft()
+        else:
+            # the same three IEEE operations per joint as the floats above, written straight
+            # into MjData (three ufunc calls instead of two tolist, a zip and a list assignment)
+            ctrl_now = self.cell.data.ctrl
+            np.subtract(self._q_cmd, self._q_cmd_prev, out=self._ctrl_tmp)
+            np.multiply(self._ff_gain, self._ctrl_tmp, out=self._ctrl_tmp)
+            np.add(self._q_cmd, self._ctrl_tmp, out=ctrl_now)
         self._q_cmd_prev = self._q_cmd  # never changed in place: every update rebinds it
         self.cell.step()
         self._update_wrench()
@@ -257,7 +268,8 @@ class SimRobot:
         # ndarray.dot: the same BLAS gemv as `@` on these C-contiguous operands (the same bits,
         # tests/test_sim_robot_arithmetic.py) at half its dispatch cost
         g_f = self._payload_weight.dot(R_f)  # R_fᵀ g: the payload's weight in the flange frame
-        w_site = self._site_to_tcp.dot(self.cell.wrist_raw())
+        # the sensor's slice of sensordata read in place (the product copies nothing out)
+        w_site = self._site_to_tcp.dot(self.cell.data.sensordata[self.cell._s_wrist])
         w_tcp = (w_site + self._weight_to_tcp.dot(g_f)).tolist()
         if not math.isfinite(sum(w_tcp)):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
@@ -451,7 +463,9 @@ class SimRobot:
                 )
                 return
         # one damped least-squares step toward the reference (first-order pose error, base frame)
-        err = np.concatenate([p_ref - T_tcp[:3, 3], R_to_rotvec(R_ref.dot(T_tcp[:3, :3].T))])
+        err = np.empty(6)  # filled in place: no concatenation of two fresh 3-vectors
+        np.subtract(p_ref, T_tcp[:3, 3], out=err[:3])
+        err[3:] = R_to_rotvec(R_ref.dot(T_tcp[:3, :3].T))
         q_new = self._q_cmd + self._kin.dls(self._q_cmd, err, 1e-3, J)
         self._q_cmd = self._clip_step(q_new)
 
