@@ -332,7 +332,7 @@ def run_population(args: argparse.Namespace) -> int:
         raise TendtreeError(f"{n_trials} trials in all; at most {options.MAX_TRIALS}")
     cells = draw_cells(args.population, args.population_seed, base)
     offsets = _offset_range(args)
-    policy = checked_policy(args.policy)
+    policy = checked_policy(args.policy, args.insertion)
     out = Path(args.resume or args.out)
     store = TrialStore(
         out,
@@ -509,6 +509,7 @@ def run_execution(args: argparse.Namespace) -> int:
     cfg = load_cell(argparse.Namespace(cell=args.cell, seed=None))
     out = Path(args.resume or args.out)
     engine = engine_of(args)  # before teaching: a bad --address is said at once
+    policy = checked_policy(args.policy, args.insertion)  # and a bad --policy
     extra: dict[str, Any] = {}
     table1_rows = None
     if args.skill:
@@ -548,7 +549,6 @@ def run_execution(args: argparse.Namespace) -> int:
         raise TendtreeError(
             f"{n_trials} trials in all (--trials {trials} per row); at most {options.MAX_TRIALS}"
         )
-    policy = checked_policy(args.policy)
     store = TrialStore(
         out,
         "bench",

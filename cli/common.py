@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from typing import Any
 
 from tendtree.cli import options
@@ -56,15 +57,26 @@ def add_policy_arg(p: Any) -> None:
     )
 
 
-def checked_policy(path: str | None) -> str:
+def checked_policy(path: str | None, insertions: Sequence[str]) -> str:
     """``--policy``, checked once (a clear error before anything runs), as an absolute path;
-    "" for none (the shipped policy)."""
+    "" for none (the shipped policy).
+
+    Raises:
+        ConfigError: a policy but no insertion of ``insertions`` has an rrrl leaf to use it.
+        ArtefactError: the file is not a valid policy checkpoint.
+    """
     if not path:
         return ""
     from pathlib import Path
 
+    from tendtree.behaviours.insertion_leaves import insertion_chain
+    from tendtree.skills.errors import ConfigError
     from tendtree.skills.rrrl.checkpoint import Policy
 
+    if not any("rrrl" in insertion_chain(spec) for spec in insertions):
+        raise ConfigError(
+            f"--policy {path}: no rrrl leaf in --insertion {','.join(insertions)} to use it"
+        )
     Policy.from_file(path)  # ArtefactError names the file and what is wrong
     return str(Path(path).resolve())
 

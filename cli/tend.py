@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tendtree.episodes.replay import tend_run_spec
+    from tendtree.episodes.replay import policy_run_options, tend_run_spec
     from tendtree.experiments.tend_sim import tend_in_sim
     from tendtree.sim.config import BaseErrorConfig
     from tendtree.skills.taught_skill import load
@@ -76,14 +76,14 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_cell_for_skill(args, skill.metadata, args.skill)
     if args.offset_mm:
         cfg = cfg.replace(base_error=BaseErrorConfig(offset_mm=tuple(args.offset_mm)))
-    policy = checked_policy(args.policy)
+    policy = checked_policy(args.policy, [args.insertion])
     spec = tend_run_spec(
         cfg,
         args.skill,
         insertion=args.insertion,
         timeout_s=TIMEOUT_S,
         namespace=NAMESPACE,
-        **({"policy": policy} if policy else {}),
+        **policy_run_options(policy),
     )
     bar = Progress("tend", 1.0)
     tick = bar.tick_hook()

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tendtree.episodes.replay import tend_run_spec
+from tendtree.episodes.replay import policy_run_options, tend_run_spec
 from tendtree.episodes.video import SCENE_CAMERAS, VideoRecorder, Viewer
 from tendtree.episodes.writer import EpisodeLogger, new_episode_dir
 from tendtree.experiments.bench import Task
@@ -142,6 +142,7 @@ def bench_trial_log(log_dir: str, task: Task, skill_dir: str) -> EpisodeLogger:
         insertion=task.insertion,
         timeout_s=task.timeout_s,
         namespace=task.namespace,
+        **policy_run_options(task.policy),
     )
     return EpisodeLogger(
         new_episode_dir(log_dir, task.label),

@@ -19,6 +19,7 @@ Commands are looked up in :data:`REPLAYERS`; :func:`register_replayer` adds one.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import shutil
 import tempfile
@@ -163,6 +164,23 @@ def _insertion(name: str, v: Any) -> str:
     return str(v)
 
 
+def policy_run_options(policy: str) -> dict[str, Any]:
+    """The run options that record the rrrl leaf's policy checkpoint ``policy`` ("" for the
+    shipped one: nothing): its path and the sha256 of its bytes, which a replay checks."""
+    return {"policy": policy, "policy_sha256": file_sha256(policy)} if policy else {}
+
+
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file's bytes (hex)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _sha256(name: str, v: Any) -> str:
+    if not isinstance(v, str) or len(v) != 64 or any(c not in "0123456789abcdef" for c in v):
+        raise ArtefactError(f"{name} must be a sha256 (64 hex digits), got {v!r:.80}")
+    return v
+
+
 def _policy(name: str, v: Any) -> str:
     if not isinstance(v, str) or not v or len(v) > 4096:
         raise ArtefactError(f"{name} must be a policy checkpoint's path, got {v!r:.80}")
@@ -223,6 +241,7 @@ def _replay_tend(run: dict[str, Any], hook: TickHook) -> Any:
             "timeout_s": _timeout,
             "force_every": _force_every,
             "policy": _policy,
+            "policy_sha256": _sha256,
         },
     )
     skill_dir = run.get("skill_dir")
@@ -230,7 +249,13 @@ def _replay_tend(run: dict[str, Any], hook: TickHook) -> Any:
         raise ArtefactError("the log's run has no skill_dir: cannot rebuild the tending episode")
     skill, _, _ = taught_skill.load(skill_dir)
     insertion = opts.pop("insertion", "rrrl")
-    opts |= policy_options(insertion, opts.pop("policy", None))
+    policy, sha = opts.pop("policy", None), opts.pop("policy_sha256", None)
+    if policy and sha and file_sha256(policy) != sha:
+        raise ArtefactError(
+            f"the policy checkpoint {policy} changed since the episode was logged (sha256 "
+            f"{file_sha256(policy)[:12]}..., logged {sha[:12]}...): cannot replay with it"
+        )
+    opts |= policy_options(insertion, policy)
     # a TrialResult reads as a run result: status, ticks, duration_s, reason
     return tend_in_sim(
         skill, cfg, insertion, namespace=_namespace(run, "/tend"), post_tick=[hook], **opts

@@ -65,3 +65,35 @@ def test_a_replaced_generator_starts_a_fresh_stream(monkeypatch):
     expected = np.random.default_rng(99)
     expected.standard_normal(6)
     assert cell.rng.bit_generator.state == expected.bit_generator.state
+
+
+def _wrench_hash(cell: SimCell, periods: int) -> str:
+    h = hashlib.sha1()
+    for _ in range(periods):
+        cell.step()
+        h.update(np.array(cell._holder_filtered).tobytes())
+    return h.hexdigest()
+
+
+def test_blocks_equal_the_per_period_code_path_and_the_noise_reaches_the_wrench():
+    cfg = CellConfig(seed=5, ft=FTConfig(holder_noise_n=0.2))
+    per_period = SimCell(cfg)
+    per_period._holder_blocks = False  # the one-draw-a-period branch
+    reference = _wrench_hash(per_period, 1100)
+    assert _wrench_hash(SimCell(cfg), 1100) == reference
+    quiet = CellConfig(seed=5, ft=FTConfig(holder_noise_n=0.0))
+    assert _wrench_hash(SimCell(quiet), 1100) != reference
+
+
+def test_a_snapshot_restored_mid_block_continues_the_same_stream():
+    from tendtree.sim.insertion_env import _SimState
+    from tendtree.sim.sim_robot import SimRobot
+
+    cell = SimCell(CellConfig(seed=5, ft=FTConfig(holder_noise_n=0.2)))
+    robot = SimRobot(cell)
+    for _ in range(100):
+        cell.step()  # a block drawn, 100 of its rows used
+    snap = _SimState(robot)
+    first = _wrench_hash(cell, 600)  # past the block's end: a second block drawn
+    snap.restore(robot)
+    assert _wrench_hash(cell, 600) == first

@@ -263,18 +263,23 @@ def test_demo_runs_end_to_end(
     assert f"Outputs in {out}/" in printed
 
 
-def test_tend_with_another_policy_logs_it_and_replays_with_it(
-    skill_dir: Path, cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def _swapped_policy(path: Path, rows: list[int]) -> Path:
+    """The shipped policy's network with its output rows reordered: another policy."""
     import torch
 
     from tendtree.skills.rrrl.shipped import default_policy_file
 
     payload = torch.load(str(default_policy_file()), weights_only=True)
-    for k in ("net.4.weight", "net.4.bias"):  # the same network with two actions swapped
-        payload["state_dict"][k] = payload["state_dict"][k][[1, 0, 2, 3]].clone()
-    other = tmp_path / "other.pt"
-    torch.save(payload, other)
+    for k in ("net.4.weight", "net.4.bias"):
+        payload["state_dict"][k] = payload["state_dict"][k][rows].clone()
+    torch.save(payload, path)
+    return path
+
+
+def test_tend_with_another_policy_logs_it_and_replays_with_it(
+    skill_dir: Path, cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    other = _swapped_policy(tmp_path / "other.pt", [1, 0, 2, 3])
     base = ["tend", "--skill", str(skill_dir), "--cell", str(cell_toml), "--insertion", "rrrl"]
     base += ["--offset-mm", "2.5", "1.0"]
     runs = {}
@@ -287,16 +292,35 @@ def test_tend_with_another_policy_logs_it_and_replays_with_it(
         shipped["insert_time_s"],
         shipped["max_wrist_force_n"],
     )
-    assert EpisodeLog.open(ep_dir).run["options"]["policy"] == str(other.resolve())
+    opts = EpisodeLog.open(ep_dir).run["options"]
+    assert opts["policy"] == str(other.resolve()) and len(opts["policy_sha256"]) == 64
     capsys.readouterr()
     assert main(["log", "replay", str(ep_dir)]) == 0  # with the logged policy, not the shipped
     assert capsys.readouterr().out.startswith(f"REPRODUCED: {ep_dir}")
+    _swapped_policy(other, [2, 0, 1, 3])  # the file rewritten with other weights
+    assert main(["log", "replay", str(ep_dir)]) == 2
+    assert "changed since the episode was logged" in capsys.readouterr().err
     other.unlink()
     assert main(["log", "replay", str(ep_dir)]) == 2
     assert "the policy checkpoint" in capsys.readouterr().err
 
 
-def test_tend_refuses_a_bad_policy_before_running(
+def test_bench_trial_logs_record_the_policy_and_replay_with_it(
+    skill_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    other = _swapped_policy(tmp_path / "other.pt", [1, 0, 2, 3])
+    logs = tmp_path / "logs"
+    argv = ["bench", "--skill", str(skill_dir), "--insertion", "rrrl", "--groups", "uncertainty"]
+    argv += ["--trials", "1", "--policy", str(other), "--log", str(logs)]
+    assert main([*argv, "--out", str(tmp_path / "out")]) in (0, 1)
+    (ep_dir,) = find_episodes(logs)
+    assert EpisodeLog.open(ep_dir).run["options"]["policy"] == str(other.resolve())
+    capsys.readouterr()
+    assert main(["log", "replay", str(ep_dir)]) == 0
+    assert capsys.readouterr().out.startswith(f"REPRODUCED: {ep_dir}")
+
+
+def test_a_policy_is_refused_before_running_if_bad_or_unused(
     skill_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bad = tmp_path / "bad.pt"
@@ -305,3 +329,10 @@ def test_tend_refuses_a_bad_policy_before_running(
     rc = main(["tend", "--skill", str(skill_dir), "--policy", str(bad), "--log", str(logs)])
     assert rc == 2 and "bad.pt" in capsys.readouterr().err
     assert not logs.exists() or not find_episodes(logs)
+    good = _swapped_policy(tmp_path / "good.pt", [0, 1, 2, 3])
+    argv = ["--skill", str(skill_dir), "--policy", str(good), "--insertion", "spiral"]
+    assert main(["tend", *argv]) == 2
+    assert "no rrrl leaf in --insertion spiral" in capsys.readouterr().err
+    assert main(["bench", *argv, "--out", str(tmp_path / "out")]) == 2
+    assert "no rrrl leaf" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "bench.json").exists()

@@ -48,3 +48,26 @@ def test_a_long_search_seats_within_the_leafs_budget():
     seated = _trial(24680, 6, 4)
     assert seated.success and seated.insert_time_s > 15.0
     assert seated.max_holder_force_n < 15.0
+
+
+def test_the_budget_is_never_shorter_than_the_policys_k_max():
+    from dataclasses import replace
+
+    from tendtree.skills.errors import ConfigError
+
+    cfg = leaf_search_config()
+    assert cfg.decision_budget == MAX_DECISIONS > cfg.k_max
+    long_policy = replace(cfg, k_max=MAX_DECISIONS + 100)  # a policy trained on longer searches
+    assert long_policy.decision_budget == MAX_DECISIONS + 100
+    assert replace(cfg, max_decisions=0).decision_budget == cfg.k_max
+    replace(cfg, max_decisions=30).check_training_length("training")  # 30 < k_max: k_max
+    with pytest.raises(ConfigError, match="max_decisions"):
+        cfg.check_training_length("training")
+
+
+def test_a_learning_session_refuses_an_execution_budget(tmp_path):
+    from tendtree.skills.errors import ConfigError
+    from tendtree.skills.rrrl.session import LearningSession
+
+    with pytest.raises(ConfigError, match="max_decisions = 200 is an execution setting"):
+        LearningSession(leaf_search_config(), None, tmp_path / "p.pt")  # type: ignore[arg-type]

@@ -92,8 +92,9 @@ class RRRLConfig(Config):
     )
     max_decisions: int = field(
         0,
-        "execution: decisions one search may take, 0 = k_max (the trained search length, the "
-        "law of training and of eq. 9's reward); more gives the policy and the limit-cycle "
+        "execution: decisions one search may take, never fewer than k_max (0 = k_max, the "
+        "trained search length, the law of training and of eq. 9's reward: a policy trained "
+        "with a longer k_max keeps its length); more gives the policy and the limit-cycle "
         "breakers a longer search at execution (the RRRL leaf sets one, "
         "tendtree.behaviours.rrrl_insert). Not a policy field.",
         bounds=(0, 1000),
@@ -250,8 +251,9 @@ class RRRLConfig(Config):
 
     @property
     def decision_budget(self) -> int:
-        """Decisions one search may take: :attr:`max_decisions`, or :attr:`k_max` when 0."""
-        return self.max_decisions or self.k_max
+        """Decisions one search may take: :attr:`max_decisions`, but never fewer than
+        :attr:`k_max` (so 0 gives k_max)."""
+        return max(self.max_decisions, self.k_max)
 
     def check_training_length(self, user: str) -> None:
         """Raise ConfigError if the search is longer than k_max: training (``user``) scores a
