@@ -5,7 +5,8 @@ An :class:`~tendtree.behaviours.insertion.InsertionLeaf`: it keeps the insertion
 force mode left on every end) and adds one STEP_LOG record per decision (state, action, α,
 wrench, time) and the search's figures to INSERTION (``decisions``, ``rl_decisions``,
 ``capped_decisions`` (those in which the force ceiling acted), ``relieved_decisions``,
-``tabu_overrides``, ``exit_turns`` and ``cycles_broken`` (the limit-cycle breakers' counts),
+``tabu_overrides``, ``exit_turns``, ``cycles_broken`` and ``pushes_broken`` (the limit-cycle
+breakers' counts),
 ``lateral_error_m``, ``policy``).
 
 Each tick is one control period of :class:`~tendtree.skills.rrrl.insertion.RRRLInsertion`: every
@@ -69,6 +70,9 @@ HOME_RETURN_M = 0.0005
 EXIT_ROTATION = True
 #: ... and the cycle tabu's longest period (``RRRLConfig.cycle_period``).
 CYCLE_PERIOD = 4
+#: The push tabu (``RRRLConfig.push_reliefs``): 0, off in the leaf (measured on development
+#: cells, not yet on a population never used; see docs/architecture.md).
+PUSH_RELIEFS = 0
 #: The leaf's decision budget (``RRRLConfig.max_decisions``): the paper's k_max = 50 is the
 #: training search's length; at execution the breakers keep a long search moving (see above).
 MAX_DECISIONS = 200
@@ -86,6 +90,7 @@ def leaf_search_config(**overrides: Any) -> RRRLConfig:
         "exit_rotation": EXIT_ROTATION,
         "cycle_period": CYCLE_PERIOD,
         "max_decisions": MAX_DECISIONS,
+        "push_reliefs": PUSH_RELIEFS,
     }
     return RRRLConfig(**{**fields, **overrides})
 
@@ -222,6 +227,7 @@ class RRRLInsert(InsertionLeaf):
         rec["tabu_overrides"] = 0 if ctrl is None else int(ctrl.tabu_overrides)
         rec["exit_turns"] = 0 if ctrl is None else int(ctrl.exit_turns)
         rec["cycles_broken"] = 0 if ctrl is None else int(ctrl.cycles_broken)
+        rec["pushes_broken"] = 0 if ctrl is None else int(ctrl.pushes_broken)
         rec["lateral_error_m"] = (
             math.nan
             if ctrl is None

@@ -11,6 +11,7 @@ from tendtree.behaviours.rrrl_insert import (
     EXIT_ROTATION,
     HOME_RETURN_M,
     MAX_DECISIONS,
+    PUSH_RELIEFS,
     STALL_WINDOW,
     TABU_DECISIONS,
     RRRLInsert,
@@ -227,6 +228,27 @@ def test_the_controller_relieves_the_lateral_force_of_a_stalled_search_only():
     assert all(np.allclose(w, full) for w in plain)
 
 
+def _pushed(push_reliefs: int) -> tuple[RRRLInsertion, list[int | None]]:
+    cfg = RRRLConfig(
+        stall_window=3, relief_decisions=2, push_reliefs=push_reliefs, tabu_decisions=3
+    )
+    ctrl, robot = _started(cfg)  # the TCP never moves: every judgement finds a stall
+    q = np.array([-3.0, -1.0, 0.0, -2.0])  # greedy 2, then 1
+    return ctrl, [ctrl.decide(robot, 2, q_values=q).action for _ in range(14)]
+
+
+def test_the_push_tabu_bars_an_action_pushed_through_a_stall_its_relief_does_not_end():
+    ctrl, executed = _pushed(2)
+    # stalls judged at decisions 4 and 6, action 2 all along: barred for decisions 6-8 (1, the
+    # next-best, instead); the streak then builds up anew
+    assert executed[:9] == [2, 2, 2, 2, 2, 1, 1, 1, 2]
+    assert ctrl.pushes_broken >= 1 and ctrl.relieved_decisions > 0
+    off, plain = _pushed(0)
+    assert plain == [2] * 14 and off.pushes_broken == 0
+    with pytest.raises(ConfigError, match="push_reliefs"):
+        RRRLConfig(push_reliefs=-1)
+
+
 def _alphas_from(offset_m: float, cfg: RRRLConfig) -> list[int]:
     dfp = make_T(rot_x(np.pi), [0.45, 0.25, 0.06])
     start = dfp.copy()
@@ -258,6 +280,7 @@ def test_the_leaf_runs_with_the_breakers_on_and_bad_values_are_refused():
     assert leaf.search.home_return_m == HOME_RETURN_M > 0
     assert leaf.search.exit_rotation is EXIT_ROTATION is True
     assert leaf.search.cycle_period == CYCLE_PERIOD >= 2
+    assert leaf.search.push_reliefs == PUSH_RELIEFS
     assert leaf.search.decision_budget == MAX_DECISIONS > leaf.search.k_max
     assert leaf_search_config(stall_window=0).stall_window == 0
     assert RRRLInsert(rrrl=RRRLConfig(radius_d_m=0.007)).search.stall_window == 0

@@ -1,5 +1,6 @@
 """The RRRL leaf's execution budget (``RRRLConfig.max_decisions``) on drawn cells, tree level in
-MuJoCo: searches the breakers keep moving seat after the training length k_max = 50."""
+MuJoCo: searches the breakers keep moving seat after the training length k_max = 50; the push
+tabu (``RRRLConfig.push_reliefs``) ends a push the budget does not."""
 
 from __future__ import annotations
 
@@ -71,3 +72,14 @@ def test_a_learning_session_refuses_an_execution_budget(tmp_path):
 
     with pytest.raises(ConfigError, match="max_decisions = 200 is an execution setting"):
         LearningSession(leaf_search_config(), None, tmp_path / "p.pt")  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_the_push_tabu_ends_a_push_the_budget_does_not():
+    # population 31415 cell 29 t0 (part 19.6 mm): ~280 decisions of one action under stall
+    # relief without the push tabu; the leaf (push tabu off) stops at its budget
+    pushed = _trial(31415, 29, 0, push_reliefs=0)
+    assert not pushed.success and "no insertion after" in pushed.reason
+    broken = _trial(31415, 29, 0, push_reliefs=4)
+    assert broken.success and broken.insert_time_s < 10.0
+    assert broken.max_holder_force_n < 15.0

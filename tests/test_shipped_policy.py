@@ -64,6 +64,7 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
     # execution decision budget (0: k_max, the trained search's length)
     breakers = {
         "max_decisions",
+        "push_reliefs",
         "stall_window",
         "stall_move_m",
         "relief_fraction",
@@ -75,7 +76,7 @@ def test_the_shipped_checkpoint_records_the_shipped_command():
         "home_return_m",
     }
     assert set(expected) - set(recorded) <= {"state_layout", "force_limit_n"} | breakers
-    off = ("stall_window", "tabu_decisions", "cycle_period", "exit_rotation")
+    off = ("stall_window", "tabu_decisions", "cycle_period", "exit_rotation", "push_reliefs")
     assert not any(expected[k] for k in off)
     assert expected["home_return_m"] == 0.0
     assert expected["max_decisions"] == 0

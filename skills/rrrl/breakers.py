@@ -11,6 +11,13 @@ seed 5151, env level, greedy, 11 N ceiling) every failure was such a loop:
   ``stall_move_m`` laterally and ``stall_move_m`` in depth over the last ``stall_window``
   decisions, the lateral force of the next ``relief_decisions`` actions is scaled by
   ``relief_fraction`` (the axial force is kept), so friction no longer holds the part.
+  **Push tabu**: a stall can outlast its relief: one action repeated for a hundred decisions
+  and more, the part creeping a few hundredths of a millimetre per decision on the holder's top
+  under the relieved lateral force (measured, tree level: population 24680 cell 6 t4, Ø 15.1 mm,
+  friction 0.88, seated at decision ~170; population 31415 cell 29 t0, Ø 19.6 mm, ~280
+  decisions of one action). With ``push_reliefs`` > 0, once stall relief has been judged that
+  many times in a row without a move while the RL action stayed the same, that action is barred
+  for ``tabu_decisions`` decisions (the next-highest Q-value's instead), like the exit tabu.
 * **an exit loop** - the policy pushes the TCP out of the α region in a wrong direction, π_H
   brings it back, and the policy pushes it out again the same way. **Exit tabu**: once π_H has
   acted, the RL action that last acted before it (the one that left the region) is not taken
@@ -68,6 +75,7 @@ class StallRelief:
         self._poses: deque[np.ndarray] = deque(maxlen=max(1, self.window + 1))
         self._left = 0
         self.reliefs = 0  # stalls detected so far
+        self.streak = 0  # stalls detected in a row (no judgement found a move in between)
 
     def update(self, lateral_m: np.ndarray, depth_m: float) -> float:
         """Record this decision's TCP position; the lateral force factor for its action.
@@ -96,8 +104,10 @@ class StallRelief:
         )
         if still:
             self.reliefs += 1
+            self.streak += 1
             self._left = self.decisions - 1
             return self.fraction
+        self.streak = 0
         return 1.0
 
 

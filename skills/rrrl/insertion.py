@@ -150,6 +150,14 @@ class RRRLConfig(Config):
     relief_decisions: int = field(
         3, "execution: decisions each stall relief lasts.", positive=True, bounds=(1, 50)
     )
+    push_reliefs: int = field(
+        0,
+        "execution: push tabu (tendtree.skills.rrrl.breakers): once stall relief has been "
+        "judged this many times in a row without a move while the RL action stayed the same, "
+        "that action is barred for tabu_decisions decisions (the next-best Q-value's instead; "
+        "needs the Q-values and stall relief on); 0 turns it off.",
+        bounds=(0, 50),
+    )
     tabu_decisions: int = field(
         0,
         "execution: exit tabu (tendtree.skills.rrrl.breakers): the RL action that left the "
@@ -445,6 +453,29 @@ class RRRLInsertion:
         lateral = (6, 7) if c.state_layout == WRENCH_LATERAL else ()
         self._rotation = ExitRotation(c.exit_rotation, self._actions.wrenches, lateral)
         self._returning = False  # pi_H returning to the DFP's axis (home_return_m)
+        self._pushed: int | None = None  # the last executed RL action (push tabu)
+        self._same = 0  # decisions in a row that executed it
+        self.pushes_broken = 0  # pushes the push tabu broke
+
+    def _push_broken(self) -> bool:
+        """Whether the push tabu acts now: ``push_reliefs`` stalls in a row while the last
+        executed RL actions (at least ``push_reliefs × relief_decisions`` of them) were one."""
+        n = self.config.push_reliefs
+        if n <= 0 or self._stall.streak < n or self._pushed is None:
+            return False
+        if self._same < n * self.config.relief_decisions:
+            return False
+        self._stall.streak = 0  # the next push must build up anew
+        self.pushes_broken += 1
+        return True
+
+    def _track_push(self, executed: int | None) -> None:
+        """Count the decisions in a row that executed the same RL action (π_H ends a run)."""
+        if executed is not None and executed == self._pushed:
+            self._same += 1
+        else:
+            self._pushed = executed
+            self._same = 0 if executed is None else 1
 
     @property
     def exit_turns(self) -> int:
@@ -615,7 +646,11 @@ class RRRLInsertion:
             if pattern is not None:  # all actions in it: bar the one it would take next
                 barred = pattern if len(set(pattern)) < self._actions.n_actions else pattern[:1]
                 self._tabu.bar(barred, self.k + self.config.cycle_decisions)
+        if a == 1 and q_values is not None and self._push_broken():
+            assert self._pushed is not None
+            self._tabu.bar((self._pushed,), self.k + self.config.tabu_decisions)
         chosen = self._tabu.choose(self.k, a, q_values, int(proposed))
+        self._track_push(chosen if a == 1 else None)
         self._cycle.record(chosen if a == 1 else None)
         self._rotation.observe(a)
         if a == 1:
