@@ -70,9 +70,9 @@ HOME_RETURN_M = 0.0005
 EXIT_ROTATION = True
 #: ... and the cycle tabu's longest period (``RRRLConfig.cycle_period``).
 CYCLE_PERIOD = 4
-#: The push tabu (``RRRLConfig.push_reliefs``): 0, off in the leaf (measured on development
-#: cells, not yet on a population never used; see docs/architecture.md).
-PUSH_RELIEFS = 0
+#: The push tabu (``RRRLConfig.push_reliefs``): an action barred after 4 stalls in a row under
+#: it (see docs/architecture.md).
+PUSH_RELIEFS = 4
 #: The leaf's decision budget (``RRRLConfig.max_decisions``): the paper's k_max = 50 is the
 #: training search's length; at execution the breakers keep a long search moving (see above).
 MAX_DECISIONS = 200
