@@ -111,6 +111,45 @@ class StallRelief:
         return 1.0
 
 
+class PushTabu:
+    """Finds one RL action pushed through a stall that its relief does not end.
+
+    Args:
+        reliefs: stall judgements in a row (:attr:`StallRelief.streak`) that make a push
+            (0: never).
+        relief_decisions: decisions each relief lasts; a push is also at least
+            ``reliefs × relief_decisions`` decisions of the same executed action.
+    """
+
+    def __init__(self, reliefs: int, relief_decisions: int) -> None:
+        if int(reliefs) < 0:
+            raise ConfigError(f"push tabu: reliefs must be >= 0 (0 = off), got {reliefs}")
+        self.reliefs = int(reliefs)
+        self.min_decisions = self.reliefs * int(relief_decisions)
+        self._action: int | None = None  # the last executed RL action
+        self._run = 0  # decisions in a row that executed it
+        self.pushes = 0  # pushes found so far
+
+    def record(self, action: int | None) -> None:
+        """Record a decision's executed action (None: π_H acted, which ends any push)."""
+        if action is not None and action == self._action:
+            self._run += 1
+        else:
+            self._action = action
+            self._run = 0 if action is None else 1
+
+    def pushed(self, stall: StallRelief) -> int | None:
+        """The action being pushed through ``stall``'s reliefs, or None. A push found restarts
+        the stall's streak, so the next push must build up anew."""
+        if self.reliefs <= 0 or self._action is None or stall.streak < self.reliefs:
+            return None
+        if self._run < self.min_decisions:
+            return None
+        stall.streak = 0
+        self.pushes += 1
+        return self._action
+
+
 #: A repeating pattern counts as a dither once it has lasted this many decisions at least (two
 #: periods of a 2-cycle are only 4 decisions: too few to tell a dither from a search).
 CYCLE_MIN_DECISIONS = 6

@@ -48,7 +48,13 @@ from tendtree.skills.rrrl.actions import (
     alpha,
     get_action_set,
 )
-from tendtree.skills.rrrl.breakers import CycleDetector, ExitRotation, ExitTabu, StallRelief
+from tendtree.skills.rrrl.breakers import (
+    CycleDetector,
+    ExitRotation,
+    ExitTabu,
+    PushTabu,
+    StallRelief,
+)
 from tendtree.skills.rrrl.state import (
     STATE_LAYOUTS,
     WRENCH,
@@ -453,29 +459,12 @@ class RRRLInsertion:
         lateral = (6, 7) if c.state_layout == WRENCH_LATERAL else ()
         self._rotation = ExitRotation(c.exit_rotation, self._actions.wrenches, lateral)
         self._returning = False  # pi_H returning to the DFP's axis (home_return_m)
-        self._pushed: int | None = None  # the last executed RL action (push tabu)
-        self._same = 0  # decisions in a row that executed it
-        self.pushes_broken = 0  # pushes the push tabu broke
+        self._push = PushTabu(c.push_reliefs, c.relief_decisions)
 
-    def _push_broken(self) -> bool:
-        """Whether the push tabu acts now: ``push_reliefs`` stalls in a row while the last
-        executed RL actions (at least ``push_reliefs × relief_decisions`` of them) were one."""
-        n = self.config.push_reliefs
-        if n <= 0 or self._stall.streak < n or self._pushed is None:
-            return False
-        if self._same < n * self.config.relief_decisions:
-            return False
-        self._stall.streak = 0  # the next push must build up anew
-        self.pushes_broken += 1
-        return True
-
-    def _track_push(self, executed: int | None) -> None:
-        """Count the decisions in a row that executed the same RL action (π_H ends a run)."""
-        if executed is not None and executed == self._pushed:
-            self._same += 1
-        else:
-            self._pushed = executed
-            self._same = 0 if executed is None else 1
+    @property
+    def pushes_broken(self) -> int:
+        """Pushes through a stall the push tabu broke so far."""
+        return self._push.pushes
 
     @property
     def exit_turns(self) -> int:
@@ -646,11 +635,12 @@ class RRRLInsertion:
             if pattern is not None:  # all actions in it: bar the one it would take next
                 barred = pattern if len(set(pattern)) < self._actions.n_actions else pattern[:1]
                 self._tabu.bar(barred, self.k + self.config.cycle_decisions)
-        if a == 1 and q_values is not None and self._push_broken():
-            assert self._pushed is not None
-            self._tabu.bar((self._pushed,), self.k + self.config.tabu_decisions)
+        if a == 1 and q_values is not None:
+            pushed = self._push.pushed(self._stall)
+            if pushed is not None:
+                self._tabu.bar((pushed,), self.k + self.config.tabu_decisions)
         chosen = self._tabu.choose(self.k, a, q_values, int(proposed))
-        self._track_push(chosen if a == 1 else None)
+        self._push.record(chosen if a == 1 else None)
         self._cycle.record(chosen if a == 1 else None)
         self._rotation.observe(a)
         if a == 1:
