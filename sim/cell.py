@@ -291,8 +291,9 @@ class SimCell:
         return self.data.sensordata[self._s_holder].copy()
 
     def wrist_raw(self) -> np.ndarray:
-        """Raw wrist sensor reading (6,) in the flange frame (MuJoCo's sign: child on parent)."""
-        return self.data.sensordata[self._s_wrist].copy()
+        """Raw wrist sensor reading (6,) in the flange frame (MuJoCo's sign: child on parent):
+        a view of MjData's sensor data, valid until the next step (copy it to keep it)."""
+        return self.data.sensordata[self._s_wrist]
 
     # --- suction --------------------------------------------------------------------------
     def set_suction(self, on: bool) -> None:

@@ -268,8 +268,7 @@ class SimRobot:
         # ndarray.dot: the same BLAS gemv as `@` on these C-contiguous operands (the same bits,
         # tests/test_sim_robot_arithmetic.py) at half its dispatch cost
         g_f = self._payload_weight.dot(R_f)  # R_fᵀ g: the payload's weight in the flange frame
-        # the sensor's slice of sensordata read in place (the product copies nothing out)
-        w_site = self._site_to_tcp.dot(self.cell.data.sensordata[self.cell._s_wrist])
+        w_site = self._site_to_tcp.dot(self.cell.wrist_raw())  # a view: nothing copied out
         w_tcp = (w_site + self._weight_to_tcp.dot(g_f)).tolist()
         if not math.isfinite(sum(w_tcp)):  # a NaN or an infinity anywhere
             raise SensorError("wrist F/T reading is not finite (simulation diverged)")
