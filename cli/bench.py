@@ -23,6 +23,7 @@ from tendtree.cli.common import (
     Progress,
     add_json_arg,
     add_policy_arg,
+    add_population_seed_arg,
     checked_policy,
     load_cell,
     write_json,
@@ -142,13 +143,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "instead of one cell, each with its oracle skill (the ideal teaching of that cell); "
         "--trials is then per cell and group (default 1)",
     )
-    p.add_argument(
-        "--population-seed",
-        type=options.seed,
-        default=0,
-        metavar="S",
-        help="seed of the drawn cells (0)",
-    )
+    add_population_seed_arg(p, "seed of the drawn cells (0)")
     p.add_argument(
         "--cells",
         type=options.seed_list,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from tendtree.cli import options
-from tendtree.cli.common import add_cell_args, load_cell
+from tendtree.cli.common import add_cell_args, add_population_seed_arg, load_cell
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,13 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="print cell I (0-based, as bench.json's cells and --cells count) of the drawn "
         "population instead",
     )
-    p.add_argument(
-        "--population-seed",
-        type=options.seed,
-        default=0,
-        metavar="S",
-        help="--population-cell: seed of the drawn population (0)",
-    )
+    add_population_seed_arg(p, "--population-cell: seed of the drawn population (0)")
     p.set_defaults(func=run)
 
 

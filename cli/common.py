@@ -15,6 +15,7 @@ __all__ = [
     "Progress",
     "add_cell_args",
     "add_json_arg",
+    "add_population_seed_arg",
     "add_policy_arg",
     "checked_policy",
     "load_cell",
@@ -46,6 +47,12 @@ def load_cell(args: Any) -> CellConfig:
     if getattr(args, "seed", None) is not None:
         cfg = cfg.replace(seed=int(args.seed))
     return cfg
+
+
+def add_population_seed_arg(p: Any, help: str) -> None:
+    """``--population-seed S``: the seed of the cells :func:`tendtree.sim.population.draw_cells`
+    draws (0)."""
+    p.add_argument("--population-seed", type=options.seed, default=0, metavar="S", help=help)
 
 
 def add_policy_arg(p: Any) -> None:
