@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from tendtree.behaviours.ibvs_follow import LAWS, IbvsFollowConfig
-from tendtree.behaviours.insertion_leaves import insertion_names, policy_options
+from tendtree.behaviours.insertion_leaves import insertion_chain, policy_options
 from tendtree.behaviours.namespace import clear_namespace
 from tendtree.episodes.reader import EpisodeLog
 from tendtree.episodes.writer import EpisodeLogger
@@ -158,10 +158,15 @@ def _flag(name: str, v: Any) -> bool:
 
 
 def _insertion(name: str, v: Any) -> str:
-    names = insertion_names()
-    if v not in names:
-        raise ArtefactError(f"{name} must be one of {', '.join(names)}, got {v!r:.80}")
-    return str(v)
+    """A leaf name or a chain ``a+b`` of them, as ``--insertion`` takes (``tendtree tend``'s
+    default is a chain)."""
+    if not isinstance(v, str):
+        raise ArtefactError(f"{name} must be an insertion leaf or chain, got {v!r:.80}")
+    try:
+        insertion_chain(v)
+    except ConfigError as e:
+        raise ArtefactError(f"{name}: {e}") from None
+    return v
 
 
 def policy_run_options(policy: str) -> dict[str, Any]:

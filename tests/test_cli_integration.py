@@ -336,3 +336,24 @@ def test_a_policy_is_refused_before_running_if_bad_or_unused(
     assert main(["bench", *argv, "--out", str(tmp_path / "out")]) == 2
     assert "no rrrl leaf" in capsys.readouterr().err
     assert not (tmp_path / "out" / "bench.json").exists()
+
+
+def test_a_tend_with_the_default_chain_replays_and_a_bad_chain_is_refused(
+    skill_dir: Path, cell_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    logs = tmp_path / "logs"
+    argv = ["tend", "--skill", str(skill_dir), "--cell", str(cell_toml), "--offset-mm", "2.5"]
+    assert main([*argv, "1.0", "--log", str(logs)]) == 0  # tend's default: rrrl+gentle-spiral
+    (ep_dir,) = find_episodes(logs)
+    assert EpisodeLog.open(ep_dir).run["options"]["insertion"] == "rrrl+gentle-spiral"
+    capsys.readouterr()
+    assert main(["log", "replay", str(ep_dir)]) == 0
+    assert capsys.readouterr().out.startswith(f"REPRODUCED: {ep_dir}")
+    head = ep_dir / "episode.jsonl"
+    lines = head.read_text().splitlines()
+    first = json.loads(lines[0])
+    first["run"]["options"]["insertion"] = "rrrl+wiggle"
+    head.write_text("\n".join([json.dumps(first), *lines[1:]]) + "\n")
+    assert main(["log", "replay", str(ep_dir)]) == 2
+    err = capsys.readouterr().err
+    assert "run.options.insertion" in err and "unknown insertion 'wiggle'" in err
